@@ -14,12 +14,15 @@
 //   CLOUDS_NONUNIFORM_Z  z of both grids through their level centres (4.), for grids whose levels
 //                        are not uniform; set it when either the density or the light grid is
 //                        non-uniform (VolumeGrid::isUniformZ), it then applies to both.
+//   CLOUDS_SKIP_EMPTY    jump over macro cells with no extinction (8.): the same samples, less work.
+//   CLOUDS_SCENE_DEPTH   end each ray at the opaque scene (1.), read from u_sceneDepth.
 //
 // Uniforms:
 //   vec3  u_eyeLocal           the eye, local frame, metres.
 //   vec3  u_sunDirection       unit direction toward the sun (LightVolume::getSunDirection).
 //   vec3  u_boxSize            extent of the density grid's box, metres.
-//   int   u_steps              fixed steps per ray, 1..65536 (2.).
+//   int   u_steps              steps per ray, 1..65536: the number, or the cap with u_stepLength (2.).
+//   float u_stepLength         metres per step (2.); 0: u_steps steps on every ray.
 //   float u_ambient            isotropic sky radiance, relative to I0 = 1, >= 0 (5.).
 //   sampler3D u_medium         density grid, RG: sigma_t (1/m), albedo.
 //   sampler3D u_lobeWeights    density grid, lobe i's raw weight in channel i (R, RG, RGB or RGBA).
@@ -37,9 +40,20 @@
 //   sampler1D u_densityZCentres, u_lightZCentres   R32F, one texel per level: the level centre
 //                              origin.z + (zLevels[k] + zLevels[k+1]) / 2 in the local frame, read
 //                              with texelFetch only (exact values; no filtering, no sampler state).
+//   vec4  u_viewport           x, y, width, height of the viewport, pixels (CLOUDS_JITTER and
+//                              CLOUDS_SCENE_DEPTH).
 //   CLOUDS_JITTER:
-//   vec4  u_viewport           x, y, width, height of the viewport, pixels.
 //   uint  u_jitterSeed         ReferenceRenderSettings::jitterSeed.
+//   CLOUDS_SKIP_EMPTY (EmptySpaceGrid):
+//   sampler3D u_skipMaxExtinction  R32F, one texel per macro cell, read with texelFetch.
+//   sampler1D u_skipZBounds    R32F, the nz + 1 macro-level boundaries, local frame, texelFetch.
+//   vec3  u_skipCells          macro cells nx, ny, nz, as floats.
+//   vec2  u_skipCellSize       macro-cell size in x and y, metres.
+//   CLOUDS_SCENE_DEPTH:
+//   sampler2D u_sceneDepth     the opaque scene's depth over this view's viewport (texel (0, 0) at
+//                              the viewport's corner), copied before the clouds draw; the built-in
+//                              gl_ProjectionMatrixInverse and gl_ModelViewMatrix take a depth back
+//                              to a distance along the ray.
 //   CLOUDS_EARLY_EXIT:
 //   float u_earlyExitTransmittance   in (0, 1].
 //
@@ -51,7 +65,7 @@
 // Output (7.): premultiplied vec4(radiance, radiance, radiance, 1 - T), grey radiance relative to
 // I0 = 1; blend with ONE, ONE_MINUS_SRC_ALPHA. A ray that misses the box gives vec4(0).
 
-#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z)
+#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SCENE_DEPTH)
 
 #pragma include clouds_optics.glsl
 #pragma include clouds_hash.glsl
@@ -63,6 +77,7 @@ uniform vec3 u_eyeLocal;
 uniform vec3 u_sunDirection;
 uniform vec3 u_boxSize;
 uniform int u_steps;
+uniform float u_stepLength;
 uniform float u_ambient;
 
 uniform sampler3D u_medium;
@@ -82,9 +97,20 @@ uniform vec3 u_lightInvSpacing;
 uniform sampler1D u_densityZCentres;
 uniform sampler1D u_lightZCentres;
 #endif
-#ifdef CLOUDS_JITTER
+#if defined(CLOUDS_JITTER) || defined(CLOUDS_SCENE_DEPTH)
 uniform vec4 u_viewport;
+#endif
+#ifdef CLOUDS_JITTER
 uniform uint u_jitterSeed;
+#endif
+#ifdef CLOUDS_SKIP_EMPTY
+uniform sampler3D u_skipMaxExtinction;
+uniform sampler1D u_skipZBounds;
+uniform vec3 u_skipCells;
+uniform vec2 u_skipCellSize;
+#endif
+#ifdef CLOUDS_SCENE_DEPTH
+uniform sampler2D u_sceneDepth;
 #endif
 #ifdef CLOUDS_EARLY_EXIT
 uniform float u_earlyExitTransmittance;
@@ -120,7 +146,7 @@ vec3 cloudsTexCoord(vec3 p, vec3 cells, vec3 invSpacing)
     return (f + 0.5) / cells;
 }
 
-#ifdef CLOUDS_NONUNIFORM_Z
+#if defined(CLOUDS_NONUNIFORM_Z) || defined(CLOUDS_SKIP_EMPTY)
 // 4. The fractional level index through the level centres zc_k: k + (z - zc_k) / (zc_k+1 - zc_k)
 // for zc_k <= z < zc_k+1, 0 below zc_0, n - 1 at or above zc_n-1. Instead of a search per sample,
 // a ray keeps the bracket [zc_k, zc_k+1] it last used and walks it up or down level by level:
@@ -168,12 +194,56 @@ float cloudsLevelIndex(sampler1D centres, inout CloudsLevelWalk w, float z)
 }
 #endif
 
+#ifdef CLOUDS_SKIP_EMPTY
+// 8. Whether the macro cell holding p has no extinction, and if so where the ray eye + t dir
+// leaves it. The walk over the macro-level boundaries (as the level walk over centres: its
+// bracket is the macro level holding p.z, clamped to the grid) gives the cell's z faces.
+bool cloudsEmptyMacroCell(vec3 p, vec3 dir, inout CloudsLevelWalk levels, out float tExit)
+{
+    cloudsLevelIndex(u_skipZBounds, levels, p.z);
+    ivec3 m = ivec3(clamp(floor(p.xy / u_skipCellSize), vec2(0.0), u_skipCells.xy - 1.0), levels.k);
+    tExit = 0.0;
+    if (texelFetch(u_skipMaxExtinction, m, 0).r > 0.0)
+        return false;
+    vec3 lo = vec3(vec2(m.xy) * u_skipCellSize, levels.lo);
+    vec3 hi = vec3(vec2(m.xy + 1) * u_skipCellSize, levels.hi);
+    vec3 far = mix(lo, hi, greaterThan(dir, vec3(0.0)));
+    tExit = 3.0e38;
+    for (int a = 0; a < 3; ++a)
+        if (dir[a] != 0.0)
+            tExit = min(tExit, (far[a] - u_eyeLocal[a]) / dir[a]);
+    return true;
+}
+#endif
+
+#ifdef CLOUDS_SCENE_DEPTH
+// 1. The distance along the ray to the opaque surface under this pixel (3e38 where the depth
+// buffer holds the far plane): the depth back through the projection into eye space, then along
+// the ray's eye-space direction (which also undoes a uniform scale in the model-view matrix).
+float cloudsSceneDistance(vec3 dir)
+{
+    vec2 pixel = gl_FragCoord.xy - u_viewport.xy;
+    float depth = texelFetch(u_sceneDepth, ivec2(pixel), 0).r;
+    if (depth >= 1.0)
+        return 3.0e38;
+    vec4 ndc = vec4(pixel / u_viewport.zw * 2.0 - 1.0, depth * 2.0 - 1.0, 1.0);
+    vec4 eye = gl_ProjectionMatrixInverse * ndc;
+    vec3 dirEye = mat3(gl_ModelViewMatrix) * dir;
+    return dot(eye.xyz / eye.w, dirEye) / dot(dirEye, dirEye);
+}
+#endif
+
 void main()
 {
     // 1. The ray through this pixel: the back face's interpolated point lies on it.
     vec3 dir = normalize(v_localPos - u_eyeLocal);
     float t0, t1;
-    if (!cloudsClipToBox(u_eyeLocal, dir, t0, t1))
+    bool hit = cloudsClipToBox(u_eyeLocal, dir, t0, t1);
+#ifdef CLOUDS_SCENE_DEPTH
+    t1 = min(t1, cloudsSceneDistance(dir));
+    hit = hit && t1 > t0;
+#endif
+    if (!hit)
     {
         clouds_FragColor = vec4(0.0);
         return;
@@ -199,13 +269,36 @@ void main()
     CloudsLevelWalk lightLevels = cloudsLevelWalkStart(u_lightZCentres, u_lightCells.z);
 #endif
 
-    float dt = (t1 - t0) / float(u_steps);
+#ifdef CLOUDS_SKIP_EMPTY
+    CloudsLevelWalk skipLevels = cloudsLevelWalkStart(u_skipZBounds, u_skipCells.z + 1.0);
+#endif
+
+    // 2. n steps: u_steps, or one per u_stepLength metres, capped at u_steps.
+    int n = u_steps;
+    if (u_stepLength > 0.0)
+    {
+        float want = ceil((t1 - t0) / u_stepLength);
+        n = want >= float(u_steps) ? u_steps : max(1, int(want));
+    }
+    float dt = (t1 - t0) / float(n);
     float T = 1.0;
     float radiance = 0.0;
-    for (int i = 0; i < u_steps; ++i)
+    for (int i = 0; i < n;)
     {
         // 2. The sample point from i directly, never by accumulating dt.
-        vec3 p = u_eyeLocal + dir * (t0 + (float(i) + offset) * dt);
+        float t = t0 + (float(i) + offset) * dt;
+        vec3 p = u_eyeLocal + dir * t;
+#ifdef CLOUDS_SKIP_EMPTY
+        // 8. An empty macro cell: on to the first step beyond it.
+        float tExit;
+        if (cloudsEmptyMacroCell(p, dir, skipLevels, tExit))
+        {
+            float next = ceil((tExit - t0) / dt - offset);
+            i = next >= float(n) ? n : max(i + 1, int(next));
+            continue;
+        }
+#endif
+        ++i;
         vec3 cd = cloudsTexCoord(p, u_densityCells, u_densityInvSpacing);
 #ifdef CLOUDS_NONUNIFORM_Z
         cd.z = (cloudsLevelIndex(u_densityZCentres, densityLevels, p.z) + 0.5) / u_densityCells.z;

@@ -13,6 +13,8 @@
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/ReferenceRenderer>
 
+#include <osg/ColorMask>
+#include <osg/Geometry>
 #include <osg/Matrixd>
 
 #include <osgUtil/IntersectionVisitor>
@@ -24,6 +26,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <thread>
 #include <vector>
@@ -166,7 +169,7 @@ Frame readFrame(HeadlessViewer& harness)
 
 // The frame against ReferenceRenderer for the light the node has uploaded.
 Difference expectParity(HeadlessViewer& harness, const CloudNode& node, const ReferenceCamera& camera,
-                        const std::string& what)
+                        const std::string& what, const std::vector<double>* sceneDistance = nullptr)
 {
     Difference d;
     const LightVolume* light = node.getTechnique()->getLight();
@@ -175,7 +178,9 @@ Difference expectParity(HeadlessViewer& harness, const CloudNode& node, const Re
         ADD_FAILURE() << what << ": no light uploaded";
         return d;
     }
-    RenderedImage cpu = renderReference(*node.getVolume(), *light, camera, node.getRenderSettings());
+    osg::ref_ptr<ReferenceRenderer> renderer =
+        new ReferenceRenderer(*node.getVolume(), *light, node.getRenderSettings());
+    RenderedImage cpu = renderer->render(camera, sceneDistance);
     EXPECT_TRUE(cpu.error.empty()) << cpu.error;
     const Frame f = readFrame(harness);
     if (f.radiance.size() != cpu.radiance.size())
@@ -252,6 +257,129 @@ TEST(CloudNode, MatchesTheReferenceWithARaisedFirstLevel)
     harness->setSceneData(node.get());
     ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
     expectParity(*harness, *node, camera, "CloudNode, first level 1500 m above the origin");
+}
+
+TEST(CloudNode, MatchesTheReferenceWithStepLengthSkippingAndEarlyExit)
+{
+    // The default view pass's knobs together: one step per 25 m capped at 256, macro cells of
+    // 2^3 cells skipped, early exit at T < 0.01; on uniform and on non-uniform levels (the macro
+    // levels are then non-uniform too).
+    for (int grid = 0; grid < 2; ++grid)
+    {
+        osg::ref_ptr<CloudVolume> volume = grid ? nonUniformCloud() : smallCloud();
+        osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+        ReferenceRenderSettings s = viewSettings();
+        s.steps = 256;
+        s.stepLength = 25.0;
+        s.skipEmpty = true;
+        s.skipBlock = 2;
+        s.earlyExitTransmittance = 0.01;
+        node->setRenderSettings(s);
+        const ReferenceCamera camera = outsideCamera();
+        osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+        ASSERT_TRUE(harness->valid()) << harness->getError();
+        harness->setSceneData(node.get());
+        ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+        const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
+        EXPECT_NE(defines.find("CLOUDS_SKIP_EMPTY"), defines.end());
+        EXPECT_NE(defines.find("CLOUDS_EARLY_EXIT"), defines.end());
+        EXPECT_GT(node->getTechnique()->getEmptySpaceGrid().emptyShare(), 0.05);
+        expectParity(*harness, *node, camera,
+                     grid ? "CloudNode, non-uniform z, 25 m steps, skipping, early exit"
+                          : "CloudNode, uniform z, 25 m steps, skipping, early exit");
+        // Switched off again: the define goes and the same image stays.
+        s.skipEmpty = false;
+        node->setRenderSettings(s);
+        ASSERT_TRUE(harness->renderFrame());
+        EXPECT_EQ(defines.find("CLOUDS_SKIP_EMPTY"), defines.end());
+        expectParity(*harness, *node, camera, "CloudNode, the same without skipping");
+    }
+}
+
+TEST(CloudNode, OpaqueGeometryInsideTheBoxCutsTheRays)
+{
+    // A wall at y = 1200 m, from the ground to 1100 m, crossing the cloud (the box is
+    // [-1500, 1500] x [-1500, 1500] x [0, 2000]): it writes depth only, so the frame is the cloud alone,
+    // with every ray ending at the wall where the wall is in front of the box's far side. The CPU
+    // reference gets the same ends as distances along the pixel rays. The projection's near plane
+    // is 500 m, so depth quantisation moves an end by under 1 cm at these distances.
+    const double wallY = 1200.0, wallTop = 1100.0;
+    osg::ref_ptr<osg::Geometry> wall = new osg::Geometry;
+    osg::ref_ptr<osg::Vec3Array> v = new osg::Vec3Array;
+    v->push_back(osg::Vec3(-6000.0f, float(wallY), 0.0f));
+    v->push_back(osg::Vec3(6000.0f, float(wallY), 0.0f));
+    v->push_back(osg::Vec3(6000.0f, float(wallY), float(wallTop)));
+    v->push_back(osg::Vec3(-6000.0f, float(wallY), float(wallTop)));
+    wall->setVertexArray(v.get());
+    wall->addPrimitiveSet(new osg::DrawArrays(GL_QUADS, 0, 4));
+    wall->getOrCreateStateSet()->setAttributeAndModes(new osg::ColorMask(false, false, false, false));
+    wall->getOrCreateStateSet()->setMode(GL_CULL_FACE, osg::StateAttribute::OFF);
+
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    osg::ref_ptr<osg::Group> root = new osg::Group;
+    root->addChild(wall.get());
+    root->addChild(node.get());
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+    ASSERT_TRUE(harness->valid()) << harness->getError();
+    harness->getCamera()->setProjectionMatrix(
+        osg::Matrixd::perspective(camera.fovyDeg, double(camera.width) / double(camera.height), 500.0, 20000.0));
+    harness->setSceneData(root.get());
+    ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+
+    std::vector<double> distance(std::size_t(kWidth) * kHeight, std::numeric_limits<double>::infinity());
+    int cut = 0;
+    for (int y = 0; y < kHeight; ++y)
+        for (int x = 0; x < kWidth; ++x)
+        {
+            const osg::Vec3d d = camera.rayDirection(x, y);
+            if (d.y() <= 0.0)
+                continue;
+            const double t = (wallY - camera.eye.y()) / d.y();
+            const osg::Vec3d hit = camera.eye + d * t;
+            if (hit.z() >= 0.0 && hit.z() <= wallTop && std::abs(hit.x()) <= 6000.0)
+            {
+                distance[std::size_t(y) * kWidth + std::size_t(x)] = t;
+                ++cut;
+            }
+        }
+    ASSERT_GT(cut, kWidth * kHeight / 8) << "the wall should cover part of the image";
+    const Difference withWall = expectParity(*harness, *node, camera, "CloudNode, a wall inside the box", &distance);
+    // The wall matters: the image differs from the uncut one far beyond the parity limits.
+    const RenderedImage uncut =
+        renderReference(*node->getVolume(), *node->getTechnique()->getLight(), camera, node->getRenderSettings());
+    const Difference againstUncut = compare(uncut, readFrame(*harness));
+    EXPECT_GT(againstUncut.meanRadiance, 100.0 * testscenes::kMeanRadianceTol) << describe(againstUncut);
+    (void)withWall;
+
+    // Without the scene's depth the far faces behind the wall fail the depth test: those pixels
+    // lose the whole cloud (the old way, right only with nothing opaque inside the box).
+    node->getTechnique()->setSceneDepth(false);
+    ASSERT_TRUE(harness->renderFrame());
+    const Frame f = readFrame(*harness);
+    int lost = 0;
+    for (std::size_t i = 0; i < distance.size(); ++i)
+        lost += std::isfinite(distance[i]) && f.alpha[i] == 0.0f && uncut.alpha[i] > 0.01f ? 1 : 0;
+    EXPECT_GT(lost, 0);
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
+}
+
+TEST(CloudNode, InCloudOffDrawsNothingFromInside)
+{
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    ReferenceCamera camera = outsideCamera();
+    camera.eye = osg::Vec3d(0.0, -1000.0, 900.0); // inside the box
+    camera.center = osg::Vec3d(0.0, 3000.0, 900.0);
+    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+    ASSERT_TRUE(harness->valid()) << harness->getError();
+    harness->setSceneData(node.get());
+    ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+    expectParity(*harness, *node, camera, "CloudNode, eye inside the box");
+    node->getTechnique()->setInCloud(false);
+    ASSERT_TRUE(harness->renderFrame());
+    EXPECT_TRUE(allZero(readFrame(*harness)));
 }
 
 TEST(CloudNode, IntersectionQueriesDoNotHitTheProxyBox)

@@ -3,6 +3,7 @@
 // early exit and bad inputs.
 #include <osgClouds/LightModel>
 #include <osgClouds/ProceduralCumulus>
+#include <osgClouds/Random>
 #include <osgClouds/ReferenceRenderer>
 
 #include "support/TestScenes.h"
@@ -639,4 +640,158 @@ TEST(ReferenceRenderer, SingleScatteringAgreesWithThePathTracer)
     const double ratio = sumView / sumPt, ratioSe = std::sqrt(sumSe2) / sumPt;
     EXPECT_LT(ratioSe, 0.005);
     EXPECT_NEAR(ratio, 1.0, 0.01 + 4.0 * ratioSe) << n << " pixels";
+}
+
+TEST(ReferenceRenderer, StepLengthSetsTheStepsOfEachRay)
+{
+    // A 1000 m axis ray through a homogeneous box: n = ceil(L / stepLength), capped at steps;
+    // the telescoping sum makes the result independent of n.
+    osg::ref_ptr<CloudVolume> v = homogeneous(10, 10, 10, 100.0, 0.002f, 1.0f);
+    osg::ref_ptr<LightVolume> light = uniformLight(v->getGrid(), 0.7f, kSun);
+    const osg::Vec3d eye(-50.0, 450.0, 450.0), dir(1.0, 0.0, 0.0);
+    for (double length : {0.0, 1.0, 30.0, 300.0, 999.0, 1000.0, 1001.0})
+    {
+        ReferenceRenderSettings s = settings(64);
+        s.stepLength = length;
+        osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(*v, *light, s);
+        ASSERT_TRUE(r->valid()) << r->getError();
+        const ViewRayResult ray = r->marchRay(eye, dir);
+        const int expected = length == 0.0 ? 64 : std::min(64, int(std::ceil(1000.0 / length)));
+        EXPECT_EQ(ray.steps, expected) << "stepLength " << length;
+        EXPECT_NEAR(ray.alpha, 1.0 - std::exp(-double(0.002f) * 1000.0), 1e-12);
+    }
+    ReferenceRenderSettings bad = settings(64);
+    bad.stepLength = -1.0;
+    EXPECT_NE(bad.validate().find("stepLength"), std::string::npos);
+    bad.stepLength = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_NE(bad.validate().find("stepLength"), std::string::npos);
+    bad = settings(64);
+    bad.skipBlock = 0;
+    EXPECT_NE(bad.validate().find("skipBlock"), std::string::npos);
+}
+
+TEST(ReferenceRenderer, EmptyMacroCellsHoldNoExtinctionAnywhere)
+{
+    // The property skipping rests on: a point of a macro cell whose value is 0 samples sigma = 0
+    // (the block dilated by one cell covers every trilinear footprint), on uniform and
+    // non-uniform levels and for several block sizes, at random points and at macro-cell faces.
+    osg::ref_ptr<CloudVolume> base = testscenes::smallCloudVolume();
+    osg::ref_ptr<CloudVolume> nonUniform = testscenes::withGrid(
+        *base, testscenes::withNonUniformLevels(base->getGrid(), 2000.0));
+    Pcg32 rng(11);
+    for (const CloudVolume* v : {base.get(), nonUniform.get()})
+        for (int block : {1, 2, 4, 8})
+        {
+            const EmptySpaceGrid e = EmptySpaceGrid::build(*v, block);
+            const VolumeGrid& g = v->getGrid();
+            ASSERT_EQ(e.nx, (g.nx + block - 1) / block);
+            ASSERT_EQ(e.zBounds.size(), std::size_t(e.nz + 1));
+            const GridSampler sampler(g);
+            const osg::Vec3d corner = g.origin + osg::Vec3d(0.0, 0.0, g.zLevels.front());
+            int emptyPoints = 0;
+            for (int n = 0; n < 20000; ++n)
+            {
+                const int i = int(rng.nextFloat() * e.nx), j = int(rng.nextFloat() * e.ny),
+                          k = int(rng.nextFloat() * e.nz);
+                if (e.maxExtinction[e.index(i, j, k)] != 0.0f)
+                    continue;
+                // A point of the cell, its faces included (u = 0 or 1 on an axis, a third of the time).
+                auto coord = [&](double lo, double hi)
+                {
+                    const float u = rng.nextFloat();
+                    return u < 0.15f ? lo : u > 0.85f ? hi : lo + (hi - lo) * double(rng.nextFloat());
+                };
+                const osg::Vec3d local(coord(i * e.sizeX, std::min((i + 1) * e.sizeX, g.nx * g.dx)),
+                                       coord(j * e.sizeY, std::min((j + 1) * e.sizeY, g.ny * g.dy)),
+                                       coord(e.zBounds[k], e.zBounds[k + 1]));
+                ASSERT_EQ(sampler.sample(v->getExtinction().data(), corner + local), 0.0f)
+                    << "block " << block << ", macro cell " << i << " " << j << " " << k;
+                ++emptyPoints;
+            }
+            if (block <= 4)
+            {
+                EXPECT_GT(e.emptyShare(), 0.05) << "block " << block << ": the test needs empty cells";
+                EXPECT_GT(emptyPoints, 100);
+            }
+            // Not every cell is empty: the cloud is there.
+            EXPECT_LT(e.emptyShare(), 1.0);
+        }
+}
+
+TEST(ReferenceRenderer, SkippingEmptySpaceChangesNothingButTheWork)
+{
+    SmallCloud c = smallCloud(LightModel::CONE);
+    osg::ref_ptr<CloudVolume> nonUniform = testscenes::withGrid(
+        *c.volume, testscenes::withNonUniformLevels(c.volume->getGrid(), 2000.0));
+    LightResult nl = computeLight(*nonUniform, osg::Vec3d(0.5, 0.3, 0.6), LightModel());
+    ASSERT_TRUE(nl.error.empty()) << nl.error;
+    for (int grid = 0; grid < 2; ++grid)
+    {
+        const CloudVolume& volume = grid ? *nonUniform : *c.volume;
+        const LightVolume& light = grid ? *nl.light : *c.light;
+        for (double stepLength : {0.0, 20.0})
+            for (bool jitter : {false, true})
+            {
+                ReferenceRenderSettings s = settings(96, jitter);
+                s.ambient = 0.1;
+                s.stepLength = stepLength;
+                s.skipBlock = 2;
+                osg::ref_ptr<ReferenceRenderer> plain = new ReferenceRenderer(volume, light, s);
+                s.skipEmpty = true;
+                osg::ref_ptr<ReferenceRenderer> skipping = new ReferenceRenderer(volume, light, s);
+                ASSERT_TRUE(skipping->valid()) << skipping->getError();
+                ASSERT_GT(skipping->getEmptySpaceGrid().emptyShare(), 0.0);
+                const RenderedImage a = plain->render(c.camera), b = skipping->render(c.camera);
+                ASSERT_EQ(a.radiance.size(), b.radiance.size());
+                EXPECT_EQ(0, std::memcmp(a.radiance.data(), b.radiance.data(), a.radiance.size() * sizeof(float)))
+                    << "grid " << grid << ", stepLength " << stepLength << ", jitter " << jitter;
+                EXPECT_EQ(0, std::memcmp(a.alpha.data(), b.alpha.data(), a.alpha.size() * sizeof(float)));
+                long stepsPlain = 0, stepsSkipping = 0;
+                for (int y = 0; y < c.camera.height; ++y)
+                    for (int x = 0; x < c.camera.width; ++x)
+                    {
+                        const osg::Vec3d d = c.camera.rayDirection(x, y);
+                        stepsPlain += plain->marchRay(c.camera.eye, d, plain->pixelOffset(x, y)).steps;
+                        stepsSkipping += skipping->marchRay(c.camera.eye, d, skipping->pixelOffset(x, y)).steps;
+                    }
+                EXPECT_LT(double(stepsSkipping), 0.9 * double(stepsPlain))
+                    << "skipping should save samples: " << stepsSkipping << " of " << stepsPlain;
+            }
+    }
+}
+
+TEST(ReferenceRenderer, AnOpaqueSurfaceEndsTheRay)
+{
+    // A homogeneous box crossed along x: a surface at distance d ends the ray there, so the alpha
+    // is that of the path inside the box up to d; a surface in front of the box hides it.
+    osg::ref_ptr<CloudVolume> v = homogeneous(10, 10, 10, 100.0, 0.002f, 1.0f);
+    osg::ref_ptr<LightVolume> light = uniformLight(v->getGrid(), 0.7f, kSun);
+    osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(*v, *light, settings(64));
+    const osg::Vec3d eye(-50.0, 450.0, 450.0), dir(1.0, 0.0, 0.0);
+    for (double d : {550.0, 300.0, 50.0 + 1e-9})
+    {
+        const ViewRayResult ray = r->marchRay(eye, dir, 0.5, d);
+        EXPECT_NEAR(ray.alpha, 1.0 - std::exp(-double(0.002f) * (d - 50.0)), 1e-12) << d;
+    }
+    EXPECT_FALSE(r->marchRay(eye, dir, 0.5, 40.0).hit);
+    EXPECT_EQ(r->marchRay(eye, dir, 0.5, 40.0).alpha, 0.0);
+    // Per pixel through render(): a size mismatch is refused.
+    ReferenceCamera cam;
+    cam.eye = eye;
+    cam.center = eye + dir;
+    cam.width = 4;
+    cam.height = 3;
+    std::vector<double> wrong(5, 1.0);
+    EXPECT_NE(r->render(cam, &wrong).error.find("sceneDistance"), std::string::npos);
+    std::vector<double> half(12, std::numeric_limits<double>::infinity());
+    for (int x = 0; x < 2; ++x)
+        for (int y = 0; y < 3; ++y)
+            half[std::size_t(y) * 4 + std::size_t(x)] = 20.0;
+    const RenderedImage image = r->render(cam, &half);
+    ASSERT_TRUE(image.error.empty()) << image.error;
+    for (int y = 0; y < 3; ++y)
+    {
+        EXPECT_EQ(image.alpha[std::size_t(y) * 4], 0.0f);
+        EXPECT_GT(image.alpha[std::size_t(y) * 4 + 3], 0.8f);
+    }
 }

@@ -9,6 +9,7 @@
 #include <osg/Geometry>
 #include <osg/Notify>
 #include <osg/Program>
+#include <osg/Texture2D>
 #include <osgUtil/CullVisitor>
 
 #include <algorithm>
@@ -33,8 +34,14 @@ enum TextureUnit
     UNIT_LOBE_WEIGHTS = 1,
     UNIT_LIGHT = 2,
     UNIT_DENSITY_Z = 3,
-    UNIT_LIGHT_Z = 4
+    UNIT_LIGHT_Z = 4,
+    UNIT_SKIP_MAX = 5,
+    UNIT_SKIP_Z = 6,
+    UNIT_SCENE_DEPTH = 7
 };
+
+// The render bin of the depth copy: after the opaque bins, before the clouds' transparent bin 10.
+const int kDepthCopyBin = 9;
 
 // GL_LINEAR without mipmaps, CLAMP_TO_EDGE on every axis, sized as the image (no power-of-two
 // resize: the shader's coordinates (f + 0.5) / n assume the texel count is the cell count).
@@ -63,15 +70,14 @@ osg::ref_ptr<osg::Image> makeFloatImage(int s, int t, int r, GLenum pixelFormat)
     return image;
 }
 
-// The level centres of grid g in the volume's local frame (metres above originZ, the density
-// grid's lowest corner):
-// read with texelFetch only, so the filter never applies; NEAREST keeps the texture complete.
-osg::ref_ptr<osg::Texture1D> makeLevelCentres(const VolumeGrid& g, double originZ)
+// A 1-D R32F texture of values, read with texelFetch only, so the filter never applies; NEAREST
+// keeps the texture complete.
+osg::ref_ptr<osg::Texture1D> makeTable(const std::vector<double>& values)
 {
-    osg::ref_ptr<osg::Image> image = makeFloatImage(g.nz, 1, 1, GL_RED);
+    osg::ref_ptr<osg::Image> image = makeFloatImage(int(values.size()), 1, 1, GL_RED);
     float* data = reinterpret_cast<float*>(image->data());
-    for (int k = 0; k < g.nz; ++k)
-        data[k] = float(g.origin.z() - originZ + 0.5 * (g.zLevels[k] + g.zLevels[k + 1]));
+    for (std::size_t k = 0; k < values.size(); ++k)
+        data[k] = float(values[k]);
     osg::ref_ptr<osg::Texture1D> texture = new osg::Texture1D(image.get());
     texture->setInternalFormat(GL_R32F);
     texture->setSourceFormat(GL_RED);
@@ -83,6 +89,73 @@ osg::ref_ptr<osg::Texture1D> makeLevelCentres(const VolumeGrid& g, double origin
     texture->setUnRefImageDataAfterApply(false);
     return texture;
 }
+
+// The level centres of grid g in the volume's local frame (metres above originZ, the density
+// grid's lowest corner).
+osg::ref_ptr<osg::Texture1D> makeLevelCentres(const VolumeGrid& g, double originZ)
+{
+    std::vector<double> centres(std::size_t(g.nz));
+    for (int k = 0; k < g.nz; ++k)
+        centres[std::size_t(k)] = g.origin.z() - originZ + 0.5 * (g.zLevels[k] + g.zLevels[k + 1]);
+    return makeTable(centres);
+}
+
+// The opaque scene's depth of one view, copied from the framebuffer before the clouds draw.
+osg::ref_ptr<osg::Texture2D> makeDepthTexture()
+{
+    osg::ref_ptr<osg::Texture2D> texture = new osg::Texture2D;
+    texture->setInternalFormat(GL_DEPTH_COMPONENT24);
+    texture->setSourceFormat(GL_DEPTH_COMPONENT);
+    texture->setSourceType(GL_UNSIGNED_INT);
+    texture->setFilter(osg::Texture::MIN_FILTER, osg::Texture::NEAREST);
+    texture->setFilter(osg::Texture::MAG_FILTER, osg::Texture::NEAREST);
+    texture->setWrap(osg::Texture::WRAP_S, osg::Texture::CLAMP_TO_EDGE);
+    texture->setWrap(osg::Texture::WRAP_T, osg::Texture::CLAMP_TO_EDGE);
+    texture->setResizeNonPowerOfTwoHint(false);
+    texture->setShadowComparison(false);
+    return texture;
+}
+
+// Copies the current viewport's depth buffer into a view's depth texture (glCopyTexSubImage2D
+// once the size is known, reusing the texture object). Drawn in kDepthCopyBin, so it sees every
+// opaque object of the view and none of the clouds.
+class DepthCopy : public osg::Drawable
+{
+public:
+    explicit DepthCopy(osg::Texture2D* texture) : _texture(texture)
+    {
+        setName("osgClouds::DepthCopy");
+        setUseDisplayList(false);
+        setSupportsDisplayList(false);
+        // No bound: neither culled nor counted in the near/far planes.
+        setCullingActive(false);
+        osg::ref_ptr<osg::StateSet> stateSet = new osg::StateSet;
+        stateSet->setRenderBinDetails(kDepthCopyBin, "RenderBin");
+        setStateSet(stateSet.get());
+    }
+    DepthCopy(const DepthCopy& rhs, const osg::CopyOp& copyop)
+        : osg::Drawable(rhs, copyop), _texture(rhs._texture)
+    {
+    }
+    META_Object(osgClouds, DepthCopy);
+    DepthCopy() {}
+
+    virtual osg::BoundingBox computeBoundingBox() const { return osg::BoundingBox(); }
+
+    virtual void drawImplementation(osg::RenderInfo& renderInfo) const
+    {
+        osg::State& state = *renderInfo.getState();
+        const osg::Viewport* viewport = state.getCurrentViewport();
+        if (!viewport || !_texture.valid())
+            return;
+        state.setActiveTextureUnit(UNIT_SCENE_DEPTH);
+        _texture->copyTexImage2D(state, int(viewport->x()), int(viewport->y()), int(viewport->width()),
+                                 int(viewport->height()));
+    }
+
+private:
+    osg::ref_ptr<osg::Texture2D> _texture;
+};
 
 // The local frame's origin: the grid's lowest corner, origin + (0, 0, zLevels[0]) (the first
 // level need not be at origin.z: heights above sea level). The shader's box is [0, u_boxSize] and
@@ -137,7 +210,7 @@ CloudTechnique::CloudTechnique()
 }
 
 CloudTechnique::CloudTechnique(const CloudTechnique& rhs, const osg::CopyOp& copyop)
-    : osg::Object(rhs, copyop), _settings(rhs._settings)
+    : osg::Object(rhs, copyop), _settings(rhs._settings), _sceneDepth(rhs._sceneDepth), _inside(rhs._inside)
 {
     // GL objects are never shared between techniques: the copy builds its own from the same
     // (immutable) volume and light.
@@ -164,12 +237,12 @@ void CloudTechnique::buildStateSet()
     _stateSet->setAttributeAndModes(_program.get(), osg::StateAttribute::ON);
 
     // The back faces select the pixels; the shader clips the ray to the box itself. Depth clamp
-    // keeps far faces beyond the far plane (clamped to depth 1, hence LEQUAL); the clouds are
-    // tested against opaque depth but never write it.
+    // keeps far faces beyond the far plane. The clouds never write depth; how they meet opaque
+    // depth is setSceneDepth()'s.
     _stateSet->setAttributeAndModes(new osg::CullFace(osg::CullFace::FRONT), osg::StateAttribute::ON);
     _stateSet->setMode(GL_DEPTH_CLAMP, osg::StateAttribute::ON);
-    _stateSet->setAttributeAndModes(new osg::Depth(osg::Depth::LEQUAL, 0.0, 1.0, false),
-                                    osg::StateAttribute::ON);
+    _depth = new osg::Depth(osg::Depth::LEQUAL, 0.0, 1.0, false);
+    _stateSet->setAttribute(_depth.get());
     _stateSet->setAttributeAndModes(new osg::BlendFunc(GL_ONE, GL_ONE_MINUS_SRC_ALPHA),
                                     osg::StateAttribute::ON);
     _stateSet->setMode(GL_LIGHTING, osg::StateAttribute::OFF | osg::StateAttribute::PROTECTED);
@@ -180,7 +253,29 @@ void CloudTechnique::buildStateSet()
     _stateSet->addUniform(new osg::Uniform("u_light", int(UNIT_LIGHT)));
     _stateSet->addUniform(new osg::Uniform("u_densityZCentres", int(UNIT_DENSITY_Z)));
     _stateSet->addUniform(new osg::Uniform("u_lightZCentres", int(UNIT_LIGHT_Z)));
+    _stateSet->addUniform(new osg::Uniform("u_skipMaxExtinction", int(UNIT_SKIP_MAX)));
+    _stateSet->addUniform(new osg::Uniform("u_skipZBounds", int(UNIT_SKIP_Z)));
+    _stateSet->addUniform(new osg::Uniform("u_sceneDepth", int(UNIT_SCENE_DEPTH)));
+    _steps = new osg::Uniform("u_steps", _settings.steps);
+    _stepLength = new osg::Uniform("u_stepLength", float(_settings.stepLength));
+    _ambient = new osg::Uniform("u_ambient", float(_settings.ambient));
+    _jitterSeed = new osg::Uniform("u_jitterSeed", static_cast<unsigned int>(_settings.jitterSeed));
+    _earlyExit = new osg::Uniform("u_earlyExitTransmittance", float(_settings.earlyExitTransmittance));
+    for (osg::Uniform* u : {_steps.get(), _stepLength.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get()})
+        _stateSet->addUniform(u);
+    setSceneDepth(_sceneDepth);
     setRenderSettings(_settings);
+}
+
+void CloudTechnique::setSceneDepth(bool on)
+{
+    _sceneDepth = on;
+    // With the scene's depth the shader ends each ray at the opaque surface and the box needs no
+    // depth test (its far faces may lie behind terrain that is inside the box); without it the
+    // far faces are tested against the depth buffer (LEQUAL: depth clamp puts faces beyond the
+    // far plane at 1), which is right only while nothing opaque is inside the box.
+    _stateSet->setMode(GL_DEPTH_TEST, on ? osg::StateAttribute::OFF : osg::StateAttribute::ON);
+    updateDefines();
 }
 
 void CloudTechnique::setRenderSettings(const ReferenceRenderSettings& settings)
@@ -191,13 +286,40 @@ void CloudTechnique::setRenderSettings(const ReferenceRenderSettings& settings)
         OSG_WARN << LC << "render settings refused, keeping the previous ones: " << error << std::endl;
         return;
     }
+    const bool skipChanged = settings.skipEmpty != _settings.skipEmpty || settings.skipBlock != _settings.skipBlock;
     _settings = settings;
-    _stateSet->addUniform(new osg::Uniform("u_steps", _settings.steps));
-    _stateSet->addUniform(new osg::Uniform("u_ambient", float(_settings.ambient)));
-    _stateSet->addUniform(new osg::Uniform("u_jitterSeed", static_cast<unsigned int>(_settings.jitterSeed)));
-    _stateSet->addUniform(
-        new osg::Uniform("u_earlyExitTransmittance", float(_settings.earlyExitTransmittance)));
+    _steps->set(_settings.steps);
+    _stepLength->set(float(_settings.stepLength));
+    _ambient->set(float(_settings.ambient));
+    _jitterSeed->set(static_cast<unsigned int>(_settings.jitterSeed));
+    _earlyExit->set(float(_settings.earlyExitTransmittance));
+    if (skipChanged || !_settings.skipEmpty)
+        updateEmptySpace();
     updateDefines();
+}
+
+void CloudTechnique::updateEmptySpace()
+{
+    _stateSet->removeTextureAttribute(UNIT_SKIP_MAX, osg::StateAttribute::TEXTURE);
+    _stateSet->removeTextureAttribute(UNIT_SKIP_Z, osg::StateAttribute::TEXTURE);
+    _skipMax = nullptr;
+    _skipZ = nullptr;
+    _emptySpace = EmptySpaceGrid();
+    if (!_settings.skipEmpty || !_volume.valid())
+        return;
+    _emptySpace = EmptySpaceGrid::build(*_volume, _settings.skipBlock);
+    const EmptySpaceGrid& e = _emptySpace;
+    osg::ref_ptr<osg::Image> image = makeFloatImage(e.nx, e.ny, e.nz, GL_RED);
+    std::memcpy(image->data(), e.maxExtinction.data(), e.maxExtinction.size() * sizeof(float));
+    _skipMax = makeTexture3D(image.get(), GL_R32F);
+    // Read with texelFetch: NEAREST, so that no filter could ever blend a zero into a non-zero.
+    _skipMax->setFilter(osg::Texture::MIN_FILTER, osg::Texture::NEAREST);
+    _skipMax->setFilter(osg::Texture::MAG_FILTER, osg::Texture::NEAREST);
+    _skipZ = makeTable(e.zBounds);
+    _stateSet->setTextureAttribute(UNIT_SKIP_MAX, _skipMax.get());
+    _stateSet->setTextureAttribute(UNIT_SKIP_Z, _skipZ.get());
+    _stateSet->addUniform(new osg::Uniform("u_skipCells", osg::Vec3(float(e.nx), float(e.ny), float(e.nz))));
+    _stateSet->addUniform(new osg::Uniform("u_skipCellSize", osg::Vec2(float(e.sizeX), float(e.sizeY))));
 }
 
 void CloudTechnique::updateDefines()
@@ -213,6 +335,8 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_JITTER", _settings.jitter);
     define("CLOUDS_EARLY_EXIT", _settings.earlyExitTransmittance > 0.0);
     define("CLOUDS_NONUNIFORM_Z", _nonUniformZ);
+    define("CLOUDS_SKIP_EMPTY", _skipMax.valid());
+    define("CLOUDS_SCENE_DEPTH", _sceneDepth);
 }
 
 void CloudTechnique::setVolume(const CloudVolume* volume)
@@ -225,8 +349,11 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     _lobeWeights = nullptr;
     _densityZCentres = nullptr;
     _lightZCentres = nullptr;
-    for (int unit = UNIT_MEDIUM; unit <= UNIT_LIGHT_Z; ++unit)
+    for (int unit = UNIT_MEDIUM; unit <= UNIT_SKIP_Z; ++unit)
         _stateSet->removeTextureAttribute(unit, osg::StateAttribute::TEXTURE);
+    _skipMax = nullptr;
+    _skipZ = nullptr;
+    _emptySpace = EmptySpaceGrid();
     _transform->removeChildren(0, _transform->getNumChildren());
     _nonUniformZ = false;
     _error.clear();
@@ -292,6 +419,7 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
 
     const osg::BoundingBoxd box = g.bounds();
     const osg::Vec3d size(box.xMax() - box.xMin(), box.yMax() - box.yMin(), box.zMax() - box.zMin());
+    _boxSize = size;
     _stateSet->addUniform(new osg::Uniform("u_boxSize", osg::Vec3(size)));
     _stateSet->addUniform(new osg::Uniform("u_densityCells", cells(g)));
     _stateSet->addUniform(new osg::Uniform("u_densityInvSpacing", invSpacing(g)));
@@ -310,6 +438,7 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
         _densityZCentres = makeLevelCentres(g, gridMinCorner(g).z());
         _stateSet->setTextureAttribute(UNIT_DENSITY_Z, _densityZCentres.get());
     }
+    updateEmptySpace();
     updateDefines();
 }
 
@@ -379,7 +508,7 @@ void CloudTechnique::setLight(const LightVolume* light)
     _light = light;
 }
 
-osg::StateSet* CloudTechnique::viewStateSet(osgUtil::CullVisitor* cv)
+CloudTechnique::ViewSlot& CloudTechnique::viewSlot(osgUtil::CullVisitor* cv)
 {
     std::lock_guard<std::mutex> lock(_viewMutex);
     ViewState& view = _views[cv];
@@ -392,15 +521,21 @@ osg::StateSet* CloudTechnique::viewStateSet(osgUtil::CullVisitor* cv)
         view.frame = frame;
         view.used = 0;
     }
-    if (view.used == view.stateSets.size())
+    if (view.used == view.slots.size())
     {
-        osg::ref_ptr<osg::StateSet> stateSet = new osg::StateSet;
-        stateSet->setDataVariance(osg::Object::DYNAMIC);
-        stateSet->addUniform(new osg::Uniform("u_eyeLocal", osg::Vec3()));
-        stateSet->addUniform(new osg::Uniform("u_viewport", osg::Vec4()));
-        view.stateSets.push_back(stateSet);
+        ViewSlot slot;
+        slot.stateSet = new osg::StateSet;
+        slot.stateSet->setDataVariance(osg::Object::DYNAMIC);
+        slot.eyeLocal = new osg::Uniform("u_eyeLocal", osg::Vec3());
+        slot.viewport = new osg::Uniform("u_viewport", osg::Vec4());
+        slot.stateSet->addUniform(slot.eyeLocal.get());
+        slot.stateSet->addUniform(slot.viewport.get());
+        slot.depth = makeDepthTexture();
+        slot.stateSet->setTextureAttribute(UNIT_SCENE_DEPTH, slot.depth.get());
+        slot.depthCopy = new DepthCopy(slot.depth.get());
+        view.slots.push_back(slot);
     }
-    return view.stateSets[view.used++].get();
+    return view.slots[view.used++];
 }
 
 void CloudTechnique::cull(osgUtil::CullVisitor* cv)
@@ -417,16 +552,26 @@ void CloudTechnique::cull(osgUtil::CullVisitor* cv)
         return;
     const osg::Vec3d eyeLocal = inverse.getTrans() - gridMinCorner(_volume->getGrid());
 
-    osg::StateSet* view = viewStateSet(cv);
-    view->getUniform("u_eyeLocal")->set(osg::Vec3(eyeLocal));
+    // Not wanted inside the box: nothing to draw there.
+    if (!_inside && _transform->getNumChildren())
+    {
+        const osg::Vec3d size = osg::Vec3d(_boxSize);
+        if (eyeLocal.x() >= 0.0 && eyeLocal.y() >= 0.0 && eyeLocal.z() >= 0.0 && eyeLocal.x() <= size.x() &&
+            eyeLocal.y() <= size.y() && eyeLocal.z() <= size.z())
+            return;
+    }
+
+    ViewSlot& view = viewSlot(cv);
+    view.eyeLocal->set(osg::Vec3(eyeLocal));
     const osg::Viewport* viewport = cv->getViewport();
     if (viewport)
     {
-        view->getUniform("u_viewport")
-            ->set(osg::Vec4(float(viewport->x()), float(viewport->y()), float(viewport->width()),
-                            float(viewport->height())));
+        view.viewport->set(osg::Vec4(float(viewport->x()), float(viewport->y()), float(viewport->width()),
+                                     float(viewport->height())));
     }
-    cv->pushStateSet(view);
+    if (_sceneDepth)
+        view.depthCopy->accept(*cv);
+    cv->pushStateSet(view.stateSet.get());
     _transform->accept(*cv);
     cv->popStateSet();
 }
@@ -446,10 +591,16 @@ void CloudTechnique::resizeGLObjectBuffers(unsigned int maxSize)
     _transform->resizeGLObjectBuffers(maxSize);
     if (_lightTexture.valid())
         _lightTexture->resizeGLObjectBuffers(maxSize);
+    for (osg::Texture* t : {static_cast<osg::Texture*>(_skipMax.get()), static_cast<osg::Texture*>(_skipZ.get())})
+        if (t)
+            t->resizeGLObjectBuffers(maxSize);
     std::lock_guard<std::mutex> lock(_viewMutex);
     for (auto& view : _views)
-        for (auto& stateSet : view.second.stateSets)
-            stateSet->resizeGLObjectBuffers(maxSize);
+        for (auto& slot : view.second.slots)
+        {
+            slot.stateSet->resizeGLObjectBuffers(maxSize);
+            slot.depthCopy->resizeGLObjectBuffers(maxSize);
+        }
 }
 
 void CloudTechnique::releaseGLObjects(osg::State* state) const
@@ -458,8 +609,11 @@ void CloudTechnique::releaseGLObjects(osg::State* state) const
     _stateSet->releaseGLObjects(state);
     std::lock_guard<std::mutex> lock(_viewMutex);
     for (const auto& view : _views)
-        for (const auto& stateSet : view.second.stateSets)
-            stateSet->releaseGLObjects(state);
+        for (const auto& slot : view.second.slots)
+        {
+            slot.stateSet->releaseGLObjects(state);
+            slot.depthCopy->releaseGLObjects(state);
+        }
 }
 
 } // namespace osgClouds

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace osgClouds
 {
@@ -49,6 +50,103 @@ float GridSampler::sample(const float* field, const osg::Vec3d& p, int stride, i
     float c00 = lerp(at(i0, j0, k0), at(i1, j0, k0), tx), c10 = lerp(at(i0, j1, k0), at(i1, j1, k0), tx);
     float c01 = lerp(at(i0, j0, k1), at(i1, j0, k1), tx), c11 = lerp(at(i0, j1, k1), at(i1, j1, k1), tx);
     return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
+}
+
+EmptySpaceGrid EmptySpaceGrid::build(const CloudVolume& volume, int block)
+{
+    EmptySpaceGrid e;
+    const VolumeGrid& g = volume.getGrid();
+    e.block = std::clamp(block, 1, 64);
+    if (g.voxelCount() == 0)
+        return e;
+    const int b = e.block;
+    e.nx = (g.nx + b - 1) / b;
+    e.ny = (g.ny + b - 1) / b;
+    e.nz = (g.nz + b - 1) / b;
+    e.sizeX = b * g.dx;
+    e.sizeY = b * g.dy;
+    for (int k = 0; k <= e.nz; ++k)
+        e.zBounds.push_back(g.zLevels[std::min(k * b, g.nz)] - g.zLevels.front());
+    e.maxExtinction.assign(std::size_t(e.nx) * e.ny * e.nz, 0.0f);
+
+    // Separable dilated maximum: along x over [i b - 1, (i + 1) b], then y, then z.
+    const float* sigma = volume.getExtinction().data();
+    auto range = [b](int m, int n, int& lo, int& hi)
+    {
+        lo = std::max(0, m * b - 1);
+        hi = std::min(n - 1, (m + 1) * b);
+    };
+    std::vector<float> alongX(std::size_t(e.nx) * g.ny * g.nz, 0.0f);
+    for (int k = 0; k < g.nz; ++k)
+        for (int j = 0; j < g.ny; ++j)
+            for (int m = 0; m < e.nx; ++m)
+            {
+                int lo, hi;
+                range(m, g.nx, lo, hi);
+                float v = 0.0f;
+                for (int i = lo; i <= hi; ++i)
+                    v = std::max(v, sigma[g.index(i, j, k)]);
+                alongX[(std::size_t(k) * g.ny + j) * e.nx + m] = v;
+            }
+    std::vector<float> alongY(std::size_t(e.nx) * e.ny * g.nz, 0.0f);
+    for (int k = 0; k < g.nz; ++k)
+        for (int m = 0; m < e.ny; ++m)
+        {
+            int lo, hi;
+            range(m, g.ny, lo, hi);
+            for (int i = 0; i < e.nx; ++i)
+            {
+                float v = 0.0f;
+                for (int j = lo; j <= hi; ++j)
+                    v = std::max(v, alongX[(std::size_t(k) * g.ny + j) * e.nx + i]);
+                alongY[(std::size_t(k) * e.ny + m) * e.nx + i] = v;
+            }
+        }
+    for (int m = 0; m < e.nz; ++m)
+    {
+        int lo, hi;
+        range(m, g.nz, lo, hi);
+        for (int j = 0; j < e.ny; ++j)
+            for (int i = 0; i < e.nx; ++i)
+            {
+                float v = 0.0f;
+                for (int k = lo; k <= hi; ++k)
+                    v = std::max(v, alongY[(std::size_t(k) * e.ny + j) * e.nx + i]);
+                e.maxExtinction[e.index(i, j, m)] = v;
+            }
+    }
+    return e;
+}
+
+void EmptySpaceGrid::cellOf(const osg::Vec3d& p, int& i, int& j, int& k) const
+{
+    i = std::clamp(int(std::floor(p.x() / sizeX)), 0, nx - 1);
+    j = std::clamp(int(std::floor(p.y() / sizeY)), 0, ny - 1);
+    const auto it = std::upper_bound(zBounds.begin(), zBounds.end(), p.z());
+    k = std::clamp(int(it - zBounds.begin()) - 1, 0, nz - 1);
+}
+
+double EmptySpaceGrid::exitDistance(const osg::Vec3d& origin, const osg::Vec3d& dir, int i, int j,
+                                    int k) const
+{
+    const double lo[3] = {i * sizeX, j * sizeY, zBounds[k]};
+    const double hi[3] = {(i + 1) * sizeX, (j + 1) * sizeY, zBounds[k + 1]};
+    double t = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a)
+    {
+        if (dir[a] > 0.0)
+            t = std::min(t, (hi[a] - origin[a]) / dir[a]);
+        else if (dir[a] < 0.0)
+            t = std::min(t, (lo[a] - origin[a]) / dir[a]);
+    }
+    return t;
+}
+
+double EmptySpaceGrid::emptyShare() const
+{
+    if (maxExtinction.empty())
+        return 0.0;
+    return double(std::count(maxExtinction.begin(), maxExtinction.end(), 0.0f)) / double(maxExtinction.size());
 }
 
 } // namespace osgClouds

@@ -76,6 +76,10 @@ std::string ReferenceRenderSettings::validate() const
                " is not in [0, 1]";
     if (!(std::isfinite(ambient) && ambient >= 0.0))
         return "ReferenceRenderSettings: ambient = " + formatValue(ambient) + " is not finite and >= 0";
+    if (!(std::isfinite(stepLength) && stepLength >= 0.0))
+        return "ReferenceRenderSettings: stepLength = " + formatValue(stepLength) + " is not finite and >= 0";
+    if (skipBlock < 1 || skipBlock > 64)
+        return "ReferenceRenderSettings: skipBlock = " + std::to_string(skipBlock) + " is not in [1, 64]";
     if (threads < 0 || threads > 1024)
         return "ReferenceRenderSettings: threads = " + std::to_string(threads) + " is not in [0, 1024]";
     return std::string();
@@ -138,12 +142,27 @@ ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolum
     }
     _sun.normalize();
     _box = grid.bounds();
+    _localOrigin = grid.origin + osg::Vec3d(0.0, 0.0, grid.zLevels.empty() ? 0.0 : grid.zLevels.front());
+    if (settings.skipEmpty)
+        _emptySpace = EmptySpaceGrid::build(volume, settings.skipBlock);
 }
+
+namespace
+{
+// 2. The steps of a ray of length metres inside the box.
+int viewStepCount(const ReferenceRenderSettings& settings, double length)
+{
+    if (!(settings.stepLength > 0.0))
+        return settings.steps;
+    const double n = std::ceil(length / settings.stepLength);
+    return n >= double(settings.steps) ? settings.steps : std::max(1, int(n));
+}
+} // namespace
 
 ReferenceRenderer::~ReferenceRenderer() {}
 
 ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::Vec3d& dir,
-                                          double offset) const
+                                          double offset, double tScene) const
 {
     ViewRayResult r;
     if (!_error.empty() || !_box.valid())
@@ -166,6 +185,7 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
         t0 = std::max(t0, ta);
         t1 = std::min(t1, tb);
     }
+    t1 = std::min(t1, tScene);
     if (!(t1 > t0))
         return r;
     r.hit = true;
@@ -186,15 +206,32 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     const double ambient = _settings.ambient;
     const double exitBelow = _settings.earlyExitTransmittance;
 
-    // 2. Fixed steps, each sampled at t0 + (i + offset) dt.
-    const int n = _settings.steps;
+    // 2. n steps, each sampled at t0 + (i + offset) dt.
+    const int n = viewStepCount(_settings, t1 - t0);
     const double dt = (t1 - t0) / double(n);
+    const bool skip = !_emptySpace.maxExtinction.empty();
+    const osg::Vec3d originLocal = origin - _localOrigin;
     double T = 1.0, radiance = 0.0;
-    int i = 0;
+    int i = 0, marched = 0;
     while (i < n)
     {
-        const osg::Vec3d p = origin + dir * (t0 + (double(i) + offset) * dt);
+        const double t = t0 + (double(i) + offset) * dt;
+        const osg::Vec3d p = origin + dir * t;
+        if (skip)
+        {
+            // 8. A macro cell with no extinction: on to the first step beyond it.
+            int mi, mj, mk;
+            _emptySpace.cellOf(originLocal + dir * t, mi, mj, mk);
+            if (_emptySpace.maxExtinction[_emptySpace.index(mi, mj, mk)] == 0.0f)
+            {
+                const double exit = _emptySpace.exitDistance(originLocal, dir, mi, mj, mk);
+                const double next = std::ceil((exit - t0) / dt - offset);
+                i = next >= double(n) ? n : std::max(i + 1, int(next));
+                continue;
+            }
+        }
         ++i;
+        ++marched;
         const double sigma = double(_densitySampler.sample(sigmaField, p));
         if (!(sigma > 0.0))
             continue;
@@ -213,7 +250,7 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     r.radiance = radiance;
     r.transmittance = T;
     r.alpha = 1.0 - T;
-    r.steps = i;
+    r.steps = marched;
     return r;
 }
 
@@ -223,7 +260,8 @@ double ReferenceRenderer::pixelOffset(int x, int y) const
                             : 0.5;
 }
 
-RenderedImage ReferenceRenderer::render(const ReferenceCamera& camera) const
+RenderedImage ReferenceRenderer::render(const ReferenceCamera& camera,
+                                        const std::vector<double>* sceneDistance) const
 {
     const auto start = std::chrono::steady_clock::now();
     RenderedImage image;
@@ -233,6 +271,11 @@ RenderedImage ReferenceRenderer::render(const ReferenceCamera& camera) const
         const std::string c = camera.validate();
         if (!c.empty())
             error = "ReferenceRenderer: " + c;
+        else if (sceneDistance &&
+                 sceneDistance->size() != std::size_t(camera.width) * std::size_t(camera.height))
+            error = "ReferenceRenderer: sceneDistance has " + std::to_string(sceneDistance->size()) +
+                    " values for " + std::to_string(camera.width) + " x " + std::to_string(camera.height) +
+                    " pixels";
     }
     if (!error.empty())
     {
@@ -262,8 +305,10 @@ RenderedImage ReferenceRenderer::render(const ReferenceCamera& camera) const
                 return;
             for (int x = 0; x < camera.width; ++x)
             {
-                const ViewRayResult r = marchRay(camera.eye, camera.rayDirection(x, y), pixelOffset(x, y));
                 const std::size_t k = std::size_t(y) * std::size_t(camera.width) + std::size_t(x);
+                const ViewRayResult r =
+                    marchRay(camera.eye, camera.rayDirection(x, y), pixelOffset(x, y),
+                             sceneDistance ? (*sceneDistance)[k] : std::numeric_limits<double>::infinity());
                 image.radiance[k] = float(r.radiance);
                 image.alpha[k] = float(r.alpha);
             }
