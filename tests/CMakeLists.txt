@@ -123,6 +123,7 @@ if(OSGCLOUDS_BUILD_DEMO)
     osgclouds_bench_test(RejectsSlabUnknownOption 2 ARGS slab --colour red ERR "unknown argument '--colour'")
 endif()
 osgclouds_add_test(test_reference_renderer test_reference_renderer.cpp)
+osgclouds_add_test(test_cloudeffects test_cloudeffects.cpp)
 if(OSGCLOUDS_BUILD_DEMO)
     # The physics table (lighting modes against the path tracer), at tiny settings, and bad arguments.
     osgclouds_bench_test(PhysicsTinyJson 0

@@ -179,7 +179,7 @@ Difference expectParity(HeadlessViewer& harness, const CloudNode& node, const Re
         return d;
     }
     osg::ref_ptr<ReferenceRenderer> renderer =
-        new ReferenceRenderer(*node.getVolume(), *light, node.getRenderSettings());
+        new ReferenceRenderer(*node.getDrawnVolume(), *light, node.getEffectiveRenderSettings());
     RenderedImage cpu = renderer->render(camera, sceneDistance);
     EXPECT_TRUE(cpu.error.empty()) << cpu.error;
     const Frame f = readFrame(harness);
@@ -348,7 +348,7 @@ TEST(CloudNode, OpaqueGeometryInsideTheBoxCutsTheRays)
     const Difference withWall = expectParity(*harness, *node, camera, "CloudNode, a wall inside the box", &distance);
     // The wall matters: the image differs from the uncut one far beyond the parity limits.
     const RenderedImage uncut =
-        renderReference(*node->getVolume(), *node->getTechnique()->getLight(), camera, node->getRenderSettings());
+        renderReference(*node->getDrawnVolume(), *node->getTechnique()->getLight(), camera, node->getEffectiveRenderSettings());
     const Difference againstUncut = compare(uncut, readFrame(*harness));
     EXPECT_GT(againstUncut.meanRadiance, 100.0 * testscenes::kMeanRadianceTol) << describe(againstUncut);
     (void)withWall;
@@ -380,6 +380,65 @@ TEST(CloudNode, InCloudOffDrawsNothingFromInside)
     node->getTechnique()->setInCloud(false);
     ASSERT_TRUE(harness->renderFrame());
     EXPECT_TRUE(allZero(readFrame(*harness)));
+}
+
+TEST(CloudNode, EveryPresetMatchesTheReference)
+{
+    // Each preset's lighting, phase and view pass through the node, against the CPU view pass of
+    // the drawn (phase-converted) volume with the effective settings.
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    const ReferenceCamera camera = outsideCamera();
+    for (const std::string& name : CloudMode::presetNames())
+    {
+        CloudMode mode;
+        ASSERT_TRUE(CloudMode::preset(name, volume.get(), mode));
+        osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+        node->setMode(mode);
+        osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+        ASSERT_TRUE(harness->valid()) << harness->getError();
+        harness->setSceneData(node.get());
+        ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << name << ": no light within the time limit";
+        EXPECT_EQ(node->getTechnique()->getLight()->getModel().mode, mode.lightModel.mode) << name;
+        EXPECT_EQ(node->getDrawnVolume()->getLobes().count,
+                  mode.effects.phase == CloudEffects::PHASE_RAYLEIGH ? 1 : 2) << name;
+        const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
+        EXPECT_EQ(defines.count("CLOUDS_JITTER"), mode.renderSettings.jitter ? 1u : 0u) << name;
+        EXPECT_EQ(defines.count("CLOUDS_SKIP_EMPTY"), mode.renderSettings.skipEmpty ? 1u : 0u) << name;
+        expectParity(*harness, *node, camera, "CloudNode, preset " + name);
+    }
+}
+
+TEST(CloudNode, EffectsSwitchedOffLeaveTheWorkAndTheShader)
+{
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    CloudMode mode;
+    ASSERT_TRUE(CloudMode::preset("paper", volume.get(), mode));
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    node->setMode(mode);
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+    ASSERT_TRUE(harness->valid()) << harness->getError();
+    harness->setSceneData(node.get());
+    ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+    const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
+    EXPECT_EQ(defines.count("CLOUDS_JITTER"), 1u);
+    EXPECT_EQ(defines.count("CLOUDS_SCENE_DEPTH"), 1u);
+
+    CloudEffects off = node->getEffects();
+    off.multipleScattering = false;
+    off.jitter = false;
+    off.sceneDepth = false;
+    off.ambientSky = false;
+    node->setEffects(off);
+    EXPECT_EQ(node->getEffectiveLightModel().mode, LightModel::SINGLE);
+    EXPECT_EQ(node->getEffectiveRenderSettings().ambient, 0.0);
+    EXPECT_EQ(defines.count("CLOUDS_JITTER"), 0u);
+    EXPECT_EQ(defines.count("CLOUDS_SCENE_DEPTH"), 0u);
+    // The relight for the new model is a single-scattering one, and the image follows it.
+    const std::uint64_t before = node->getUploadedGeneration();
+    ASSERT_TRUE(renderUntilLit(*harness, *node, before + 1)) << "no relight after the effects changed";
+    EXPECT_EQ(node->getTechnique()->getLight()->getModel().mode, LightModel::SINGLE);
+    expectParity(*harness, *node, camera, "CloudNode, paper with every effect off");
 }
 
 TEST(CloudNode, IntersectionQueriesDoNotHitTheProxyBox)

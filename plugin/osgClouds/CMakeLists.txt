@@ -26,6 +26,7 @@ add_library(osgClouds SHARED
     Shaders.cpp
     CloudTechnique.cpp
     CloudNode.cpp
+    CloudEffects.cpp
 )
 add_library(osgClouds::osgClouds ALIAS osgClouds)
 

@@ -14,23 +14,23 @@ namespace osgClouds
 
 CloudNode::CloudNode() : _sunDirection(0.0, 0.0, 1.0), _sunDirty(true)
 {
-    _engine = new LightingEngine(_lightModel);
+    _engine = new LightingEngine(getEffectiveLightModel());
     _technique = new CloudTechnique;
-    _technique->setRenderSettings(_renderSettings);
+    applyViewEffects();
     // The update traversal must reach this node even without children that need it.
     setNumChildrenRequiringUpdateTraversal(getNumChildrenRequiringUpdateTraversal() + 1);
 }
 
 CloudNode::CloudNode(const CloudNode& rhs, const osg::CopyOp& copyop)
-    : osg::Group(rhs, copyop), _volume(rhs._volume), _lightModel(rhs._lightModel),
+    : osg::Group(rhs, copyop), _volume(rhs._volume), _effects(rhs._effects), _lightModel(rhs._lightModel),
       _sunDirection(rhs._sunDirection), _renderSettings(rhs._renderSettings),
       _volumeDirty(rhs._volume.valid()), _modelDirty(false), _sunDirty(true)
 {
     // A worker thread and GL objects are never shared: the copy lights and draws on its own,
     // starting from the same volume, model and sun.
-    _engine = new LightingEngine(_lightModel);
+    _engine = new LightingEngine(getEffectiveLightModel());
     _technique = new CloudTechnique;
-    _technique->setRenderSettings(_renderSettings);
+    applyViewEffects();
     // osg::Group's copy constructor has counted the children; this node needs update itself.
     setNumChildrenRequiringUpdateTraversal(getNumChildrenRequiringUpdateTraversal() + 1);
 }
@@ -82,16 +82,61 @@ void CloudNode::setRenderSettings(const ReferenceRenderSettings& settings)
         return;
     }
     _renderSettings = settings;
+    applyViewEffects();
+}
+
+void CloudNode::setEffects(const CloudEffects& effects)
+{
+    if (effects == _effects)
+        return;
+    const bool phaseChanged = effects.phase != _effects.phase;
+    const bool lightChanged = effects.multipleScattering != _effects.multipleScattering;
+    _effects = effects;
+    applyViewEffects();
+    if (phaseChanged)
+        _volumeDirty = true;
+    if (lightChanged)
+        _modelDirty = true;
+}
+
+void CloudNode::setMode(const CloudMode& mode)
+{
+    setLightModel(mode.lightModel);
+    setRenderSettings(mode.renderSettings);
+    setEffects(mode.effects);
+}
+
+LightModel CloudNode::getEffectiveLightModel() const
+{
+    LightModel model = _lightModel;
+    if (!_effects.multipleScattering)
+        model.mode = LightModel::SINGLE;
+    return model;
+}
+
+ReferenceRenderSettings CloudNode::getEffectiveRenderSettings() const
+{
+    ReferenceRenderSettings settings = _renderSettings;
+    settings.jitter = settings.jitter && _effects.jitter;
+    if (!_effects.ambientSky)
+        settings.ambient = 0.0;
+    return settings;
+}
+
+void CloudNode::applyViewEffects()
+{
     // Uniforms and defines only; the viewer's DYNAMIC state set keeps this safe during a draw
     // when called from the update phase, as every scene-graph change should be.
-    _technique->setRenderSettings(_renderSettings);
+    _technique->setRenderSettings(getEffectiveRenderSettings());
+    _technique->setInCloud(_effects.inCloud);
+    _technique->setSceneDepth(_effects.sceneDepth);
 }
 
 void CloudNode::update()
 {
     if (_modelDirty)
     {
-        _engine->setModel(_lightModel);
+        _engine->setModel(getEffectiveLightModel());
         _modelDirty = false;
     }
     if (_volumeDirty)
@@ -99,8 +144,9 @@ void CloudNode::update()
         // A volume the technique refuses (beyond the texture limits) is not lit either. The
         // engine publishes only lights of its current volume, so anything newer than this
         // generation belongs to the new volume.
-        _technique->setVolume(_volume.get());
-        _engine->setVolume(_technique->getError().empty() ? _volume.get() : nullptr);
+        _drawnVolume = _volume.valid() ? applyPhase(*_volume, _effects.phase) : nullptr;
+        _technique->setVolume(_drawnVolume.get());
+        _engine->setVolume(_technique->getError().empty() ? _drawnVolume.get() : nullptr);
         _generationAtVolume = _engine->getGeneration();
         _uploadedGeneration = 0;
         _volumeDirty = false;

@@ -1,0 +1,186 @@
+/* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
+#include <osgClouds/CloudEffects>
+#include <osgClouds/Optics>
+
+#include <osg/Notify>
+
+#include <algorithm>
+#include <cmath>
+
+namespace osgClouds
+{
+
+namespace
+{
+struct PhaseNameEntry
+{
+    CloudEffects::Phase phase;
+    const char* name;
+};
+const PhaseNameEntry kPhaseNames[] = {{CloudEffects::PHASE_VOLUME, "volume"},
+                                      {CloudEffects::PHASE_RAYLEIGH, "rayleigh"},
+                                      {CloudEffects::PHASE_RAYLEIGH_MIE, "rayleigh+mie"},
+                                      {CloudEffects::PHASE_RAYLEIGH_SCHLICK, "rayleigh+schlick"}};
+} // namespace
+
+bool CloudEffects::operator==(const CloudEffects& rhs) const
+{
+    return multipleScattering == rhs.multipleScattering && phase == rhs.phase && ambientSky == rhs.ambientSky &&
+           jitter == rhs.jitter && inCloud == rhs.inCloud && sceneDepth == rhs.sceneDepth;
+}
+
+std::string CloudEffects::describe() const
+{
+    std::string s = multipleScattering ? "multiple-scattering" : "single-scattering";
+    s += std::string(" phase=") + phaseName(phase);
+    if (ambientSky)
+        s += " ambient";
+    if (jitter)
+        s += " jitter";
+    if (inCloud)
+        s += " in-cloud";
+    if (sceneDepth)
+        s += " scene-depth";
+    return s;
+}
+
+const char* CloudEffects::phaseName(Phase phase)
+{
+    for (const PhaseNameEntry& e : kPhaseNames)
+        if (e.phase == phase)
+            return e.name;
+    return "unknown";
+}
+
+bool CloudEffects::parsePhase(const std::string& name, Phase& phase)
+{
+    for (const PhaseNameEntry& e : kPhaseNames)
+        if (name == e.name)
+        {
+            phase = e.phase;
+            return true;
+        }
+    return false;
+}
+
+double defaultStepLength(const VolumeGrid& grid)
+{
+    double thinnest = std::min(grid.dx, grid.dy);
+    for (int k = 0; k < grid.nz; ++k)
+        thinnest = std::min(thinnest, grid.dz(k));
+    return 0.5 * thinnest;
+}
+
+bool CloudMode::preset(const std::string& name, const CloudVolume* volume, CloudMode& mode)
+{
+    CloudMode m;
+    m.name = name;
+    m.lightModel.mode = LightModel::CONE;
+    m.lightModel.sampler = optics::CLOUDS_SAMPLER_SCHLICK;
+    m.lightModel.directions = 16;
+    m.effects.phase = CloudEffects::PHASE_RAYLEIGH_SCHLICK;
+    ReferenceRenderSettings& r = m.renderSettings;
+    r.ambient = 0.1;
+    // The default view pass, shared by every mode but naive.
+    r.steps = 512;
+    r.stepLength = volume ? defaultStepLength(volume->getGrid()) : 0.0;
+    r.skipEmpty = true;
+    r.skipBlock = 8;
+    r.earlyExitTransmittance = 0.005;
+    r.jitter = true;
+    if (name == "naive")
+    {
+        r.steps = 128;
+        r.stepLength = 0.0;
+        r.skipEmpty = false;
+        r.earlyExitTransmittance = 0.0;
+        r.jitter = false;
+    }
+    else if (name == "rtrc" || name == "cvvr")
+    {
+        m.lightModel.mode = LightModel::FORWARD;
+        m.effects.phase = name == "rtrc" ? CloudEffects::PHASE_RAYLEIGH : CloudEffects::PHASE_RAYLEIGH_MIE;
+    }
+    else if (name != "default" && name != "paper")
+        return false;
+    m.effects.jitter = r.jitter;
+    mode = m;
+    return true;
+}
+
+std::vector<std::string> CloudMode::presetNames()
+{
+    return {"naive", "default", "rtrc", "cvvr", "paper"};
+}
+
+double schlickGFromK(double k)
+{
+    const double gMax = std::sqrt(1.55 / 1.65); // where dk/dg = 0: k is monotone below
+    k = std::clamp(k, -1.0, 1.0);
+    double lo = -gMax, hi = gMax;
+    for (int i = 0; i < 200 && hi - lo > 1e-15; ++i)
+    {
+        const double mid = 0.5 * (lo + hi);
+        if (1.55 * mid - 0.55 * mid * mid * mid < k)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return 0.5 * (lo + hi);
+}
+
+osg::ref_ptr<const CloudVolume> applyPhase(const CloudVolume& volume, CloudEffects::Phase phase)
+{
+    const PhaseLobes& from = volume.getLobes();
+    PhaseLobes lobes = from;
+    bool dropWeights = false;
+    switch (phase)
+    {
+    case CloudEffects::PHASE_VOLUME:
+        break;
+    case CloudEffects::PHASE_RAYLEIGH:
+        lobes = PhaseLobes::single(optics::CLOUDS_PHASE_RAYLEIGH);
+        dropWeights = true;
+        break;
+    case CloudEffects::PHASE_RAYLEIGH_MIE:
+        for (int l = 0; l < lobes.count; ++l)
+            if (lobes.kind[l] == optics::CLOUDS_PHASE_SCHLICK)
+            {
+                lobes.kind[l] = optics::CLOUDS_PHASE_HG;
+                lobes.param[l] = schlickGFromK(lobes.param[l]);
+            }
+        break;
+    case CloudEffects::PHASE_RAYLEIGH_SCHLICK:
+        for (int l = 0; l < lobes.count; ++l)
+            if (lobes.kind[l] == optics::CLOUDS_PHASE_HG)
+            {
+                lobes.kind[l] = optics::CLOUDS_PHASE_SCHLICK;
+                lobes.param[l] = optics::schlickKFromG(lobes.param[l]);
+            }
+        break;
+    }
+    const bool same = lobes.count == from.count && lobes.kind == from.kind && lobes.param == from.param;
+    if (same)
+        return &volume;
+
+    CloudVolume::Fields f;
+    f.grid = volume.getGrid();
+    f.extinction = volume.getExtinction();
+    f.albedo = volume.getAlbedo();
+    f.lobes = lobes;
+    if (!dropWeights)
+        f.phaseWeights = volume.getPhaseWeights();
+    CloudVolume::Report report;
+    osg::ref_ptr<CloudVolume> out = CloudVolume::create(std::move(f), CloudVolume::REJECT, report);
+    if (!out.valid())
+    {
+        // The fields were accepted once already; only a change of lobes could fail, and the
+        // conversions keep every parameter in range.
+        OSG_WARN << "[osgClouds::applyPhase] " << report.error << "; keeping the volume's own phase" << std::endl;
+        return &volume;
+    }
+    out->setName(volume.getName());
+    return out;
+}
+
+} // namespace osgClouds
