@@ -14,5 +14,12 @@ add_executable(osgclouds_bench
     bench/SlabCommand.cpp
     bench/PhysicsScene.cpp
     bench/PhysicsCommand.cpp)
+if(TARGET osgclouds_headless)
+    # render draws through OSG on OSMesa: the harness and libOSMesa first (the link trap, see
+    # headless/CMakeLists.txt), ahead of libosgClouds and the libGL its libosg brings in.
+    target_sources(osgclouds_bench PRIVATE bench/RenderCommand.cpp)
+    target_compile_definitions(osgclouds_bench PRIVATE OSGCLOUDS_BENCH_RENDER)
+    target_link_libraries(osgclouds_bench PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY})
+endif()
 target_link_libraries(osgclouds_bench PRIVATE osgClouds::osgClouds benchmark::benchmark osgclouds_warnings)
 install(TARGETS osgclouds_bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -140,21 +140,39 @@ CLOUDS_FN real phaseMixtureWeightSum(PhaseMixture m)
     return s;
 }
 
-// Eq. 5: sum beta_i p_i / sum beta_i. With every weight zero the mixture is undefined; it is
-// then isotropic, which keeps the normalisation (the medium scatters nothing there anyway).
-CLOUDS_FN real phaseMixture(PhaseMixture m, real cos_theta)
+// The four lobes' values at one angle, phaseLobe(kind[i], param[i], cos_theta): what a view ray,
+// which has one scattering angle, evaluates once.
+CLOUDS_FN real4 phaseLobeValues(ivec4 kind, real4 param, real cos_theta)
 {
-    real s = phaseMixtureWeightSum(m);
-    if (!(s > real(0.0)))
-        return phaseIsotropic();
+    real4 v;
+    for (int i = 0; i < 4; ++i)
+        v[i] = phaseLobe(kind[i], param[i], cos_theta);
+    return v;
+}
+
+// Eq. 5 from the lobes' values at the angle: sum beta_i p_i / sum beta_i. With every weight zero
+// the mixture is undefined; it is then isotropic, which keeps the normalisation (the medium
+// scatters nothing there anyway). A lobe of weight 0 is left out, whatever its value.
+CLOUDS_FN real phaseMixtureOfValues(real4 beta, real4 values)
+{
+    real s = real(0.0);
     real p = real(0.0);
     for (int i = 0; i < 4; ++i)
     {
-        real w = cloudsLobeWeight(m.beta[i]);
+        real w = cloudsLobeWeight(beta[i]);
+        s += w;
         if (w > real(0.0))
-            p += w * phaseLobe(m.kind[i], m.param[i], cos_theta);
+            p += w * values[i];
     }
+    if (!(s > real(0.0)))
+        return phaseIsotropic();
     return p / s;
+}
+
+// Eq. 5 at cos_theta.
+CLOUDS_FN real phaseMixture(PhaseMixture m, real cos_theta)
+{
+    return phaseMixtureOfValues(m.beta, phaseLobeValues(m.kind, m.param, cos_theta));
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -16,16 +16,21 @@
 //                        non-uniform (VolumeGrid::isUniformZ), it then applies to both.
 //   CLOUDS_SKIP_EMPTY    jump over macro cells with no extinction (8.): the same samples, less work.
 //   CLOUDS_SCENE_DEPTH   end each ray at the opaque scene (1.), read from u_sceneDepth.
+//   CLOUDS_SEPARATE_WEIGHTS  the lobe weights in their own texture u_lobeWeights (3 or 4 lobes);
+//                        without it u_medium carries the first two in B and A (one fetch a step).
 //
 // Uniforms:
 //   vec3  u_eyeLocal           the eye, local frame, metres.
 //   vec3  u_sunDirection       unit direction toward the sun (LightVolume::getSunDirection).
 //   vec3  u_boxSize            extent of the density grid's box, metres.
-//   int   u_steps              steps per ray, 1..65536: the number, or the cap with u_stepLength (2.).
-//   float u_stepLength         metres per step (2.); 0: u_steps steps on every ray.
+//   int   u_steps              steps per ray, 1..65536: the number, or the cap with u_stepCells (2.).
+//   float u_stepCells          cells per step on the ray's fastest axis (2.); 0: u_steps steps on
+//                              every ray.
 //   float u_ambient            isotropic sky radiance, relative to I0 = 1, >= 0 (5.).
-//   sampler3D u_medium         density grid, RG: sigma_t (1/m), albedo.
-//   sampler3D u_lobeWeights    density grid, lobe i's raw weight in channel i (R, RG, RGB or RGBA).
+//   sampler3D u_medium         density grid, RGBA: sigma_t (1/m), albedo, and the raw weights of
+//                              lobes 0 and 1 (RG only with CLOUDS_SEPARATE_WEIGHTS).
+//   sampler3D u_lobeWeights    CLOUDS_SEPARATE_WEIGHTS: density grid, lobe i's raw weight in
+//                              channel i (RGB or RGBA).
 //   vec4  u_lobeMask           1 for each of the volume's lobes, 0 for the rest: channels a texture
 //                              does not have read as 0 (or 1 for alpha), and the mask drops them.
 //   ivec4 u_lobeKind           PhaseLobes::kind (CLOUDS_PHASE_*); unused lobes any kind.
@@ -65,7 +70,7 @@
 // Output (7.): premultiplied vec4(radiance, radiance, radiance, 1 - T), grey radiance relative to
 // I0 = 1; blend with ONE, ONE_MINUS_SRC_ALPHA. A ray that misses the box gives vec4(0).
 
-#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SCENE_DEPTH)
+#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS)
 
 #pragma include clouds_optics.glsl
 #pragma include clouds_hash.glsl
@@ -77,7 +82,7 @@ uniform vec3 u_eyeLocal;
 uniform vec3 u_sunDirection;
 uniform vec3 u_boxSize;
 uniform int u_steps;
-uniform float u_stepLength;
+uniform float u_stepCells;
 uniform float u_ambient;
 
 uniform sampler3D u_medium;
@@ -195,16 +200,13 @@ float cloudsLevelIndex(sampler1D centres, inout CloudsLevelWalk w, float z)
 #endif
 
 #ifdef CLOUDS_SKIP_EMPTY
-// 8. Whether the macro cell holding p has no extinction, and if so where the ray eye + t dir
-// leaves it. The walk over the macro-level boundaries (as the level walk over centres: its
-// bracket is the macro level holding p.z, clamped to the grid) gives the cell's z faces.
+// 8. Whether the macro cell holding p has no extinction, and where the ray eye + t dir leaves
+// it. The walk over the macro-level boundaries (as the level walk over centres: its bracket is
+// the macro level holding p.z, clamped to the grid) gives the cell's z faces.
 bool cloudsEmptyMacroCell(vec3 p, vec3 dir, inout CloudsLevelWalk levels, out float tExit)
 {
     cloudsLevelIndex(u_skipZBounds, levels, p.z);
     ivec3 m = ivec3(clamp(floor(p.xy / u_skipCellSize), vec2(0.0), u_skipCells.xy - 1.0), levels.k);
-    tExit = 0.0;
-    if (texelFetch(u_skipMaxExtinction, m, 0).r > 0.0)
-        return false;
     vec3 lo = vec3(vec2(m.xy) * u_skipCellSize, levels.lo);
     vec3 hi = vec3(vec2(m.xy + 1) * u_skipCellSize, levels.hi);
     vec3 far = mix(lo, hi, greaterThan(dir, vec3(0.0)));
@@ -212,7 +214,7 @@ bool cloudsEmptyMacroCell(vec3 p, vec3 dir, inout CloudsLevelWalk levels, out fl
     for (int a = 0; a < 3; ++a)
         if (dir[a] != 0.0)
             tExit = min(tExit, (far[a] - u_eyeLocal[a]) / dir[a]);
-    return true;
+    return !(texelFetch(u_skipMaxExtinction, m, 0).r > 0.0);
 }
 #endif
 
@@ -260,9 +262,8 @@ void main()
 
     // 5. theta = 0 when looking into the sun (no deflection), one cosine per ray.
     float cosTheta = cloudsClampCos(dot(u_sunDirection, dir));
-    PhaseMixture mixture;
-    mixture.kind = u_lobeKind;
-    mixture.param = u_lobeParam;
+    // Every lobe's value at the ray's one angle, once per ray; each step only weights them.
+    vec4 lobeValues = phaseLobeValues(u_lobeKind, u_lobeParam, cosTheta);
 
 #ifdef CLOUDS_NONUNIFORM_Z
     CloudsLevelWalk densityLevels = cloudsLevelWalkStart(u_densityZCentres, u_densityCells.z);
@@ -271,13 +272,17 @@ void main()
 
 #ifdef CLOUDS_SKIP_EMPTY
     CloudsLevelWalk skipLevels = cloudsLevelWalkStart(u_skipZBounds, u_skipCells.z + 1.0);
+    float skipCellEnd = -1.0; // where the ray leaves the non-empty macro cell it is in
 #endif
 
-    // 2. n steps: u_steps, or one per u_stepLength metres, capped at u_steps.
+    // 2. n steps: u_steps, or one per u_stepCells cells on the ray's fastest axis, capped at
+    // u_steps (u_densityInvSpacing.z is 1 / the mean level thickness, also for non-uniform levels).
     int n = u_steps;
-    if (u_stepLength > 0.0)
+    if (u_stepCells > 0.0)
     {
-        float want = ceil((t1 - t0) / u_stepLength);
+        vec3 cellsPerMetre = abs(dir) * u_densityInvSpacing;
+        float want =
+            ceil((t1 - t0) * max(max(cellsPerMetre.x, cellsPerMetre.y), cellsPerMetre.z) / u_stepCells - 1.0 / 256.0);
         n = want >= float(u_steps) ? u_steps : max(1, int(want));
     }
     float dt = (t1 - t0) / float(n);
@@ -289,13 +294,16 @@ void main()
         float t = t0 + (float(i) + offset) * dt;
         vec3 p = u_eyeLocal + dir * t;
 #ifdef CLOUDS_SKIP_EMPTY
-        // 8. An empty macro cell: on to the first step beyond it.
-        float tExit;
-        if (cloudsEmptyMacroCell(p, dir, skipLevels, tExit))
+        // 8. On entering a macro cell: an empty one is jumped to the first step beyond it; in a
+        // non-empty one the steps go on unchecked until the ray leaves it.
+        if (t >= skipCellEnd)
         {
-            float next = ceil((tExit - t0) / dt - offset);
-            i = next >= float(n) ? n : max(i + 1, int(next));
-            continue;
+            if (cloudsEmptyMacroCell(p, dir, skipLevels, skipCellEnd))
+            {
+                float next = ceil((skipCellEnd - t0) / dt - offset);
+                i = next >= float(n) ? n : max(i + 1, int(next));
+                continue;
+            }
         }
 #endif
         ++i;
@@ -303,15 +311,19 @@ void main()
 #ifdef CLOUDS_NONUNIFORM_Z
         cd.z = (cloudsLevelIndex(u_densityZCentres, densityLevels, p.z) + 0.5) / u_densityCells.z;
 #endif
-        vec2 medium = textureLod(u_medium, cd, 0.0).rg;
+        vec4 medium = textureLod(u_medium, cd, 0.0);
         float sigma = medium.r;
         // A step with no extinction changes nothing (Ts = 1).
         if (!(sigma > 0.0))
             continue;
         float Ts = exp(-sigma * dt);
 
-        mixture.beta = textureLod(u_lobeWeights, cd, 0.0) * u_lobeMask;
-        float phase = phaseMixture(mixture, cosTheta);
+#ifdef CLOUDS_SEPARATE_WEIGHTS
+        vec4 beta = textureLod(u_lobeWeights, cd, 0.0) * u_lobeMask;
+#else
+        vec4 beta = vec4(medium.ba, 0.0, 0.0) * u_lobeMask;
+#endif
+        float phase = phaseMixtureOfValues(beta, lobeValues);
 
         vec3 pl = p - u_lightOrigin;
         vec3 cl = cloudsTexCoord(pl, u_lightCells, u_lightInvSpacing);

@@ -68,17 +68,17 @@ TEST(CloudEffects, PresetsAreTheTableOneModesAndTheViewPasses)
     for (const std::string& name : CloudMode::presetNames())
     {
         CloudMode m;
-        ASSERT_TRUE(CloudMode::preset(name, v.get(), m)) << name;
+        ASSERT_TRUE(CloudMode::preset(name, m)) << name;
         EXPECT_EQ(m.name, name);
         EXPECT_TRUE(m.lightModel.validate().empty()) << name;
         EXPECT_TRUE(m.renderSettings.validate().empty()) << name;
     }
     CloudMode rtrc, cvvr, paper, naive, def;
-    ASSERT_TRUE(CloudMode::preset("rtrc", v.get(), rtrc));
-    ASSERT_TRUE(CloudMode::preset("cvvr", v.get(), cvvr));
-    ASSERT_TRUE(CloudMode::preset("paper", v.get(), paper));
-    ASSERT_TRUE(CloudMode::preset("naive", v.get(), naive));
-    ASSERT_TRUE(CloudMode::preset("default", v.get(), def));
+    ASSERT_TRUE(CloudMode::preset("rtrc", rtrc));
+    ASSERT_TRUE(CloudMode::preset("cvvr", cvvr));
+    ASSERT_TRUE(CloudMode::preset("paper", paper));
+    ASSERT_TRUE(CloudMode::preset("naive", naive));
+    ASSERT_TRUE(CloudMode::preset("default", def));
     EXPECT_EQ(rtrc.lightModel.mode, LightModel::FORWARD);
     EXPECT_EQ(rtrc.effects.phase, CloudEffects::PHASE_RAYLEIGH);
     EXPECT_EQ(cvvr.lightModel.mode, LightModel::FORWARD);
@@ -88,16 +88,15 @@ TEST(CloudEffects, PresetsAreTheTableOneModesAndTheViewPasses)
     EXPECT_EQ(paper.effects.phase, CloudEffects::PHASE_RAYLEIGH_SCHLICK);
     // naive: the fixed 128-step baseline.
     EXPECT_EQ(naive.renderSettings.steps, 128);
-    EXPECT_EQ(naive.renderSettings.stepLength, 0.0);
+    EXPECT_EQ(naive.renderSettings.stepCells, 0.0);
     EXPECT_FALSE(naive.renderSettings.skipEmpty);
     EXPECT_EQ(naive.renderSettings.earlyExitTransmittance, 0.0);
-    // default: the knobs on; its step is half the thinnest cell (the small cloud's levels are
-    // 2000 / 12 m, its columns 125 m).
+    // default: the knobs on.
     EXPECT_TRUE(def.renderSettings.skipEmpty);
     EXPECT_GT(def.renderSettings.earlyExitTransmittance, 0.0);
-    EXPECT_DOUBLE_EQ(def.renderSettings.stepLength, 0.5 * 125.0);
+    EXPECT_GT(def.renderSettings.stepCells, 0.0);
     CloudMode unknown;
-    EXPECT_FALSE(CloudMode::preset("fast", v.get(), unknown));
+    EXPECT_FALSE(CloudMode::preset("fast", unknown));
 }
 
 TEST(CloudEffects, NamesAndDescription)

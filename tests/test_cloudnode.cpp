@@ -191,7 +191,8 @@ Difference expectParity(HeadlessViewer& harness, const CloudNode& node, const Re
     EXPECT_TRUE(f.finite) << what << ": a NaN or Inf pixel";
     EXPECT_TRUE(f.grey) << what << ": a non-grey pixel";
     d = compare(cpu, f);
-    testscenes::expectWithinParityTolerances(d, kWidth * kHeight, what);
+    testscenes::expectWithinParityTolerances(d, kWidth * kHeight, what,
+                                             node.getEffectiveRenderSettings().stepCells > 0.0);
     EXPECT_EQ(harness.getGLErrorCount(), 0u) << what << ": " << harness.getFirstGLError();
     return d;
 }
@@ -259,9 +260,9 @@ TEST(CloudNode, MatchesTheReferenceWithARaisedFirstLevel)
     expectParity(*harness, *node, camera, "CloudNode, first level 1500 m above the origin");
 }
 
-TEST(CloudNode, MatchesTheReferenceWithStepLengthSkippingAndEarlyExit)
+TEST(CloudNode, MatchesTheReferenceWithStepCellsSkippingAndEarlyExit)
 {
-    // The default view pass's knobs together: one step per 25 m capped at 256, macro cells of
+    // The default view pass's knobs together: steps of 0.3 cells capped at 256, macro cells of
     // 2^3 cells skipped, early exit at T < 0.01; on uniform and on non-uniform levels (the macro
     // levels are then non-uniform too).
     for (int grid = 0; grid < 2; ++grid)
@@ -270,7 +271,7 @@ TEST(CloudNode, MatchesTheReferenceWithStepLengthSkippingAndEarlyExit)
         osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
         ReferenceRenderSettings s = viewSettings();
         s.steps = 256;
-        s.stepLength = 25.0;
+        s.stepCells = 0.3;
         s.skipEmpty = true;
         s.skipBlock = 2;
         s.earlyExitTransmittance = 0.01;
@@ -285,8 +286,8 @@ TEST(CloudNode, MatchesTheReferenceWithStepLengthSkippingAndEarlyExit)
         EXPECT_NE(defines.find("CLOUDS_EARLY_EXIT"), defines.end());
         EXPECT_GT(node->getTechnique()->getEmptySpaceGrid().emptyShare(), 0.05);
         expectParity(*harness, *node, camera,
-                     grid ? "CloudNode, non-uniform z, 25 m steps, skipping, early exit"
-                          : "CloudNode, uniform z, 25 m steps, skipping, early exit");
+                     grid ? "CloudNode, non-uniform z, 0.3-cell steps, skipping, early exit"
+                          : "CloudNode, uniform z, 0.3-cell steps, skipping, early exit");
         // Switched off again: the define goes and the same image stays.
         s.skipEmpty = false;
         node->setRenderSettings(s);
@@ -391,7 +392,7 @@ TEST(CloudNode, EveryPresetMatchesTheReference)
     for (const std::string& name : CloudMode::presetNames())
     {
         CloudMode mode;
-        ASSERT_TRUE(CloudMode::preset(name, volume.get(), mode));
+        ASSERT_TRUE(CloudMode::preset(name, mode));
         osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
         node->setMode(mode);
         osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
@@ -412,7 +413,7 @@ TEST(CloudNode, EffectsSwitchedOffLeaveTheWorkAndTheShader)
 {
     osg::ref_ptr<CloudVolume> volume = smallCloud();
     CloudMode mode;
-    ASSERT_TRUE(CloudMode::preset("paper", volume.get(), mode));
+    ASSERT_TRUE(CloudMode::preset("paper", mode));
     osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
     node->setMode(mode);
     const ReferenceCamera camera = outsideCamera();

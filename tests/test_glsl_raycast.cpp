@@ -231,7 +231,9 @@ protected:
         const VolumeGrid& lg = light.getGrid();
         const ReferenceRenderSettings& s = scene.settings;
         const bool nonUniform = (!g.isUniformZ() || !lg.isUniformZ()) && !options.forceUniformZ;
-        std::vector<std::string> defines;
+        // The medium is uploaded as RG32F with the weights in their own texture: the variant a
+        // node uses for 3 or 4 lobes (test_cloudnode covers the packed one).
+        std::vector<std::string> defines = {"CLOUDS_SEPARATE_WEIGHTS"};
         if (s.jitter)
             defines.push_back("CLOUDS_JITTER");
         if (s.earlyExitTransmittance > 0.0)
@@ -408,7 +410,7 @@ TEST_F(GlslRaycast, EveryVariantCompiles)
 {
     for (int mask = 0; mask < 8; ++mask)
     {
-        std::vector<std::string> defines;
+        std::vector<std::string> defines = {"CLOUDS_SEPARATE_WEIGHTS"};
         if (mask & 1)
             defines.push_back("CLOUDS_JITTER");
         if (mask & 2)

@@ -642,29 +642,41 @@ TEST(ReferenceRenderer, SingleScatteringAgreesWithThePathTracer)
     EXPECT_NEAR(ratio, 1.0, 0.01 + 4.0 * ratioSe) << n << " pixels";
 }
 
-TEST(ReferenceRenderer, StepLengthSetsTheStepsOfEachRay)
+TEST(ReferenceRenderer, StepCellsSetTheStepsOfEachRay)
 {
-    // A 1000 m axis ray through a homogeneous box: n = ceil(L / stepLength), capped at steps;
-    // the telescoping sum makes the result independent of n.
-    osg::ref_ptr<CloudVolume> v = homogeneous(10, 10, 10, 100.0, 0.002f, 1.0f);
+    // A box of 10 x 10 x 10 cells of 100 m x 50 m x 25 m. Along x a ray crosses 10 cells, so
+    // n = ceil(10 / stepCells), capped at steps; a diagonal ray counts the axis it crosses cells
+    // fastest. The telescoping sum makes alpha independent of n.
+    VolumeGrid g = VolumeGrid::uniform(10, 10, 10, osg::Vec3d(0, 0, 0), osg::Vec3d(100.0, 50.0, 25.0));
+    osg::ref_ptr<CloudVolume> v =
+        makeVolume(g, std::vector<float>(g.voxelCount(), 0.002f), {1.0f}, {kW0}, {kW1});
     osg::ref_ptr<LightVolume> light = uniformLight(v->getGrid(), 0.7f, kSun);
-    const osg::Vec3d eye(-50.0, 450.0, 450.0), dir(1.0, 0.0, 0.0);
-    for (double length : {0.0, 1.0, 30.0, 300.0, 999.0, 1000.0, 1001.0})
+    const osg::Vec3d eye(-50.0, 225.0, 110.0), dir(1.0, 0.0, 0.0);
+    for (double cells : {0.0, 0.01, 0.3, 1.0, 2.5, 9.99, 10.0, 11.0})
     {
         ReferenceRenderSettings s = settings(64);
-        s.stepLength = length;
+        s.stepCells = cells;
         osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(*v, *light, s);
         ASSERT_TRUE(r->valid()) << r->getError();
         const ViewRayResult ray = r->marchRay(eye, dir);
-        const int expected = length == 0.0 ? 64 : std::min(64, int(std::ceil(1000.0 / length)));
-        EXPECT_EQ(ray.steps, expected) << "stepLength " << length;
+        const int expected = cells == 0.0 ? 64 : std::max(1, std::min(64, int(std::ceil(10.0 / cells - 1.0 / 256.0))));
+        EXPECT_EQ(ray.steps, expected) << "stepCells " << cells;
         EXPECT_NEAR(ray.alpha, 1.0 - std::exp(-double(0.002f) * 1000.0), 1e-12);
     }
+    // Corner to corner: 10 cells on every axis at once, 21 steps of 0.48 cells.
+    osg::Vec3d diag(1000.0, 500.0, 250.0);
+    const double length = diag.normalize();
+    ReferenceRenderSettings s = settings(1000);
+    s.stepCells = 0.48;
+    osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(*v, *light, s);
+    const ViewRayResult ray = r->marchRay(osg::Vec3d(0, 0, 0), diag);
+    EXPECT_EQ(ray.steps, 21);
+    EXPECT_NEAR(ray.alpha, 1.0 - std::exp(-double(0.002f) * length), 1e-12);
     ReferenceRenderSettings bad = settings(64);
-    bad.stepLength = -1.0;
-    EXPECT_NE(bad.validate().find("stepLength"), std::string::npos);
-    bad.stepLength = std::numeric_limits<double>::quiet_NaN();
-    EXPECT_NE(bad.validate().find("stepLength"), std::string::npos);
+    bad.stepCells = -1.0;
+    EXPECT_NE(bad.validate().find("stepCells"), std::string::npos);
+    bad.stepCells = std::numeric_limits<double>::quiet_NaN();
+    EXPECT_NE(bad.validate().find("stepCells"), std::string::npos);
     bad = settings(64);
     bad.skipBlock = 0;
     EXPECT_NE(bad.validate().find("skipBlock"), std::string::npos);
@@ -729,12 +741,12 @@ TEST(ReferenceRenderer, SkippingEmptySpaceChangesNothingButTheWork)
     {
         const CloudVolume& volume = grid ? *nonUniform : *c.volume;
         const LightVolume& light = grid ? *nl.light : *c.light;
-        for (double stepLength : {0.0, 20.0})
+        for (double stepCells : {0.0, 0.2})
             for (bool jitter : {false, true})
             {
                 ReferenceRenderSettings s = settings(96, jitter);
                 s.ambient = 0.1;
-                s.stepLength = stepLength;
+                s.stepCells = stepCells;
                 s.skipBlock = 2;
                 osg::ref_ptr<ReferenceRenderer> plain = new ReferenceRenderer(volume, light, s);
                 s.skipEmpty = true;
@@ -744,7 +756,7 @@ TEST(ReferenceRenderer, SkippingEmptySpaceChangesNothingButTheWork)
                 const RenderedImage a = plain->render(c.camera), b = skipping->render(c.camera);
                 ASSERT_EQ(a.radiance.size(), b.radiance.size());
                 EXPECT_EQ(0, std::memcmp(a.radiance.data(), b.radiance.data(), a.radiance.size() * sizeof(float)))
-                    << "grid " << grid << ", stepLength " << stepLength << ", jitter " << jitter;
+                    << "grid " << grid << ", stepCells " << stepCells << ", jitter " << jitter;
                 EXPECT_EQ(0, std::memcmp(a.alpha.data(), b.alpha.data(), a.alpha.size() * sizeof(float)));
                 long stepsPlain = 0, stepsSkipping = 0;
                 for (int y = 0; y < c.camera.height; ++y)

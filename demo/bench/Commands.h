@@ -11,6 +11,7 @@ int runPhase(osg::ArgumentParser& args);
 int runAccuracy(osg::ArgumentParser& args);
 int runSlab(osg::ArgumentParser& args);
 int runPhysics(osg::ArgumentParser& args);
+int runRender(osg::ArgumentParser& args);
 } // namespace bench
 
 #endif

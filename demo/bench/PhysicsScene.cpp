@@ -158,18 +158,19 @@ double TracedReference::withoutNoise(double relRmse) const
     return std::sqrt(std::max(0.0, relRmse * relRmse - noiseRelRmse * noiseRelRmse));
 }
 
-ModeImage PhysicsScene::evaluate(const LightModel& model) const
+ModeImage PhysicsScene::evaluate(const LightModel& model, CloudEffects::Phase phase) const
 {
     ModeImage out;
+    osg::ref_ptr<const CloudVolume> drawn = applyPhase(*volume, phase);
     const auto start = std::chrono::steady_clock::now();
-    LightResult light = computeLight(*volume, sun, model);
+    LightResult light = computeLight(*drawn, sun, model);
     out.relightMs = elapsedMs(start);
     if (!light.error.empty())
         throw std::runtime_error(light.error);
     ReferenceRenderSettings view;
     view.steps = settings.steps;
     view.threads = settings.threads;
-    osg::ref_ptr<ReferenceRenderer> renderer = new ReferenceRenderer(*volume, *light.light, view);
+    osg::ref_ptr<ReferenceRenderer> renderer = new ReferenceRenderer(*drawn, *light.light, view);
     out.image = renderPixelAverage(*renderer, camera, settings.supersample);
     if (!out.image.error.empty())
         throw std::runtime_error(out.image.error);

@@ -32,6 +32,7 @@
 #ifndef OSGCLOUDS_BENCH_PHYSICSSCENE_H
 #define OSGCLOUDS_BENCH_PHYSICSSCENE_H
 
+#include <osgClouds/CloudEffects>
 #include <osgClouds/CloudVolume>
 #include <osgClouds/LightModel>
 #include <osgClouds/PathTracer>
@@ -145,8 +146,10 @@ struct PhysicsScene
 
     bool hasSingleScatterControl() const { return !single.image.radiance.empty(); }
     /** Relights the cloud with model, renders it and compares; throws std::runtime_error on a
-     *  refused model. */
-    ModeImage evaluate(const osgClouds::LightModel& model) const;
+     *  refused model. phase converts the cloud's lobes for the lighting and the view pass (the
+     *  path tracer keeps the cloud's own: it is the physics). */
+    ModeImage evaluate(const osgClouds::LightModel& model,
+                       osgClouds::CloudEffects::Phase phase = osgClouds::CloudEffects::PHASE_VOLUME) const;
 };
 
 /** Builds the scene and path traces it; throws std::runtime_error when a stage fails or the

@@ -18,7 +18,7 @@ void describe(osg::ApplicationUsage& usage)
 {
     usage.setApplicationName("osgclouds_bench");
     usage.setDescription("osgClouds bench: the paper's figures, and what accuracy costs in time.");
-    usage.setCommandLineUsage("osgclouds_bench <sampling|phase|accuracy|slab|physics> [options]");
+    usage.setCommandLineUsage("osgclouds_bench <sampling|phase|accuracy|slab|physics|render> [options]");
     usage.addCommandLineOption("sampling", "Figure 6: share of sampled scattering angles per bin");
     usage.addCommandLineOption("phase", "Figure 5: time per phase-function evaluation, normalisation integrals");
     usage.addCommandLineOption("accuracy", "the price list: relight time and error of every lighting setting");
@@ -28,6 +28,12 @@ void describe(osg::ApplicationUsage& usage)
                                           "error, relight and render time (--paths 8192, --size 64x40, --seed 1, "
                                           "--steps 256, --supersample 2, --threads, --peak-extinction 0.02, "
                                           "--camera-azimuth -60, --out DIR for physics.png)");
+    usage.addCommandLineOption("render", "frame time of each mode through OSG on OSMesa, image error against a "
+                                         "512-step reference, the paper's Table 1 beside; a sun-change run "
+                                         "(--size 640x480, --frames 10, --warmup 2, --modes naive,default,rtrc,"
+                                         "cvvr,paper, --reference-steps 512, --nx/--ny/--nz, --elevation 30, "
+                                         "--azimuth 40, --sun-changes 100, --sun-step 0.5, --pt-paths 1024, "
+                                         "--pt-size 48x30, --light-threads 0, --out DIR, --quiet)");
     usage.addCommandLineOption("--phase <name>", std::string("sampling: target phase function: ") +
                                                      bench::phaseNamesHelp() + " (default schlick)");
     usage.addCommandLineOption("--k <k>", "Schlick parameter in [-1, 1], k > 0 forward (default 0.87)");
@@ -81,8 +87,12 @@ int main(int argc, char** argv)
             return bench::runSlab(args);
         if (command == "physics")
             return bench::runPhysics(args);
+#ifdef OSGCLOUDS_BENCH_RENDER
+        if (command == "render")
+            return bench::runRender(args);
+#endif
         throw bench::UsageError("unknown subcommand '" + command +
-                                "' (known: sampling, phase, accuracy, slab, physics)");
+                                "' (known: sampling, phase, accuracy, slab, physics, render)");
     }
     catch (const bench::UsageError& e)
     {

@@ -63,15 +63,7 @@ bool CloudEffects::parsePhase(const std::string& name, Phase& phase)
     return false;
 }
 
-double defaultStepLength(const VolumeGrid& grid)
-{
-    double thinnest = std::min(grid.dx, grid.dy);
-    for (int k = 0; k < grid.nz; ++k)
-        thinnest = std::min(thinnest, grid.dz(k));
-    return 0.5 * thinnest;
-}
-
-bool CloudMode::preset(const std::string& name, const CloudVolume* volume, CloudMode& mode)
+bool CloudMode::preset(const std::string& name, CloudMode& mode)
 {
     CloudMode m;
     m.name = name;
@@ -83,7 +75,7 @@ bool CloudMode::preset(const std::string& name, const CloudVolume* volume, Cloud
     r.ambient = 0.1;
     // The default view pass, shared by every mode but naive.
     r.steps = 512;
-    r.stepLength = volume ? defaultStepLength(volume->getGrid()) : 0.0;
+    r.stepCells = 1.5;
     r.skipEmpty = true;
     r.skipBlock = 8;
     r.earlyExitTransmittance = 0.005;
@@ -91,7 +83,7 @@ bool CloudMode::preset(const std::string& name, const CloudVolume* volume, Cloud
     if (name == "naive")
     {
         r.steps = 128;
-        r.stepLength = 0.0;
+        r.stepCells = 0.0;
         r.skipEmpty = false;
         r.earlyExitTransmittance = 0.0;
         r.jitter = false;

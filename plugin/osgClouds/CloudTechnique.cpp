@@ -257,11 +257,11 @@ void CloudTechnique::buildStateSet()
     _stateSet->addUniform(new osg::Uniform("u_skipZBounds", int(UNIT_SKIP_Z)));
     _stateSet->addUniform(new osg::Uniform("u_sceneDepth", int(UNIT_SCENE_DEPTH)));
     _steps = new osg::Uniform("u_steps", _settings.steps);
-    _stepLength = new osg::Uniform("u_stepLength", float(_settings.stepLength));
+    _stepCells = new osg::Uniform("u_stepCells", float(_settings.stepCells));
     _ambient = new osg::Uniform("u_ambient", float(_settings.ambient));
     _jitterSeed = new osg::Uniform("u_jitterSeed", static_cast<unsigned int>(_settings.jitterSeed));
     _earlyExit = new osg::Uniform("u_earlyExitTransmittance", float(_settings.earlyExitTransmittance));
-    for (osg::Uniform* u : {_steps.get(), _stepLength.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get()})
+    for (osg::Uniform* u : {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get()})
         _stateSet->addUniform(u);
     setSceneDepth(_sceneDepth);
     setRenderSettings(_settings);
@@ -289,7 +289,7 @@ void CloudTechnique::setRenderSettings(const ReferenceRenderSettings& settings)
     const bool skipChanged = settings.skipEmpty != _settings.skipEmpty || settings.skipBlock != _settings.skipBlock;
     _settings = settings;
     _steps->set(_settings.steps);
-    _stepLength->set(float(_settings.stepLength));
+    _stepCells->set(float(_settings.stepCells));
     _ambient->set(float(_settings.ambient));
     _jitterSeed->set(static_cast<unsigned int>(_settings.jitterSeed));
     _earlyExit->set(float(_settings.earlyExitTransmittance));
@@ -337,6 +337,7 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_NONUNIFORM_Z", _nonUniformZ);
     define("CLOUDS_SKIP_EMPTY", _skipMax.valid());
     define("CLOUDS_SCENE_DEPTH", _sceneDepth);
+    define("CLOUDS_SEPARATE_WEIGHTS", _separateWeights);
 }
 
 void CloudTechnique::setVolume(const CloudVolume* volume)
@@ -356,6 +357,7 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     _emptySpace = EmptySpaceGrid();
     _transform->removeChildren(0, _transform->getNumChildren());
     _nonUniformZ = false;
+    _separateWeights = false;
     _error.clear();
     if (!_volume.valid() || _volume->getGrid().voxelCount() == 0)
     {
@@ -378,34 +380,35 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
         return;
     }
 
-    osg::ref_ptr<osg::Image> medium = makeFloatImage(g.nx, g.ny, g.nz, GL_RG);
+    // Up to two lobes ride in the medium texture's B and A, so a step fetches the density grid
+    // once; 3 or 4 lobes get their own texture (CLOUDS_SEPARATE_WEIGHTS), RG for the medium.
+    const PhaseLobes& lobes = _volume->getLobes();
+    const std::vector<float>& w = _volume->getPhaseWeights();
+    const int count = lobes.count;
+    _separateWeights = count > 2;
+    osg::ref_ptr<osg::Image> medium = makeFloatImage(g.nx, g.ny, g.nz, _separateWeights ? GL_RG : GL_RGBA);
     float* m = reinterpret_cast<float*>(medium->data());
+    const std::size_t stride = _separateWeights ? 2 : 4;
     for (std::size_t c = 0; c < n; ++c)
     {
-        m[2 * c] = _volume->getExtinction()[c];
-        m[2 * c + 1] = _volume->getAlbedo()[c];
+        float* texel = m + stride * c;
+        texel[0] = _volume->getExtinction()[c];
+        texel[1] = _volume->getAlbedo()[c];
+        if (!_separateWeights)
+        {
+            texel[2] = count > 0 ? w[std::size_t(count) * c] : 0.0f;
+            texel[3] = count > 1 ? w[std::size_t(count) * c + 1] : 0.0f;
+        }
     }
-    _medium = makeTexture3D(medium.get(), GL_RG32F);
-
-    // One channel per lobe; a volume without lobes gets one texel of zeros (the mask drops it).
-    const PhaseLobes& lobes = _volume->getLobes();
-    static const GLenum kFormats[4] = {GL_RED, GL_RG, GL_RGB, GL_RGBA};
-    static const GLint kInternal[4] = {GL_R32F, GL_RG32F, GL_RGB32F_ARB, GL_RGBA32F_ARB};
-    if (lobes.count > 0)
-    {
-        osg::ref_ptr<osg::Image> weights = makeFloatImage(g.nx, g.ny, g.nz, kFormats[lobes.count - 1]);
-        std::memcpy(weights->data(), _volume->getPhaseWeights().data(),
-                    n * std::size_t(lobes.count) * sizeof(float));
-        _lobeWeights = makeTexture3D(weights.get(), kInternal[lobes.count - 1]);
-    }
-    else
-    {
-        osg::ref_ptr<osg::Image> weights = makeFloatImage(1, 1, 1, GL_RED);
-        *reinterpret_cast<float*>(weights->data()) = 0.0f;
-        _lobeWeights = makeTexture3D(weights.get(), GL_R32F);
-    }
+    _medium = makeTexture3D(medium.get(), _separateWeights ? GL_RG32F : GL_RGBA32F_ARB);
     _stateSet->setTextureAttribute(UNIT_MEDIUM, _medium.get());
-    _stateSet->setTextureAttribute(UNIT_LOBE_WEIGHTS, _lobeWeights.get());
+    if (_separateWeights)
+    {
+        osg::ref_ptr<osg::Image> weights = makeFloatImage(g.nx, g.ny, g.nz, count == 3 ? GL_RGB : GL_RGBA);
+        std::memcpy(weights->data(), w.data(), n * std::size_t(count) * sizeof(float));
+        _lobeWeights = makeTexture3D(weights.get(), count == 3 ? GL_RGB32F_ARB : GL_RGBA32F_ARB);
+        _stateSet->setTextureAttribute(UNIT_LOBE_WEIGHTS, _lobeWeights.get());
+    }
 
     _stateSet->addUniform(new osg::Uniform(
         "u_lobeMask", osg::Vec4(lobes.count > 0 ? 1.0f : 0.0f, lobes.count > 1 ? 1.0f : 0.0f,

@@ -76,8 +76,8 @@ std::string ReferenceRenderSettings::validate() const
                " is not in [0, 1]";
     if (!(std::isfinite(ambient) && ambient >= 0.0))
         return "ReferenceRenderSettings: ambient = " + formatValue(ambient) + " is not finite and >= 0";
-    if (!(std::isfinite(stepLength) && stepLength >= 0.0))
-        return "ReferenceRenderSettings: stepLength = " + formatValue(stepLength) + " is not finite and >= 0";
+    if (!(std::isfinite(stepCells) && stepCells >= 0.0))
+        return "ReferenceRenderSettings: stepCells = " + formatValue(stepCells) + " is not finite and >= 0";
     if (skipBlock < 1 || skipBlock > 64)
         return "ReferenceRenderSettings: skipBlock = " + std::to_string(skipBlock) + " is not in [1, 64]";
     if (threads < 0 || threads > 1024)
@@ -143,18 +143,21 @@ ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolum
     _sun.normalize();
     _box = grid.bounds();
     _localOrigin = grid.origin + osg::Vec3d(0.0, 0.0, grid.zLevels.empty() ? 0.0 : grid.zLevels.front());
+    _invSpacing = osg::Vec3d(1.0 / grid.dx, 1.0 / grid.dy,
+                             grid.nz > 0 ? grid.nz / (grid.zLevels.back() - grid.zLevels.front()) : 0.0);
     if (settings.skipEmpty)
         _emptySpace = EmptySpaceGrid::build(volume, settings.skipBlock);
 }
 
 namespace
 {
-// 2. The steps of a ray of length metres inside the box.
-int viewStepCount(const ReferenceRenderSettings& settings, double length)
+// 2. The steps of a ray of length metres inside the box, crossing cellsPerMetre cells a metre on
+// its fastest axis.
+int viewStepCount(const ReferenceRenderSettings& settings, double length, double cellsPerMetre)
 {
-    if (!(settings.stepLength > 0.0))
+    if (!(settings.stepCells > 0.0))
         return settings.steps;
-    const double n = std::ceil(length / settings.stepLength);
+    const double n = std::ceil(length * cellsPerMetre / settings.stepCells - 1.0 / 256.0);
     return n >= double(settings.steps) ? settings.steps : std::max(1, int(n));
 }
 } // namespace
@@ -207,25 +210,28 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     const double exitBelow = _settings.earlyExitTransmittance;
 
     // 2. n steps, each sampled at t0 + (i + offset) dt.
-    const int n = viewStepCount(_settings, t1 - t0);
+    const int n = viewStepCount(_settings, t1 - t0,
+                                std::max({std::abs(dir.x()) * _invSpacing.x(), std::abs(dir.y()) * _invSpacing.y(),
+                                          std::abs(dir.z()) * _invSpacing.z()}));
     const double dt = (t1 - t0) / double(n);
     const bool skip = !_emptySpace.maxExtinction.empty();
     const osg::Vec3d originLocal = origin - _localOrigin;
     double T = 1.0, radiance = 0.0;
+    double cellEnd = -1.0; // 8. where the ray leaves the last macro cell looked up
     int i = 0, marched = 0;
     while (i < n)
     {
         const double t = t0 + (double(i) + offset) * dt;
         const osg::Vec3d p = origin + dir * t;
-        if (skip)
+        if (skip && t >= cellEnd)
         {
-            // 8. A macro cell with no extinction: on to the first step beyond it.
+            // 8. Entering a macro cell: an empty one is jumped over.
             int mi, mj, mk;
             _emptySpace.cellOf(originLocal + dir * t, mi, mj, mk);
+            cellEnd = _emptySpace.exitDistance(originLocal, dir, mi, mj, mk);
             if (_emptySpace.maxExtinction[_emptySpace.index(mi, mj, mk)] == 0.0f)
             {
-                const double exit = _emptySpace.exitDistance(originLocal, dir, mi, mj, mk);
-                const double next = std::ceil((exit - t0) / dt - offset);
+                const double next = std::ceil((cellEnd - t0) / dt - offset);
                 i = next >= double(n) ? n : std::max(i + 1, int(next));
                 continue;
             }

@@ -134,6 +134,7 @@ struct Difference
     double meanRadiance = 0.0, maxRadiance = 0.0; // relative to peak
     double meanAlpha = 0.0, maxAlpha = 0.0;
     int covered = 0; // pixels with alpha > 0 on the CPU
+    int overMax = 0; // pixels beyond kMaxRadianceTol or kMaxAlphaTol
 };
 
 /** Image against cpu (both with radiance and alpha, row-major, of the same size). */
@@ -150,6 +151,7 @@ template <class Image> Difference compare(const osgClouds::RenderedImage& cpu, c
         d.maxRadiance = std::max(d.maxRadiance, r);
         d.maxAlpha = std::max(d.maxAlpha, a);
         d.covered += cpu.alpha[i] > 0.0f ? 1 : 0;
+        d.overMax += r > kMaxRadianceTol || a > kMaxAlphaTol ? 1 : 0;
     }
     d.meanRadiance /= double(cpu.radiance.size());
     d.meanAlpha /= double(cpu.radiance.size());
@@ -162,19 +164,37 @@ inline std::string describe(const Difference& d)
     std::snprintf(
         s, sizeof(s),
         "peak %.5g, mean |diff| radiance %.3g (of peak), alpha %.3g; max radiance %.3g, alpha %.3g; "
-        "%d covered pixels",
-        d.peak, d.meanRadiance, d.meanAlpha, d.maxRadiance, d.maxAlpha, d.covered);
+        "%d covered pixels, %d beyond the max limits",
+        d.peak, d.meanRadiance, d.meanAlpha, d.maxRadiance, d.maxAlpha, d.covered, d.overMax);
     return s;
 }
 
+/** Pixels allowed beyond the max limits when the step count comes from stepCells: the ray's
+ *  n = ceil(c L / stepCells - 1/256) is computed in float on the GPU and in double on the CPU, and
+ *  where the value lies within rounding of an integer the two march n and n + 1 steps; each such
+ *  pixel moves by the march's own discretisation error. The mean limits hold as they are. */
+inline int stepCountOutliersAllowed(const Difference& d)
+{
+    return std::max(3, d.covered / 100);
+}
+
 /** Prints d ("[ parity   ]") and holds it to the tolerances; the cloud must cover more than a
- *  tenth of the pixels. */
-inline void expectWithinParityTolerances(const Difference& d, int pixels, const std::string& what)
+ *  tenth of the pixels. With stepCountOutliers, a few pixels (stepCountOutliersAllowed) may exceed
+ *  the max limits. */
+inline void expectWithinParityTolerances(const Difference& d, int pixels, const std::string& what,
+                                         bool stepCountOutliers = false)
 {
     std::printf("[ parity   ] %s: %s\n", what.c_str(), describe(d).c_str());
     EXPECT_GT(d.covered, pixels / 10) << what << ": the cloud should fill part of the image";
     EXPECT_LT(d.meanRadiance, kMeanRadianceTol) << what << ": " << describe(d);
     EXPECT_LT(d.meanAlpha, kMeanAlphaTol) << what << ": " << describe(d);
+    if (stepCountOutliers)
+    {
+        EXPECT_LE(d.overMax, stepCountOutliersAllowed(d)) << what << ": " << describe(d);
+        EXPECT_LT(d.maxRadiance, 50.0 * kMaxRadianceTol) << what << ": " << describe(d);
+        EXPECT_LT(d.maxAlpha, 50.0 * kMaxAlphaTol) << what << ": " << describe(d);
+        return;
+    }
     EXPECT_LT(d.maxRadiance, kMaxRadianceTol) << what << ": " << describe(d);
     EXPECT_LT(d.maxAlpha, kMaxAlphaTol) << what << ": " << describe(d);
 }

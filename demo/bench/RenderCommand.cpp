@@ -1,0 +1,602 @@
+// osgclouds_bench render: what each mode costs per frame through OSG, headless on OSMesa.
+//
+// The procedural field (400 x 400 x 50 cells over 400 km x 400 km x 10 km by default) in a
+// CloudNode, seen from a fixed camera 14 km up looking 43 degrees down across the cloud deck
+// (45 degree field of view), lit by a sun 30 degrees up. For each mode (CloudMode::preset):
+//   1. the node switches to it and renders until the mode's light is uploaded (relight_ms is
+//      that light's compute time on the lighting worker);
+//   2. warmup frames, then frames timed one by one (frame_ms_median, _p95, _max: viewer frame
+//      plus glFinish, into a 32-bit float colour buffer so the image can be measured);
+//   3. the last frame is held to a reference render of the same light with 512 fixed steps, no
+//      skipping, no early exit and no jitter: image_error = sqrt(mean((image - ref)^2)) /
+//      mean(ref) over the pixels either image covers (alpha > 1e-3), radiance channel.
+// Then rtrc, cvvr and paper are held to the physics: their lighting and phase on the bench's
+// small cloud (PhysicsScene.h) against the path tracer's full multiple scattering
+// (pt_image_error, pt_mean_ratio). And the sun-change run: the default mode while the sun moves
+// every frame (--sun-changes, --sun-step), each frame timed, then frames until the uploaded
+// light is the one of the final sun.
+//
+// The frame times are llvmpipe's on this machine's CPU cores, which the lighting worker shares:
+// compare them with each other (ratios in one run), not with the paper's GPU.
+#include "BenchCommon.h"
+#include "Commands.h"
+#include "PhysicsScene.h"
+
+#include <headless/HeadlessViewer.h>
+
+#include <osgClouds/CloudEffects>
+#include <osgClouds/CloudNode>
+#include <osgClouds/ProceduralCumulus>
+
+#include <osg/Image>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <limits>
+#include <sstream>
+#include <thread>
+
+namespace bench
+{
+using namespace osgClouds;
+
+namespace
+{
+const double kDeg = 3.14159265358979323846 / 180.0;
+
+// The paper's Table 1 (Intel HD Graphics, 2016; 400 x 400 x 50 WRF volume).
+struct PaperFps
+{
+    const char* mode;
+    double fps;
+};
+const PaperFps kPaperTable1[] = {{"rtrc", 19.4}, {"cvvr", 23.2}, {"paper", 25.8}};
+
+struct RenderOptions
+{
+    int width = 640;
+    int height = 480;
+    unsigned int frames = 10;
+    unsigned int warmup = 2;
+    std::vector<std::string> modes = CloudMode::presetNames();
+    int referenceSteps = 512;
+    int nx = 400, ny = 400, nz = 50;
+    double elevationDeg = 30.0;
+    double azimuthDeg = 40.0;
+    unsigned int sunChanges = 100;
+    double sunStepDeg = 0.5;
+    long long ptPaths = 1024;
+    int ptWidth = 48, ptHeight = 30;
+    int lightThreads = 0;
+    /** Overrides of the view pass of every mode but naive (NaN / -1: the preset's). */
+    double stepCells = std::numeric_limits<double>::quiet_NaN();
+    int skipBlock = -1;
+    double earlyExit = std::numeric_limits<double>::quiet_NaN();
+    int maxSteps = -1;
+    bool noJitter = false;
+    std::string outDir;
+    bool json = false;
+    bool quiet = false;
+};
+
+osg::Vec3d sunDirection(double elevationDeg, double azimuthDeg)
+{
+    const double e = elevationDeg * kDeg, a = azimuthDeg * kDeg;
+    return osg::Vec3d(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
+}
+
+// A frame as premultiplied radiance and alpha, row 0 at the top.
+struct FloatFrame
+{
+    int width = 0, height = 0;
+    std::vector<float> radiance, alpha;
+    bool finite = true;
+};
+
+FloatFrame readFrame(headless::HeadlessViewer& harness)
+{
+    FloatFrame f;
+    osg::ref_ptr<osg::Image> image = harness.readFloat();
+    if (!image.valid())
+        return f;
+    f.width = image->s();
+    f.height = image->t();
+    f.radiance.resize(std::size_t(f.width) * std::size_t(f.height));
+    f.alpha.resize(f.radiance.size());
+    for (int y = 0; y < f.height; ++y)
+        for (int x = 0; x < f.width; ++x)
+        {
+            const float* px = reinterpret_cast<const float*>(image->data(x, f.height - 1 - y));
+            const std::size_t k = std::size_t(y) * std::size_t(f.width) + std::size_t(x);
+            f.radiance[k] = px[0];
+            f.alpha[k] = px[3];
+            f.finite = f.finite && std::isfinite(px[0]) && std::isfinite(px[3]);
+        }
+    return f;
+}
+
+// Relative RMSE of a against ref over the pixels either covers; also the share of pixels covered.
+double relativeRmse(const FloatFrame& a, const FloatFrame& ref, double* coverage = nullptr)
+{
+    double sum2 = 0.0, sumRef = 0.0;
+    std::size_t n = 0;
+    for (std::size_t i = 0; i < ref.radiance.size() && i < a.radiance.size(); ++i)
+    {
+        if (!(ref.alpha[i] > 1e-3f || a.alpha[i] > 1e-3f))
+            continue;
+        const double d = double(a.radiance[i]) - double(ref.radiance[i]);
+        sum2 += d * d;
+        sumRef += double(ref.radiance[i]);
+        ++n;
+    }
+    if (coverage)
+        *coverage = ref.radiance.empty() ? 0.0 : double(n) / double(ref.radiance.size());
+    if (n == 0 || !(sumRef > 0.0))
+        return std::numeric_limits<double>::quiet_NaN();
+    return std::sqrt(sum2 / double(n)) / (sumRef / double(n));
+}
+
+// The frame over a plain sky, 8-bit, for looking at (radiance relative to I0 = 1, times 2.5 so
+// the sunlit tops are near white).
+bool writeComposite(const FloatFrame& f, const std::string& path)
+{
+    osg::ref_ptr<osg::Image> image = new osg::Image;
+    image->allocateImage(f.width, f.height, 1, GL_RGB, GL_UNSIGNED_BYTE);
+    const float sky[3] = {0.36f, 0.52f, 0.78f};
+    for (int y = 0; y < f.height; ++y)
+        for (int x = 0; x < f.width; ++x)
+        {
+            const std::size_t k = std::size_t(y) * std::size_t(f.width) + std::size_t(x);
+            unsigned char* px = image->data(x, f.height - 1 - y);
+            for (int c = 0; c < 3; ++c)
+            {
+                const float v = 2.5f * f.radiance[k] + (1.0f - f.alpha[k]) * sky[c];
+                px[c] = static_cast<unsigned char>(std::clamp(v, 0.0f, 1.0f) * 255.0f + 0.5f);
+            }
+        }
+    std::string error;
+    if (!headless::HeadlessViewer::writeImage(*image, path, &error))
+    {
+        std::cerr << "osgclouds_bench render: " << error << std::endl;
+        return false;
+    }
+    return true;
+}
+
+// Renders until done() holds, at most timeoutSeconds; false on timeout or a failed frame.
+template <class Done>
+bool renderUntil(headless::HeadlessViewer& harness, Done done, double timeoutSeconds = 600.0)
+{
+    const auto start = std::chrono::steady_clock::now();
+    for (;;)
+    {
+        if (!harness.renderFrame())
+            return false;
+        if (done())
+            return true;
+        if (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() > timeoutSeconds)
+            return false;
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+}
+
+struct ModeResult
+{
+    CloudMode mode;
+    double relightMs = 0.0;
+    headless::FrameStats stats;
+    double imageError = std::numeric_limits<double>::quiet_NaN();
+    double coverage = 0.0;
+    bool finite = true;
+    double ptImageError = std::numeric_limits<double>::quiet_NaN();
+    double ptMeanRatio = std::numeric_limits<double>::quiet_NaN();
+    std::string png;
+};
+
+ReferenceRenderSettings referenceSettings(const ReferenceRenderSettings& mode, int steps)
+{
+    ReferenceRenderSettings r = mode;
+    r.steps = steps;
+    r.stepCells = 0.0;
+    r.skipEmpty = false;
+    r.earlyExitTransmittance = 0.0;
+    r.jitter = false;
+    return r;
+}
+
+void applyOverrides(const RenderOptions& o, CloudMode& mode)
+{
+    if (mode.name == "naive")
+        return;
+    ReferenceRenderSettings& s = mode.renderSettings;
+    if (std::isfinite(o.stepCells))
+        s.stepCells = o.stepCells;
+    if (o.skipBlock == 0)
+        s.skipEmpty = false;
+    else if (o.skipBlock > 0)
+        s.skipBlock = o.skipBlock;
+    if (std::isfinite(o.earlyExit))
+        s.earlyExitTransmittance = o.earlyExit;
+    if (o.maxSteps > 0)
+        s.steps = o.maxSteps;
+    if (o.noJitter)
+    {
+        s.jitter = false;
+        mode.effects.jitter = false;
+    }
+}
+
+void progress(const RenderOptions& o, const std::string& text)
+{
+    if (!o.quiet)
+        std::cerr << "[render] " << text << std::endl;
+}
+
+ModeResult measureMode(const RenderOptions& o, headless::HeadlessViewer& harness, CloudNode& node,
+                       const CloudVolume& volume, const std::string& name)
+{
+    ModeResult r;
+    if (!CloudMode::preset(name, r.mode))
+        throw UsageError("unknown mode '" + name + "' (known: naive, default, rtrc, cvvr, paper)");
+    r.mode.lightModel.threads = o.lightThreads;
+    applyOverrides(o, r.mode);
+    node.setMode(r.mode);
+    // One frame hands the change to the engine (update traversal); then wait for the mode's light.
+    if (!harness.renderFrame())
+        throw std::runtime_error("the frame failed");
+    const LightModel wanted = node.getEffectiveLightModel();
+    const bool lit = renderUntil(harness,
+                                 [&]()
+                                 {
+                                     const LightVolume* l = node.getTechnique()->getLight();
+                                     return node.getUploadedGeneration() > 0 && l && l->getModel() == wanted;
+                                 });
+    if (!lit)
+        throw std::runtime_error(name + ": no light within 600 s");
+    r.relightMs = node.getTechnique()->getLight()->computeMs;
+    progress(o, name + ": lit in " + Json::number(r.relightMs) + " ms, timing " + std::to_string(o.frames) +
+                    " frames");
+
+    r.stats = harness.timeFrames(o.warmup, o.frames);
+    const FloatFrame image = readFrame(harness);
+    r.finite = image.finite;
+    if (!o.outDir.empty())
+    {
+        r.png = (std::filesystem::path(o.outDir) / ("render_" + name + ".png")).string();
+        if (!writeComposite(image, r.png))
+            r.png.clear();
+    }
+
+    node.setRenderSettings(referenceSettings(r.mode.renderSettings, o.referenceSteps));
+    if (!harness.renderFrame())
+        throw std::runtime_error("the reference frame failed");
+    const FloatFrame reference = readFrame(harness);
+    r.imageError = relativeRmse(image, reference, &r.coverage);
+    node.setRenderSettings(r.mode.renderSettings);
+    progress(o, name + ": median " + Json::number(r.stats.medianMs) + " ms, image error " +
+                    Json::number(r.imageError));
+    return r;
+}
+
+struct SunRun
+{
+    unsigned int changes = 0;
+    double stepDeg = 0.0;
+    headless::FrameStats stats;
+    double maxOverMedian = std::numeric_limits<double>::quiet_NaN();
+    unsigned int framesOver15 = 0;
+    unsigned int uploads = 0;
+    LightingEngine::Stats engine;
+    bool caughtUp = false;
+    unsigned int catchUpFrames = 0;
+    double catchUpMs = 0.0;
+};
+
+SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, CloudNode& node,
+                     const CloudVolume& volume)
+{
+    SunRun s;
+    s.changes = o.sunChanges;
+    s.stepDeg = o.sunStepDeg;
+    CloudMode mode;
+    CloudMode::preset("default", mode);
+    mode.lightModel.threads = o.lightThreads;
+    applyOverrides(o, mode);
+    node.setMode(mode);
+    harness.renderFrame();
+    renderUntil(harness, [&]() { return node.getUploadedGeneration() > 0; });
+    harness.timeFrames(o.warmup, 0);
+    const LightingEngine::Stats before = node.getLightingEngine()->getStats();
+
+    std::vector<double> ms;
+    std::uint64_t lastUploaded = node.getUploadedGeneration();
+    osg::Vec3d sun;
+    for (unsigned int i = 1; i <= o.sunChanges; ++i)
+    {
+        sun = sunDirection(o.elevationDeg, o.azimuthDeg + double(i) * o.sunStepDeg);
+        node.setSunDirection(sun);
+        if (!harness.renderFrame())
+            throw std::runtime_error("a frame of the sun run failed");
+        ms.push_back(harness.getLastFrameMs());
+        if (node.getUploadedGeneration() != lastUploaded)
+        {
+            ++s.uploads;
+            lastUploaded = node.getUploadedGeneration();
+        }
+    }
+    s.stats = headless::summarizeFrameTimes(ms);
+    s.stats.glErrors = harness.getGLErrorCount();
+    s.maxOverMedian = s.stats.maxMs / s.stats.medianMs;
+    for (double m : ms)
+        s.framesOver15 += m > 1.5 * s.stats.medianMs ? 1u : 0u;
+
+    // Catching up: frames until the uploaded light is the final sun's.
+    sun.normalize();
+    const auto start = std::chrono::steady_clock::now();
+    s.caughtUp = renderUntil(
+        harness,
+        [&]()
+        {
+            ++s.catchUpFrames;
+            const LightVolume* l = node.getTechnique()->getLight();
+            return l && (l->getSunDirection() - sun).length() < 1e-12;
+        },
+        120.0);
+    s.catchUpMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    const LightingEngine::Stats after = node.getLightingEngine()->getStats();
+    s.engine.requested = after.requested - before.requested;
+    s.engine.started = after.started - before.started;
+    s.engine.completed = after.completed - before.completed;
+    s.engine.cancelled = after.cancelled - before.cancelled;
+    s.engine.superseded = after.superseded - before.superseded;
+    s.engine.failed = after.failed - before.failed;
+    return s;
+}
+
+Json frameJson(const headless::FrameStats& st)
+{
+    Json j;
+    j.field("frames", int(st.frames))
+        .field("median", st.medianMs)
+        .field("p95", st.p95Ms)
+        .field("max", st.maxMs)
+        .field("min", st.minMs);
+    return j;
+}
+
+} // namespace
+
+int runRender(osg::ArgumentParser& args)
+{
+    RenderOptions o;
+    std::string text;
+    if (readValue(args, "--size", text))
+        parseSize("--size", text, o.width, o.height);
+    o.frames = unsigned(readInteger(args, "--frames", o.frames, 1, 100000));
+    o.warmup = unsigned(readInteger(args, "--warmup", o.warmup, 0, 100000));
+    if (readValue(args, "--modes", text))
+        o.modes = splitList(text);
+    o.referenceSteps = int(readInteger(args, "--reference-steps", o.referenceSteps, 1, 65536));
+    o.nx = int(readInteger(args, "--nx", o.nx, 1, 2048));
+    o.ny = int(readInteger(args, "--ny", o.ny, 1, 2048));
+    o.nz = int(readInteger(args, "--nz", o.nz, 1, 2048));
+    o.elevationDeg = readNumber(args, "--elevation", o.elevationDeg, -90.0, 90.0);
+    o.azimuthDeg = readNumber(args, "--azimuth", o.azimuthDeg, -360.0, 360.0);
+    o.sunChanges = unsigned(readInteger(args, "--sun-changes", o.sunChanges, 0, 1000000));
+    o.sunStepDeg = readNumber(args, "--sun-step", o.sunStepDeg, 0.0, 90.0);
+    o.ptPaths = readInteger(args, "--pt-paths", o.ptPaths, 0, 1LL << 40);
+    if (readValue(args, "--pt-size", text))
+        parseSize("--pt-size", text, o.ptWidth, o.ptHeight);
+    o.lightThreads = int(readInteger(args, "--light-threads", o.lightThreads, 0, 1024));
+    o.stepCells = readNumber(args, "--step-cells", o.stepCells, 0.0, 1e6);
+    o.skipBlock = int(readInteger(args, "--skip-block", o.skipBlock, 0, 64));
+    o.earlyExit = readNumber(args, "--early-exit", o.earlyExit, 0.0, 1.0);
+    o.maxSteps = int(readInteger(args, "--max-steps", o.maxSteps, 1, 65536));
+    o.noJitter = args.read("--no-jitter");
+    readValue(args, "--out", o.outDir);
+    o.json = args.read("--json");
+    o.quiet = args.read("--quiet");
+    rejectLeftovers(args);
+    for (const std::string& m : o.modes)
+    {
+        CloudMode probe;
+        if (!CloudMode::preset(m, probe))
+            throw UsageError("--modes: unknown mode '" + m + "' (known: naive, default, rtrc, cvvr, paper)");
+    }
+    if (!o.outDir.empty())
+        std::filesystem::create_directories(o.outDir);
+
+    ProceduralCumulusParams field;
+    field.nx = o.nx;
+    field.ny = o.ny;
+    field.nz = o.nz;
+    std::string error;
+    progress(o, "building the " + std::to_string(o.nx) + " x " + std::to_string(o.ny) + " x " +
+                    std::to_string(o.nz) + " field");
+    osg::ref_ptr<CloudVolume> volume = makeProceduralCumulus(field, &error);
+    if (!volume)
+        throw std::runtime_error(error);
+
+    headless::HeadlessViewer::Settings hs;
+    hs.width = o.width;
+    hs.height = o.height;
+    hs.colorType = GL_FLOAT;
+    osg::ref_ptr<headless::HeadlessViewer> harness = new headless::HeadlessViewer(hs);
+    if (!harness->valid())
+        throw std::runtime_error("no headless context: " + harness->getError());
+    osg::Camera* camera = harness->getCamera();
+    camera->setClearColor(osg::Vec4(0.0f, 0.0f, 0.0f, 0.0f));
+    const double H = field.height;
+    const osg::Vec3d eye(0.0, -0.25 * field.sizeY, 1.4 * H), center(0.0, eye.y() + 1.5 * H, 0.0);
+    const double fovy = 45.0;
+    camera->setViewMatrix(osg::Matrixd::lookAt(eye, center, osg::Vec3d(0.0, 0.0, 1.0)));
+    camera->setProjectionMatrix(
+        osg::Matrixd::perspective(fovy, double(o.width) / double(o.height), 10.0, 1e6));
+
+    osg::ref_ptr<CloudNode> node = new CloudNode;
+    node->setVolume(volume.get());
+    node->setSunDirection(sunDirection(o.elevationDeg, o.azimuthDeg));
+    harness->setSceneData(node.get());
+
+    std::vector<ModeResult> results;
+    for (const std::string& m : o.modes)
+        results.push_back(measureMode(o, *harness, *node, *volume, m));
+
+    // The physics: the Table 1 modes on the small cloud against the path tracer.
+    if (o.ptPaths > 0)
+    {
+        PhysicsSceneSettings ps;
+        ps.width = o.ptWidth;
+        ps.height = o.ptHeight;
+        ps.paths = std::uint64_t(o.ptPaths);
+        ps.singleScatterControl = false;
+        progress(o, "path tracing the small cloud (" + std::to_string(ps.width) + " x " + std::to_string(ps.height) +
+                        ", " + std::to_string(ps.paths) + " paths a pixel)");
+        const PhysicsScene scene = makePhysicsScene(ps);
+        for (ModeResult& r : results)
+        {
+            if (r.mode.name != "rtrc" && r.mode.name != "cvvr" && r.mode.name != "paper")
+                continue;
+            LightModel model = r.mode.lightModel;
+            model.threads = 0;
+            const ModeImage mi = scene.evaluate(model, r.mode.effects.phase);
+            r.ptImageError = mi.vsFull.relRmse;
+            r.ptMeanRatio = mi.vsFull.meanRatio;
+        }
+    }
+
+    SunRun sun;
+    if (o.sunChanges > 0)
+    {
+        progress(o, "sun run: " + std::to_string(o.sunChanges) + " changes of " + Json::number(o.sunStepDeg) +
+                        " degrees, one a frame");
+        sun = runSunChanges(o, *harness, *node, *volume);
+    }
+
+    auto find = [&](const std::string& name) -> const ModeResult*
+    {
+        for (const ModeResult& r : results)
+            if (r.mode.name == name)
+                return &r;
+        return nullptr;
+    };
+    const ModeResult* naive = find("naive");
+    const ModeResult* def = find("default");
+    const ModeResult* rtrc = find("rtrc");
+    const ModeResult* paper = find("paper");
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double speedup = naive && def ? naive->stats.medianMs / def->stats.medianMs : nan;
+    const double paperOverRtrc = rtrc && paper ? paper->stats.medianMs / rtrc->stats.medianMs : nan;
+    const unsigned int glErrors = harness->getGLErrorCount();
+
+    if (o.json)
+    {
+        std::vector<Json> modes;
+        for (const ModeResult& r : results)
+        {
+            const ReferenceRenderSettings& s = r.mode.renderSettings;
+            Json j;
+            j.field("mode", r.mode.name)
+                .field("lighting", LightModel::modeName(r.mode.lightModel.mode))
+                .field("phase", CloudEffects::phaseName(r.mode.effects.phase))
+                .field("steps", s.steps)
+                .field("step_cells", s.stepCells)
+                .field("skip_empty", s.skipEmpty)
+                .field("early_exit_transmittance", s.earlyExitTransmittance)
+                .field("jitter", s.jitter)
+                .field("frame_ms_median", r.stats.medianMs)
+                .field("frame_ms_p95", r.stats.p95Ms)
+                .field("frame_ms_max", r.stats.maxMs)
+                .field("fps", 1000.0 / r.stats.medianMs)
+                .field("relight_ms", r.relightMs)
+                .field("image_error", r.imageError)
+                .field("coverage", r.coverage)
+                .field("finite", r.finite);
+            if (std::isfinite(r.ptImageError))
+                j.field("pt_image_error", r.ptImageError).field("pt_mean_ratio", r.ptMeanRatio);
+            else
+                j.null("pt_image_error");
+            if (!r.png.empty())
+                j.field("png", r.png);
+            modes.push_back(j);
+        }
+        std::vector<Json> table;
+        for (const PaperFps& p : kPaperTable1)
+        {
+            Json j;
+            j.field("mode", p.mode).field("fps", p.fps).field("frame_ms", 1000.0 / p.fps);
+            table.push_back(j);
+        }
+        Json out;
+        out.field("command", "render")
+            .field("size", std::to_string(o.width) + "x" + std::to_string(o.height))
+            .field("field", std::to_string(o.nx) + "x" + std::to_string(o.ny) + "x" + std::to_string(o.nz))
+            .field("frames", int(o.frames))
+            .field("warmup", int(o.warmup))
+            .field("reference_steps", o.referenceSteps)
+            .field("renderer", harness->getGLRenderer())
+            .field("modes", modes)
+            .field("paper_table1", table)
+            .field("paper_table1_gpu", "Intel HD Graphics (2016)")
+            .field("default_speedup_vs_naive", speedup)
+            .field("default_meets_5x_at_2pct",
+                   def && std::isfinite(speedup) && speedup >= 5.0 && def->imageError <= 0.02)
+            .field("paper_over_rtrc_frame_ms", paperOverRtrc)
+            .field("gl_errors", int(glErrors));
+        if (o.sunChanges > 0)
+        {
+            Json s;
+            s.field("changes", int(sun.changes))
+                .field("step_deg", sun.stepDeg)
+                .field("frame_ms", frameJson(sun.stats))
+                .field("max_over_median", sun.maxOverMedian)
+                .field("frames_over_1_5x_median", int(sun.framesOver15))
+                .field("uploads", int(sun.uploads))
+                .field("relights_started", (long long)sun.engine.started)
+                .field("relights_completed", (long long)sun.engine.completed)
+                .field("relights_superseded", (long long)sun.engine.superseded)
+                .field("relights_cancelled", (long long)sun.engine.cancelled)
+                .field("caught_up", sun.caughtUp)
+                .field("catch_up_frames", int(sun.catchUpFrames))
+                .field("catch_up_ms", sun.catchUpMs);
+            out.field("sun_changes", s);
+        }
+        std::cout << out.str() << std::endl;
+    }
+    else
+    {
+        std::printf("render %dx%d, field %dx%dx%d, %u frames after %u warm-up, reference %d steps, %s\n", o.width,
+                    o.height, o.nx, o.ny, o.nz, o.frames, o.warmup, o.referenceSteps,
+                    harness->getGLRenderer().c_str());
+        std::printf("%-8s %-8s %-17s %10s %10s %8s %10s %9s %9s   %s\n", "mode", "lighting", "phase", "median ms",
+                    "p95 ms", "fps", "relight ms", "img err", "pt err", "paper fps (their GPU)");
+        for (const ModeResult& r : results)
+        {
+            std::string paperFps = "";
+            for (const PaperFps& p : kPaperTable1)
+                if (r.mode.name == p.mode)
+                    paperFps = Json::number(p.fps);
+            std::printf("%-8s %-8s %-17s %10.1f %10.1f %8.2f %10.1f %8.2f%% %8.1f%%   %s\n", r.mode.name.c_str(),
+                        LightModel::modeName(r.mode.lightModel.mode), CloudEffects::phaseName(r.mode.effects.phase),
+                        r.stats.medianMs, r.stats.p95Ms, 1000.0 / r.stats.medianMs, r.relightMs,
+                        100.0 * r.imageError, 100.0 * r.ptImageError, paperFps.c_str());
+        }
+        std::printf("default is %.2fx faster than naive; paper / rtrc frame time %.3f; %u GL errors\n", speedup,
+                    paperOverRtrc, glErrors);
+        if (o.sunChanges > 0)
+            std::printf("sun run: %u changes of %g deg: median %.1f ms, max %.1f ms (%.2fx median), %u frames over "
+                        "1.5x; %u uploads, %llu relights completed, %llu superseded, %llu cancelled; caught up: %s "
+                        "after %u frames\n",
+                        sun.changes, sun.stepDeg, sun.stats.medianMs, sun.stats.maxMs, sun.maxOverMedian,
+                        sun.framesOver15, sun.uploads, (unsigned long long)sun.engine.completed,
+                        (unsigned long long)sun.engine.superseded, (unsigned long long)sun.engine.cancelled,
+                        sun.caughtUp ? "yes" : "no", sun.catchUpFrames);
+    }
+    return glErrors == 0 ? 0 : 1;
+}
+
+} // namespace bench
