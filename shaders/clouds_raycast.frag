@@ -4,7 +4,8 @@
 // and tests/test_glsl_raycast.cpp holds this file to ReferenceRenderer::render.
 //
 // Frame. Every position and direction is in the volume's local frame: world minus the density
-// grid's origin, the grid's axes, metres. The box is [0, u_boxSize]. The host computes the eye and
+// grid's origin, the grid's axes, metres. The grid's box is [0, size]; rays are clipped to
+// [u_boxMin, u_boxMax], that box or the occupied one (1.). The host computes the eye and
 // the offsets in double, so that float here only ever holds distances within the scene.
 //
 // Defines (#pragma import_defines; StateSet::setDefine; each combination is its own program, and
@@ -15,6 +16,8 @@
 //                        are not uniform; set it when either the density or the light grid is
 //                        non-uniform (VolumeGrid::isUniformZ), it then applies to both.
 //   CLOUDS_SKIP_EMPTY    jump over macro cells with no extinction (8.): the same samples, less work.
+//   CLOUDS_SKIP_ZERO_SAMPLES  a sample with no extinction is not shaded (5.): the same image, less
+//                        work; without it every sample is shaded (the naive march).
 //   CLOUDS_SCENE_DEPTH   end each ray at the opaque scene (1.), read from u_sceneDepth.
 //   CLOUDS_SEPARATE_WEIGHTS  the lobe weights in their own texture u_lobeWeights (3 or 4 lobes);
 //                        without it u_medium carries the first two in B and A (one fetch a step).
@@ -22,7 +25,8 @@
 // Uniforms:
 //   vec3  u_eyeLocal           the eye, local frame, metres.
 //   vec3  u_sunDirection       unit direction toward the sun (LightVolume::getSunDirection).
-//   vec3  u_boxSize            extent of the density grid's box, metres.
+//   vec3  u_boxMin, u_boxMax   the box rays are clipped to (1.): [0, extent of the density grid]
+//                              or, with tightBounds, the occupied box (EmptySpaceGrid), metres.
 //   int   u_steps              steps per ray, 1..65536: the number, or the cap with u_stepCells (2.).
 //   float u_stepCells          cells per step on the ray's fastest axis (2.); 0: u_steps steps on
 //                              every ray.
@@ -53,7 +57,8 @@
 //   sampler3D u_skipMaxExtinction  R32F, one texel per macro cell, read with texelFetch.
 //   sampler1D u_skipZBounds    R32F, the nz + 1 macro-level boundaries, local frame, texelFetch.
 //   vec3  u_skipCells          macro cells nx, ny, nz, as floats.
-//   vec2  u_skipCellSize       macro-cell size in x and y, metres.
+//   vec3  u_skipCellSize       macro-cell size, metres (z: of every macro level but the last, used
+//                              without CLOUDS_NONUNIFORM_Z only).
 //   CLOUDS_SCENE_DEPTH:
 //   sampler2D u_sceneDepth     the opaque scene's depth over this view's viewport (texel (0, 0) at
 //                              the viewport's corner), copied before the clouds draw; the built-in
@@ -70,7 +75,7 @@
 // Output (7.): premultiplied vec4(radiance, radiance, radiance, 1 - T), grey radiance relative to
 // I0 = 1; blend with ONE, ONE_MINUS_SRC_ALPHA. A ray that misses the box gives vec4(0).
 
-#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS)
+#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS)
 
 #pragma include clouds_optics.glsl
 #pragma include clouds_hash.glsl
@@ -80,7 +85,8 @@ layout(location = 0) out vec4 clouds_FragColor;
 
 uniform vec3 u_eyeLocal;
 uniform vec3 u_sunDirection;
-uniform vec3 u_boxSize;
+uniform vec3 u_boxMin;
+uniform vec3 u_boxMax;
 uniform int u_steps;
 uniform float u_stepCells;
 uniform float u_ambient;
@@ -112,7 +118,7 @@ uniform uint u_jitterSeed;
 uniform sampler3D u_skipMaxExtinction;
 uniform sampler1D u_skipZBounds;
 uniform vec3 u_skipCells;
-uniform vec2 u_skipCellSize;
+uniform vec3 u_skipCellSize;
 #endif
 #ifdef CLOUDS_SCENE_DEPTH
 uniform sampler2D u_sceneDepth;
@@ -131,24 +137,16 @@ bool cloudsClipToBox(vec3 origin, vec3 dir, out float t0, out float t1)
     {
         if (dir[a] == 0.0)
         {
-            if (!(origin[a] >= 0.0 && origin[a] <= u_boxSize[a]))
+            if (!(origin[a] >= u_boxMin[a] && origin[a] <= u_boxMax[a]))
                 return false;
             continue;
         }
-        float ta = -origin[a] / dir[a];
-        float tb = (u_boxSize[a] - origin[a]) / dir[a];
+        float ta = (u_boxMin[a] - origin[a]) / dir[a];
+        float tb = (u_boxMax[a] - origin[a]) / dir[a];
         t0 = max(t0, min(ta, tb));
         t1 = min(t1, max(ta, tb));
     }
     return t1 > t0;
-}
-
-// 4. Texture coordinates of point p (the grid's own frame) on a grid with uniform spacing:
-// f = clamp(p / spacing - 0.5, 0, n - 1), coordinate (f + 0.5) / n.
-vec3 cloudsTexCoord(vec3 p, vec3 cells, vec3 invSpacing)
-{
-    vec3 f = clamp(p * invSpacing - 0.5, vec3(0.0), cells - 1.0);
-    return (f + 0.5) / cells;
 }
 
 #if defined(CLOUDS_NONUNIFORM_Z) || defined(CLOUDS_SKIP_EMPTY)
@@ -205,10 +203,17 @@ float cloudsLevelIndex(sampler1D centres, inout CloudsLevelWalk w, float z)
 // the macro level holding p.z, clamped to the grid) gives the cell's z faces.
 bool cloudsEmptyMacroCell(vec3 p, vec3 dir, inout CloudsLevelWalk levels, out float tExit)
 {
+#ifdef CLOUDS_NONUNIFORM_Z
     cloudsLevelIndex(u_skipZBounds, levels, p.z);
-    ivec3 m = ivec3(clamp(floor(p.xy / u_skipCellSize), vec2(0.0), u_skipCells.xy - 1.0), levels.k);
-    vec3 lo = vec3(vec2(m.xy) * u_skipCellSize, levels.lo);
-    vec3 hi = vec3(vec2(m.xy + 1) * u_skipCellSize, levels.hi);
+    ivec3 m = ivec3(clamp(floor(p.xy / u_skipCellSize.xy), vec2(0.0), u_skipCells.xy - 1.0), levels.k);
+    vec3 lo = vec3(vec2(m.xy) * u_skipCellSize.xy, levels.lo);
+    vec3 hi = vec3(vec2(m.xy + 1) * u_skipCellSize.xy, levels.hi);
+#else
+    // Uniform levels: the macro levels are uniform too (u_skipCellSize.z), no walk needed.
+    ivec3 m = ivec3(clamp(floor(p / u_skipCellSize), vec3(0.0), u_skipCells - 1.0));
+    vec3 lo = vec3(m) * u_skipCellSize;
+    vec3 hi = lo + u_skipCellSize;
+#endif
     vec3 far = mix(lo, hi, greaterThan(dir, vec3(0.0)));
     tExit = 3.0e38;
     for (int a = 0; a < 3; ++a)
@@ -263,7 +268,13 @@ void main()
     // 5. theta = 0 when looking into the sun (no deflection), one cosine per ray.
     float cosTheta = cloudsClampCos(dot(u_sunDirection, dir));
     // Every lobe's value at the ray's one angle, once per ray; each step only weights them.
+#ifdef CLOUDS_SEPARATE_WEIGHTS
     vec4 lobeValues = phaseLobeValues(u_lobeKind, u_lobeParam, cosTheta);
+#else
+    // At most two lobes (the packed medium): the others have weight 0 and are left out.
+    vec4 lobeValues = vec4(phaseLobe(u_lobeKind[0], u_lobeParam[0], cosTheta),
+                           phaseLobe(u_lobeKind[1], u_lobeParam[1], cosTheta), 0.0, 0.0);
+#endif
 
 #ifdef CLOUDS_NONUNIFORM_Z
     CloudsLevelWalk densityLevels = cloudsLevelWalkStart(u_densityZCentres, u_densityCells.z);
@@ -271,7 +282,11 @@ void main()
 #endif
 
 #ifdef CLOUDS_SKIP_EMPTY
+#ifdef CLOUDS_NONUNIFORM_Z
     CloudsLevelWalk skipLevels = cloudsLevelWalkStart(u_skipZBounds, u_skipCells.z + 1.0);
+#else
+    CloudsLevelWalk skipLevels; // unused: uniform macro levels need no walk
+#endif
     float skipCellEnd = -1.0; // where the ray leaves the non-empty macro cell it is in
 #endif
 
@@ -288,6 +303,14 @@ void main()
     float dt = (t1 - t0) / float(n);
     float T = 1.0;
     float radiance = 0.0;
+    // 4. The texture coordinates (f + 0.5) / n with f = clamp(p / spacing - 0.5, 0, n - 1) are
+    // clamp(p / (spacing n), 0.5 / n, 1 - 0.5 / n), linear in t along the ray: a + b t, clamped.
+    vec3 densityScale = u_densityInvSpacing / u_densityCells;
+    vec3 densityA = u_eyeLocal * densityScale, densityB = dir * densityScale;
+    vec3 densityLo = 0.5 / u_densityCells, densityHi = 1.0 - densityLo;
+    vec3 lightScale = u_lightInvSpacing / u_lightCells;
+    vec3 lightA = (u_eyeLocal - u_lightOrigin) * lightScale, lightB = dir * lightScale;
+    vec3 lightLo = 0.5 / u_lightCells, lightHi = 1.0 - lightLo;
     for (int i = 0; i < n;)
     {
         // 2. The sample point from i directly, never by accumulating dt.
@@ -307,15 +330,17 @@ void main()
         }
 #endif
         ++i;
-        vec3 cd = cloudsTexCoord(p, u_densityCells, u_densityInvSpacing);
+        vec3 cd = clamp(densityA + densityB * t, densityLo, densityHi);
 #ifdef CLOUDS_NONUNIFORM_Z
         cd.z = (cloudsLevelIndex(u_densityZCentres, densityLevels, p.z) + 0.5) / u_densityCells.z;
 #endif
         vec4 medium = textureLod(u_medium, cd, 0.0);
         float sigma = medium.r;
-        // A step with no extinction changes nothing (Ts = 1).
+#ifdef CLOUDS_SKIP_ZERO_SAMPLES
+        // A step with no extinction changes nothing (Ts = 1): its shading is skipped.
         if (!(sigma > 0.0))
             continue;
+#endif
         float Ts = exp(-sigma * dt);
 
 #ifdef CLOUDS_SEPARATE_WEIGHTS
@@ -325,10 +350,9 @@ void main()
 #endif
         float phase = phaseMixtureOfValues(beta, lobeValues);
 
-        vec3 pl = p - u_lightOrigin;
-        vec3 cl = cloudsTexCoord(pl, u_lightCells, u_lightInvSpacing);
+        vec3 cl = clamp(lightA + lightB * t, lightLo, lightHi);
 #ifdef CLOUDS_NONUNIFORM_Z
-        cl.z = (cloudsLevelIndex(u_lightZCentres, lightLevels, pl.z) + 0.5) / u_lightCells.z;
+        cl.z = (cloudsLevelIndex(u_lightZCentres, lightLevels, p.z - u_lightOrigin.z) + 0.5) / u_lightCells.z;
 #endif
         float light = textureLod(u_light, cl, 0.0).r;
 

@@ -284,7 +284,7 @@ protected:
         sun *= options.sunSign;
         glUniform3f(loc("u_eyeLocal"), float(eye.x()), float(eye.y()), float(eye.z()));
         glUniform3f(loc("u_sunDirection"), float(sun.x()), float(sun.y()), float(sun.z()));
-        glUniform3f(loc("u_boxSize"), float(box.xMax() - box.xMin()), float(box.yMax() - box.yMin()),
+        glUniform3f(loc("u_boxMax"), float(box.xMax() - box.xMin()), float(box.yMax() - box.yMin()),
                     float(box.zMax() - box.zMin()));
         glUniform1i(loc("u_steps"), s.steps);
         glUniform1f(loc("u_ambient"), float(s.ambient));

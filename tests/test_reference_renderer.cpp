@@ -1,6 +1,7 @@
 // The CPU view pass (ReferenceRenderer): exactness of the step formula for constant fields, rays
 // that miss, field sampling (non-uniform z levels, a coarse light grid), jitter, determinism,
 // early exit and bad inputs.
+#include <osgClouds/GridSampling>
 #include <osgClouds/LightModel>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/Random>
@@ -806,4 +807,61 @@ TEST(ReferenceRenderer, AnOpaqueSurfaceEndsTheRay)
         EXPECT_EQ(image.alpha[std::size_t(y) * 4], 0.0f);
         EXPECT_GT(image.alpha[std::size_t(y) * 4 + 3], 0.8f);
     }
+}
+
+TEST(ReferenceRenderer, TightBoundsHoldTheCloudAndShortenTheRays)
+{
+    // occupiedBox: every point outside it samples sigma = 0 (random points of the grid's box).
+    SmallCloud c = smallCloud(LightModel::CONE);
+    const VolumeGrid& g = c.volume->getGrid();
+    const osg::BoundingBoxd occupied = occupiedBox(*c.volume);
+    ASSERT_TRUE(occupied.valid());
+    const osg::BoundingBoxd full = g.bounds();
+    const osg::Vec3d corner = g.origin + osg::Vec3d(0.0, 0.0, g.zLevels.front());
+    EXPECT_GT(occupied.zMin(), 0.0) << "the cloud base is above the grid's floor";
+    const GridSampler sampler(g);
+    Pcg32 rng(5);
+    int outside = 0;
+    for (int n = 0; n < 20000; ++n)
+    {
+        const osg::Vec3d p(full.xMin() + (full.xMax() - full.xMin()) * double(rng.nextFloat()),
+                           full.yMin() + (full.yMax() - full.yMin()) * double(rng.nextFloat()),
+                           full.zMin() + (full.zMax() - full.zMin()) * double(rng.nextFloat()));
+        if (occupied.contains(p - corner))
+            continue;
+        ++outside;
+        ASSERT_EQ(sampler.sample(c.volume->getExtinction().data(), p), 0.0f) << p.x() << " " << p.y() << " " << p.z();
+    }
+    EXPECT_GT(outside, 1000);
+
+    // The image: the same cloud, with fewer samples (the steps cover the occupied part only).
+    ReferenceRenderSettings s = settings(96);
+    s.ambient = 0.1;
+    s.stepCells = 0.5;
+    osg::ref_ptr<ReferenceRenderer> loose = new ReferenceRenderer(*c.volume, *c.light, s);
+    s.tightBounds = true;
+    osg::ref_ptr<ReferenceRenderer> tight = new ReferenceRenderer(*c.volume, *c.light, s);
+    const RenderedImage a = loose->render(c.camera), b = tight->render(c.camera);
+    double diff = 0.0, sum = 0.0;
+    long stepsLoose = 0, stepsTight = 0;
+    for (int y = 0; y < c.camera.height; ++y)
+        for (int x = 0; x < c.camera.width; ++x)
+        {
+            const std::size_t k = std::size_t(y) * std::size_t(c.camera.width) + std::size_t(x);
+            diff += std::abs(double(a.radiance[k]) - double(b.radiance[k]));
+            sum += double(a.radiance[k]);
+            const osg::Vec3d d = c.camera.rayDirection(x, y);
+            stepsLoose += loose->marchRay(c.camera.eye, d).steps;
+            stepsTight += tight->marchRay(c.camera.eye, d).steps;
+        }
+    ASSERT_GT(sum, 0.0);
+    EXPECT_LT(diff / sum, 0.02) << "tight bounds only move the sample lattice";
+    EXPECT_LT(stepsTight, stepsLoose);
+
+    // A volume with no extinction: nothing is occupied, every ray misses.
+    osg::ref_ptr<CloudVolume> clear = homogeneous(4, 4, 4, 100.0, 0.0f, 1.0f);
+    EXPECT_FALSE(occupiedBox(*clear).valid());
+    osg::ref_ptr<LightVolume> light = uniformLight(clear->getGrid(), 0.5f, kSun);
+    osg::ref_ptr<ReferenceRenderer> none = new ReferenceRenderer(*clear, *light, s);
+    EXPECT_FALSE(none->marchRay(osg::Vec3d(-10.0, 200.0, 200.0), osg::Vec3d(1.0, 0.0, 0.0)).hit);
 }

@@ -78,6 +78,9 @@ struct RenderOptions
     double earlyExit = std::numeric_limits<double>::quiet_NaN();
     int maxSteps = -1;
     bool noJitter = false;
+    bool noTightBounds = false;
+    /** The bench's scene has no opaque geometry: no depth copy (CloudEffects::sceneDepth). */
+    bool sceneDepth = false;
     std::string outDir;
     bool json = false;
     bool quiet = false;
@@ -194,8 +197,29 @@ struct ModeResult
     bool finite = true;
     double ptImageError = std::numeric_limits<double>::quiet_NaN();
     double ptMeanRatio = std::numeric_limits<double>::quiet_NaN();
+    /** Samples marched per pixel (skipped ones not counted), from the CPU view pass of the same
+     *  light and settings over every 4th pixel on both axes: the work, independent of the machine. */
+    double samplesPerPixel = 0.0;
     std::string png;
 };
+
+// The CPU view pass's samples per pixel for camera (every 4th pixel on both axes).
+double samplesPerPixel(const CloudVolume& volume, const LightVolume& light, const ReferenceRenderSettings& s,
+                       const ReferenceCamera& camera)
+{
+    osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(volume, light, s);
+    if (!r->valid())
+        return std::numeric_limits<double>::quiet_NaN();
+    double sum = 0.0;
+    long n = 0;
+    for (int y = 2; y < camera.height; y += 4)
+        for (int x = 2; x < camera.width; x += 4)
+        {
+            sum += r->marchRay(camera.eye, camera.rayDirection(x, y), r->pixelOffset(x, y)).steps;
+            ++n;
+        }
+    return n ? sum / double(n) : 0.0;
+}
 
 ReferenceRenderSettings referenceSettings(const ReferenceRenderSettings& mode, int steps)
 {
@@ -203,6 +227,7 @@ ReferenceRenderSettings referenceSettings(const ReferenceRenderSettings& mode, i
     r.steps = steps;
     r.stepCells = 0.0;
     r.skipEmpty = false;
+    r.tightBounds = false;
     r.earlyExitTransmittance = 0.0;
     r.jitter = false;
     return r;
@@ -210,6 +235,7 @@ ReferenceRenderSettings referenceSettings(const ReferenceRenderSettings& mode, i
 
 void applyOverrides(const RenderOptions& o, CloudMode& mode)
 {
+    mode.effects.sceneDepth = o.sceneDepth;
     if (mode.name == "naive")
         return;
     ReferenceRenderSettings& s = mode.renderSettings;
@@ -217,6 +243,8 @@ void applyOverrides(const RenderOptions& o, CloudMode& mode)
         s.stepCells = o.stepCells;
     if (o.skipBlock == 0)
         s.skipEmpty = false;
+    if (o.noTightBounds)
+        s.tightBounds = false;
     else if (o.skipBlock > 0)
         s.skipBlock = o.skipBlock;
     if (std::isfinite(o.earlyExit))
@@ -237,7 +265,7 @@ void progress(const RenderOptions& o, const std::string& text)
 }
 
 ModeResult measureMode(const RenderOptions& o, headless::HeadlessViewer& harness, CloudNode& node,
-                       const CloudVolume& volume, const std::string& name)
+                       const ReferenceCamera& camera, const std::string& name)
 {
     ModeResult r;
     if (!CloudMode::preset(name, r.mode))
@@ -258,6 +286,8 @@ ModeResult measureMode(const RenderOptions& o, headless::HeadlessViewer& harness
     if (!lit)
         throw std::runtime_error(name + ": no light within 600 s");
     r.relightMs = node.getTechnique()->getLight()->computeMs;
+    r.samplesPerPixel = samplesPerPixel(*node.getDrawnVolume(), *node.getTechnique()->getLight(),
+                                        node.getEffectiveRenderSettings(), camera);
     progress(o, name + ": lit in " + Json::number(r.relightMs) + " ms, timing " + std::to_string(o.frames) +
                     " frames");
 
@@ -397,6 +427,8 @@ int runRender(osg::ArgumentParser& args)
     o.earlyExit = readNumber(args, "--early-exit", o.earlyExit, 0.0, 1.0);
     o.maxSteps = int(readInteger(args, "--max-steps", o.maxSteps, 1, 65536));
     o.noJitter = args.read("--no-jitter");
+    o.noTightBounds = args.read("--no-tight-bounds");
+    o.sceneDepth = args.read("--scene-depth");
     readValue(args, "--out", o.outDir);
     o.json = args.read("--json");
     o.quiet = args.read("--quiet");
@@ -433,6 +465,12 @@ int runRender(osg::ArgumentParser& args)
     const double H = field.height;
     const osg::Vec3d eye(0.0, -0.25 * field.sizeY, 1.4 * H), center(0.0, eye.y() + 1.5 * H, 0.0);
     const double fovy = 45.0;
+    ReferenceCamera view;
+    view.eye = eye;
+    view.center = center;
+    view.fovyDeg = fovy;
+    view.width = o.width;
+    view.height = o.height;
     camera->setViewMatrix(osg::Matrixd::lookAt(eye, center, osg::Vec3d(0.0, 0.0, 1.0)));
     camera->setProjectionMatrix(
         osg::Matrixd::perspective(fovy, double(o.width) / double(o.height), 10.0, 1e6));
@@ -444,7 +482,7 @@ int runRender(osg::ArgumentParser& args)
 
     std::vector<ModeResult> results;
     for (const std::string& m : o.modes)
-        results.push_back(measureMode(o, *harness, *node, *volume, m));
+        results.push_back(measureMode(o, *harness, *node, view, m));
 
     // The physics: the Table 1 modes on the small cloud against the path tracer.
     if (o.ptPaths > 0)
@@ -513,6 +551,7 @@ int runRender(osg::ArgumentParser& args)
                 .field("frame_ms_max", r.stats.maxMs)
                 .field("fps", 1000.0 / r.stats.medianMs)
                 .field("relight_ms", r.relightMs)
+                .field("samples_per_pixel", r.samplesPerPixel)
                 .field("image_error", r.imageError)
                 .field("coverage", r.coverage)
                 .field("finite", r.finite);
@@ -572,18 +611,19 @@ int runRender(osg::ArgumentParser& args)
         std::printf("render %dx%d, field %dx%dx%d, %u frames after %u warm-up, reference %d steps, %s\n", o.width,
                     o.height, o.nx, o.ny, o.nz, o.frames, o.warmup, o.referenceSteps,
                     harness->getGLRenderer().c_str());
-        std::printf("%-8s %-8s %-17s %10s %10s %8s %10s %9s %9s   %s\n", "mode", "lighting", "phase", "median ms",
-                    "p95 ms", "fps", "relight ms", "img err", "pt err", "paper fps (their GPU)");
+        std::printf("%-8s %-8s %-17s %10s %10s %8s %10s %8s %9s %9s   %s\n", "mode", "lighting", "phase",
+                    "median ms", "p95 ms", "fps", "relight ms", "samples", "img err", "pt err", "paper fps (their GPU)");
         for (const ModeResult& r : results)
         {
             std::string paperFps = "";
             for (const PaperFps& p : kPaperTable1)
                 if (r.mode.name == p.mode)
                     paperFps = Json::number(p.fps);
-            std::printf("%-8s %-8s %-17s %10.1f %10.1f %8.2f %10.1f %8.2f%% %8.1f%%   %s\n", r.mode.name.c_str(),
-                        LightModel::modeName(r.mode.lightModel.mode), CloudEffects::phaseName(r.mode.effects.phase),
-                        r.stats.medianMs, r.stats.p95Ms, 1000.0 / r.stats.medianMs, r.relightMs,
-                        100.0 * r.imageError, 100.0 * r.ptImageError, paperFps.c_str());
+            std::printf("%-8s %-8s %-17s %10.1f %10.1f %8.2f %10.1f %8.1f %8.2f%% %8.1f%%   %s\n",
+                        r.mode.name.c_str(), LightModel::modeName(r.mode.lightModel.mode),
+                        CloudEffects::phaseName(r.mode.effects.phase), r.stats.medianMs, r.stats.p95Ms,
+                        1000.0 / r.stats.medianMs, r.relightMs, r.samplesPerPixel, 100.0 * r.imageError,
+                        100.0 * r.ptImageError, paperFps.c_str());
         }
         std::printf("default is %.2fx faster than naive; paper / rtrc frame time %.3f; %u GL errors\n", speedup,
                     paperOverRtrc, glErrors);

@@ -77,7 +77,8 @@ bool CloudMode::preset(const std::string& name, CloudMode& mode)
     r.steps = 512;
     r.stepCells = 1.5;
     r.skipEmpty = true;
-    r.skipBlock = 8;
+    r.skipBlock = 4;
+    r.tightBounds = true;
     r.earlyExitTransmittance = 0.005;
     r.jitter = true;
     if (name == "naive")
@@ -85,6 +86,8 @@ bool CloudMode::preset(const std::string& name, CloudMode& mode)
         r.steps = 128;
         r.stepCells = 0.0;
         r.skipEmpty = false;
+        r.skipZeroSamples = false;
+        r.tightBounds = false;
         r.earlyExitTransmittance = 0.0;
         r.jitter = false;
     }

@@ -261,7 +261,10 @@ void CloudTechnique::buildStateSet()
     _ambient = new osg::Uniform("u_ambient", float(_settings.ambient));
     _jitterSeed = new osg::Uniform("u_jitterSeed", static_cast<unsigned int>(_settings.jitterSeed));
     _earlyExit = new osg::Uniform("u_earlyExitTransmittance", float(_settings.earlyExitTransmittance));
-    for (osg::Uniform* u : {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get()})
+    _boxMin = new osg::Uniform("u_boxMin", osg::Vec3());
+    _boxMax = new osg::Uniform("u_boxMax", osg::Vec3());
+    for (osg::Uniform* u : {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get(),
+                            _boxMin.get(), _boxMax.get()})
         _stateSet->addUniform(u);
     setSceneDepth(_sceneDepth);
     setRenderSettings(_settings);
@@ -295,7 +298,16 @@ void CloudTechnique::setRenderSettings(const ReferenceRenderSettings& settings)
     _earlyExit->set(float(_settings.earlyExitTransmittance));
     if (skipChanged || !_settings.skipEmpty)
         updateEmptySpace();
+    updateBounds();
     updateDefines();
+}
+
+void CloudTechnique::updateBounds()
+{
+    // 1. The box the rays are clipped to: the grid's, or the occupied one.
+    const bool tight = _settings.tightBounds && _occupied.valid();
+    _boxMin->set(tight ? osg::Vec3(_occupied._min) : osg::Vec3());
+    _boxMax->set(tight ? osg::Vec3(_occupied._max) : osg::Vec3(_boxSize));
 }
 
 void CloudTechnique::updateEmptySpace()
@@ -319,7 +331,10 @@ void CloudTechnique::updateEmptySpace()
     _stateSet->setTextureAttribute(UNIT_SKIP_MAX, _skipMax.get());
     _stateSet->setTextureAttribute(UNIT_SKIP_Z, _skipZ.get());
     _stateSet->addUniform(new osg::Uniform("u_skipCells", osg::Vec3(float(e.nx), float(e.ny), float(e.nz))));
-    _stateSet->addUniform(new osg::Uniform("u_skipCellSize", osg::Vec2(float(e.sizeX), float(e.sizeY))));
+    // Macro levels of uniform levels are uniform (all but a shorter last one, whose top is the
+    // box's: the z exit is then beyond the box, where the ray ends anyway).
+    const float sizeZ = e.nz > 0 ? float(e.zBounds[1] - e.zBounds[0]) : 1.0f;
+    _stateSet->addUniform(new osg::Uniform("u_skipCellSize", osg::Vec3(float(e.sizeX), float(e.sizeY), sizeZ)));
 }
 
 void CloudTechnique::updateDefines()
@@ -336,6 +351,7 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_EARLY_EXIT", _settings.earlyExitTransmittance > 0.0);
     define("CLOUDS_NONUNIFORM_Z", _nonUniformZ);
     define("CLOUDS_SKIP_EMPTY", _skipMax.valid());
+    define("CLOUDS_SKIP_ZERO_SAMPLES", _settings.skipZeroSamples);
     define("CLOUDS_SCENE_DEPTH", _sceneDepth);
     define("CLOUDS_SEPARATE_WEIGHTS", _separateWeights);
 }
@@ -358,6 +374,8 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     _transform->removeChildren(0, _transform->getNumChildren());
     _nonUniformZ = false;
     _separateWeights = false;
+    _occupied = osg::BoundingBoxd();
+    _boxSize = osg::Vec3d();
     _error.clear();
     if (!_volume.valid() || _volume->getGrid().voxelCount() == 0)
     {
@@ -423,7 +441,7 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     const osg::BoundingBoxd box = g.bounds();
     const osg::Vec3d size(box.xMax() - box.xMin(), box.yMax() - box.yMin(), box.zMax() - box.zMin());
     _boxSize = size;
-    _stateSet->addUniform(new osg::Uniform("u_boxSize", osg::Vec3(size)));
+    _occupied = occupiedBox(*_volume);
     _stateSet->addUniform(new osg::Uniform("u_densityCells", cells(g)));
     _stateSet->addUniform(new osg::Uniform("u_densityInvSpacing", invSpacing(g)));
 
@@ -442,6 +460,7 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
         _stateSet->setTextureAttribute(UNIT_DENSITY_Z, _densityZCentres.get());
     }
     updateEmptySpace();
+    updateBounds();
     updateDefines();
 }
 
@@ -546,6 +565,9 @@ void CloudTechnique::cull(osgUtil::CullVisitor* cv)
     // Nothing is drawn before the first light: a cloud lit by zeros would show as a dark
     // silhouette of ambient light only, which is not the cloud.
     if (!cv || !_light.valid() || !_transform->getNumChildren())
+        return;
+    // Tight bounds of a volume with no extinction anywhere: nothing to draw.
+    if (_settings.tightBounds && !_occupied.valid())
         return;
 
     // The eye in the volume's local frame, in double: the inverse of the model-view matrix at

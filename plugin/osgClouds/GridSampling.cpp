@@ -52,6 +52,37 @@ float GridSampler::sample(const float* field, const osg::Vec3d& p, int stride, i
     return lerp(lerp(c00, c10, ty), lerp(c01, c11, ty), tz);
 }
 
+osg::BoundingBoxd occupiedBox(const CloudVolume& volume)
+{
+    const VolumeGrid& g = volume.getGrid();
+    int lo[3] = {g.nx, g.ny, g.nz}, hi[3] = {-1, -1, -1};
+    const float* sigma = volume.getExtinction().data();
+    for (int k = 0; k < g.nz; ++k)
+        for (int j = 0; j < g.ny; ++j)
+            for (int i = 0; i < g.nx; ++i)
+                if (sigma[g.index(i, j, k)] > 0.0f)
+                {
+                    const int c[3] = {i, j, k};
+                    for (int a = 0; a < 3; ++a)
+                    {
+                        lo[a] = std::min(lo[a], c[a]);
+                        hi[a] = std::max(hi[a], c[a]);
+                    }
+                }
+    osg::BoundingBoxd box;
+    if (hi[0] < 0)
+        return box;
+    const int n[3] = {g.nx, g.ny, g.nz};
+    for (int a = 0; a < 3; ++a)
+    {
+        lo[a] = std::max(0, lo[a] - 1);
+        hi[a] = std::min(n[a], hi[a] + 2); // the far face of cell hi + 1
+    }
+    box._min = osg::Vec3d(lo[0] * g.dx, lo[1] * g.dy, g.zLevels[lo[2]] - g.zLevels.front());
+    box._max = osg::Vec3d(hi[0] * g.dx, hi[1] * g.dy, g.zLevels[hi[2]] - g.zLevels.front());
+    return box;
+}
+
 EmptySpaceGrid EmptySpaceGrid::build(const CloudVolume& volume, int block)
 {
     EmptySpaceGrid e;

@@ -145,6 +145,13 @@ ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolum
     _localOrigin = grid.origin + osg::Vec3d(0.0, 0.0, grid.zLevels.empty() ? 0.0 : grid.zLevels.front());
     _invSpacing = osg::Vec3d(1.0 / grid.dx, 1.0 / grid.dy,
                              grid.nz > 0 ? grid.nz / (grid.zLevels.back() - grid.zLevels.front()) : 0.0);
+    if (settings.tightBounds)
+    {
+        // 1. The occupied box; none (no cell with extinction) leaves an invalid box: every ray misses.
+        const osg::BoundingBoxd occupied = occupiedBox(volume);
+        _box = occupied.valid() ? osg::BoundingBoxd(occupied._min + _localOrigin, occupied._max + _localOrigin)
+                                : osg::BoundingBoxd();
+    }
     if (settings.skipEmpty)
         _emptySpace = EmptySpaceGrid::build(volume, settings.skipBlock);
 }
