@@ -3,10 +3,11 @@
 // The procedural field (400 x 400 x 50 cells over 400 km x 400 km x 10 km by default) in a
 // CloudNode, seen from a fixed camera 14 km up looking 43 degrees down across the cloud deck
 // (45 degree field of view), lit by a sun 30 degrees up. For each mode (CloudMode::preset):
-//   1. the node switches to it and renders until the mode's light is uploaded (relight_ms is
-//      that light's compute time on the lighting worker);
-//   2. warmup frames, then frames timed one by one (frame_ms_median, _p95, _max: viewer frame
-//      plus glFinish, into a 32-bit float colour buffer so the image can be measured);
+//   1. its own CloudNode (under an osg::Switch with the others) renders until the mode's light is
+//      uploaded (relight_ms is that light's compute time on the lighting worker);
+//   2. warm-up rounds, then rounds of one timed frame per mode (frame_ms_median, _p95, _max:
+//      viewer frame plus glFinish, into a 32-bit float colour buffer so the image can be
+//      measured), so a drift of the machine's speed falls on every mode alike;
 //   3. the last frame is held to a reference render of the same light with 512 fixed steps, no
 //      skipping, no early exit and no jitter: image_error = sqrt(mean((image - ref)^2)) /
 //      mean(ref) over the pixels either image covers (alpha > 1e-3), radiance channel.
@@ -29,6 +30,7 @@
 #include <osgClouds/ProceduralCumulus>
 
 #include <osg/Image>
+#include <osg/Switch>
 
 #include <algorithm>
 #include <chrono>
@@ -264,18 +266,37 @@ void progress(const RenderOptions& o, const std::string& text)
         std::cerr << "[render] " << text << std::endl;
 }
 
-ModeResult measureMode(const RenderOptions& o, headless::HeadlessViewer& harness, CloudNode& node,
-                       const ReferenceCamera& camera, const std::string& name)
+// One mode's node, lit and ready (the scene holds one per mode under a Switch, so that the frame
+// times of all modes are taken in interleaved rounds, each mode's lighting computed once).
+struct ModeNode
 {
-    ModeResult r;
+    ModeResult result;
+    osg::ref_ptr<CloudNode> node;
+};
+
+ModeNode makeModeNode(const RenderOptions& o, const CloudVolume& volume, const osg::Vec3d& sun,
+                      const std::string& name)
+{
+    ModeNode m;
+    ModeResult& r = m.result;
     if (!CloudMode::preset(name, r.mode))
         throw UsageError("unknown mode '" + name + "' (known: naive, default, rtrc, cvvr, paper)");
     r.mode.lightModel.threads = o.lightThreads;
     applyOverrides(o, r.mode);
-    node.setMode(r.mode);
-    // One frame hands the change to the engine (update traversal); then wait for the mode's light.
-    if (!harness.renderFrame())
-        throw std::runtime_error("the frame failed");
+    m.node = new CloudNode;
+    m.node->setName(name);
+    m.node->setMode(r.mode);
+    m.node->setVolume(&volume);
+    m.node->setSunDirection(sun);
+    return m;
+}
+
+// Renders with only child `index` of the switch on until its node has the light of its mode.
+void lightMode(const RenderOptions& o, headless::HeadlessViewer& harness, osg::Switch& modes, unsigned int index,
+               ModeNode& m, const ReferenceCamera& camera)
+{
+    modes.setSingleChildOn(index);
+    CloudNode& node = *m.node;
     const LightModel wanted = node.getEffectiveLightModel();
     const bool lit = renderUntil(harness,
                                  [&]()
@@ -284,32 +305,36 @@ ModeResult measureMode(const RenderOptions& o, headless::HeadlessViewer& harness
                                      return node.getUploadedGeneration() > 0 && l && l->getModel() == wanted;
                                  });
     if (!lit)
-        throw std::runtime_error(name + ": no light within 600 s");
-    r.relightMs = node.getTechnique()->getLight()->computeMs;
-    r.samplesPerPixel = samplesPerPixel(*node.getDrawnVolume(), *node.getTechnique()->getLight(),
-                                        node.getEffectiveRenderSettings(), camera);
-    progress(o, name + ": lit in " + Json::number(r.relightMs) + " ms, timing " + std::to_string(o.frames) +
-                    " frames");
+        throw std::runtime_error(m.result.mode.name + ": no light within 600 s");
+    m.result.relightMs = node.getTechnique()->getLight()->computeMs;
+    m.result.samplesPerPixel = samplesPerPixel(*node.getDrawnVolume(), *node.getTechnique()->getLight(),
+                                               node.getEffectiveRenderSettings(), camera);
+    progress(o, m.result.mode.name + ": lit in " + Json::number(m.result.relightMs) + " ms");
+}
 
-    r.stats = harness.timeFrames(o.warmup, o.frames);
+// The mode's frame against its 512-step reference, and its PNG.
+void measureImage(const RenderOptions& o, headless::HeadlessViewer& harness, osg::Switch& modes, unsigned int index,
+                  ModeNode& m)
+{
+    modes.setSingleChildOn(index);
+    ModeResult& r = m.result;
+    if (!harness.renderFrame())
+        throw std::runtime_error("the frame failed");
     const FloatFrame image = readFrame(harness);
     r.finite = image.finite;
     if (!o.outDir.empty())
     {
-        r.png = (std::filesystem::path(o.outDir) / ("render_" + name + ".png")).string();
+        r.png = (std::filesystem::path(o.outDir) / ("render_" + r.mode.name + ".png")).string();
         if (!writeComposite(image, r.png))
             r.png.clear();
     }
-
-    node.setRenderSettings(referenceSettings(r.mode.renderSettings, o.referenceSteps));
+    m.node->setRenderSettings(referenceSettings(r.mode.renderSettings, o.referenceSteps));
     if (!harness.renderFrame())
         throw std::runtime_error("the reference frame failed");
     const FloatFrame reference = readFrame(harness);
     r.imageError = relativeRmse(image, reference, &r.coverage);
-    node.setRenderSettings(r.mode.renderSettings);
-    progress(o, name + ": median " + Json::number(r.stats.medianMs) + " ms, image error " +
-                    Json::number(r.imageError));
-    return r;
+    m.node->setRenderSettings(r.mode.renderSettings);
+    progress(o, r.mode.name + ": image error " + Json::number(r.imageError));
 }
 
 struct SunRun
@@ -326,17 +351,11 @@ struct SunRun
     double catchUpMs = 0.0;
 };
 
-SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, CloudNode& node,
-                     const CloudVolume& volume)
+SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, CloudNode& node)
 {
     SunRun s;
     s.changes = o.sunChanges;
     s.stepDeg = o.sunStepDeg;
-    CloudMode mode;
-    CloudMode::preset("default", mode);
-    mode.lightModel.threads = o.lightThreads;
-    applyOverrides(o, mode);
-    node.setMode(mode);
     harness.renderFrame();
     renderUntil(harness, [&]() { return node.getUploadedGeneration() > 0; });
     harness.timeFrames(o.warmup, 0);
@@ -475,14 +494,42 @@ int runRender(osg::ArgumentParser& args)
     camera->setProjectionMatrix(
         osg::Matrixd::perspective(fovy, double(o.width) / double(o.height), 10.0, 1e6));
 
-    osg::ref_ptr<CloudNode> node = new CloudNode;
-    node->setVolume(volume.get());
-    node->setSunDirection(sunDirection(o.elevationDeg, o.azimuthDeg));
-    harness->setSceneData(node.get());
-
-    std::vector<ModeResult> results;
+    // One node per mode under a switch: each is lit once, then the frame times are taken in
+    // rounds (one frame of each mode a round), so the machine's drift falls on every mode alike.
+    const osg::Vec3d sun0 = sunDirection(o.elevationDeg, o.azimuthDeg);
+    osg::ref_ptr<osg::Switch> modes = new osg::Switch;
+    std::vector<ModeNode> nodes;
     for (const std::string& m : o.modes)
-        results.push_back(measureMode(o, *harness, *node, view, m));
+    {
+        nodes.push_back(makeModeNode(o, *volume, sun0, m));
+        modes->addChild(nodes.back().node.get(), false);
+    }
+    harness->setSceneData(modes.get());
+    for (unsigned int i = 0; i < nodes.size(); ++i)
+        lightMode(o, *harness, *modes, i, nodes[i], view);
+    for (unsigned int w = 0; w < o.warmup; ++w)
+        for (unsigned int i = 0; i < nodes.size(); ++i)
+        {
+            modes->setSingleChildOn(i);
+            harness->renderFrame();
+        }
+    progress(o, "timing " + std::to_string(o.frames) + " rounds of " + std::to_string(nodes.size()) + " modes");
+    std::vector<std::vector<double>> times(nodes.size());
+    for (unsigned int f = 0; f < o.frames; ++f)
+        for (unsigned int i = 0; i < nodes.size(); ++i)
+        {
+            modes->setSingleChildOn(i);
+            if (!harness->renderFrame())
+                throw std::runtime_error("a timed frame failed");
+            times[i].push_back(harness->getLastFrameMs());
+        }
+    std::vector<ModeResult> results;
+    for (unsigned int i = 0; i < nodes.size(); ++i)
+    {
+        nodes[i].result.stats = headless::summarizeFrameTimes(times[i]);
+        measureImage(o, *harness, *modes, i, nodes[i]);
+        results.push_back(nodes[i].result);
+    }
 
     // The physics: the Table 1 modes on the small cloud against the path tracer.
     if (o.ptPaths > 0)
@@ -512,7 +559,20 @@ int runRender(osg::ArgumentParser& args)
     {
         progress(o, "sun run: " + std::to_string(o.sunChanges) + " changes of " + Json::number(o.sunStepDeg) +
                         " degrees, one a frame");
-        sun = runSunChanges(o, *harness, *node, *volume);
+        // The default mode's node alone (the others are let go: their lights and textures).
+        osg::ref_ptr<CloudNode> node;
+        for (ModeNode& m : nodes)
+            if (m.result.mode.name == "default")
+                node = m.node;
+        if (!node.valid())
+        {
+            ModeNode m = makeModeNode(o, *volume, sun0, "default");
+            node = m.node;
+        }
+        nodes.clear();
+        modes = nullptr;
+        harness->setSceneData(node.get());
+        sun = runSunChanges(o, *harness, *node);
     }
 
     auto find = [&](const std::string& name) -> const ModeResult*

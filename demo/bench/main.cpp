@@ -7,7 +7,9 @@
 
 #include <osg/ApplicationUsage>
 #include <osg/ArgumentParser>
+#include <osg/Notify>
 
+#include <cstdio>
 #include <cstring>
 #include <exception>
 #include <iostream>
@@ -63,8 +65,19 @@ void describe(osg::ApplicationUsage& usage)
 }
 } // namespace
 
+namespace
+{
+// Every OSG message to stderr: stdout carries the tables and the JSON alone.
+class StderrNotifyHandler : public osg::NotifyHandler
+{
+public:
+    void notify(osg::NotifySeverity, const char* message) override { std::fputs(message, stderr); }
+};
+} // namespace
+
 int main(int argc, char** argv)
 {
+    osg::setNotifyHandler(new StderrNotifyHandler);
     osg::ArgumentParser args(&argc, argv);
     describe(*args.getApplicationUsage());
     if (argc < 2 || args.read("-h") || args.read("--help"))

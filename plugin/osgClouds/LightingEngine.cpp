@@ -3,6 +3,15 @@
 
 #include <osg/Notify>
 
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#ifdef __linux__
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
+
 #include <chrono>
 #include <cmath>
 
@@ -132,8 +141,34 @@ LightingEngine::Stats LightingEngine::getStats() const
     return _stats;
 }
 
+void LightingEngine::setWorkerNice(int nice)
+{
+    _workerNice.store(std::clamp(nice, 0, 19));
+}
+
+namespace
+{
+// The calling thread's niceness (Linux: per thread; threads it starts inherit it).
+void applyThreadNice(int nice, int& applied)
+{
+    if (nice == applied)
+        return;
+#ifdef __linux__
+    if (setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), nice) != 0)
+    {
+        // Lowering niceness below the current one needs privileges; raising it never fails.
+        OSG_INFO << LC << "relight threads stay at niceness " << applied << " (setpriority: " << std::strerror(errno)
+                 << ")" << std::endl;
+        return;
+    }
+#endif
+    applied = nice;
+}
+} // namespace
+
 void LightingEngine::run()
 {
+    int appliedNice = 0;
     std::unique_lock<std::mutex> lock(_mutex);
     for (;;)
     {
@@ -152,6 +187,7 @@ void LightingEngine::run()
         _cancel.store(false);
         lock.unlock();
 
+        applyThreadNice(_workerNice.load(), appliedNice);
         LightResult result = computeLight(*volume, sun, model, &_cancel);
 
         lock.lock();
