@@ -593,7 +593,7 @@ int runRender(osg::ArgumentParser& args)
 
     if (o.json)
     {
-        std::vector<Json> modes;
+        std::vector<Json> modeJson;
         for (const ModeResult& r : results)
         {
             const ReferenceRenderSettings& s = r.mode.renderSettings;
@@ -621,7 +621,7 @@ int runRender(osg::ArgumentParser& args)
                 j.null("pt_image_error");
             if (!r.png.empty())
                 j.field("png", r.png);
-            modes.push_back(j);
+            modeJson.push_back(j);
         }
         std::vector<Json> table;
         for (const PaperFps& p : kPaperTable1)
@@ -638,7 +638,7 @@ int runRender(osg::ArgumentParser& args)
             .field("warmup", int(o.warmup))
             .field("reference_steps", o.referenceSteps)
             .field("renderer", harness->getGLRenderer())
-            .field("modes", modes)
+            .field("modes", modeJson)
             .field("paper_table1", table)
             .field("paper_table1_gpu", "Intel HD Graphics (2016)")
             .field("default_speedup_vs_naive", speedup)

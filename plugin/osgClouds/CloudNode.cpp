@@ -149,6 +149,7 @@ void CloudNode::update()
         _engine->setVolume(_technique->getError().empty() ? _drawnVolume.get() : nullptr);
         _generationAtVolume = _engine->getGeneration();
         _uploadedGeneration = 0;
+        _queuedGeneration = 0;
         _volumeDirty = false;
         _sunDirty = true;
     }
@@ -158,17 +159,20 @@ void CloudNode::update()
         _sunDirty = false;
     }
 
-    // One atomic load a frame; the light is taken only when a new one is published.
+    // One atomic load a frame; the light is taken only when a new one is published. The
+    // technique uploads it over the next frames and draws it once it is whole.
     const std::uint64_t generation = _engine->getGeneration();
-    if (_volume.valid() && generation > _generationAtVolume && generation != _uploadedGeneration)
+    if (_volume.valid() && generation > _generationAtVolume && generation != _queuedGeneration)
     {
         osg::ref_ptr<const LightVolume> light = _engine->getLight();
         if (light.valid() && light->generation > _generationAtVolume)
         {
             _technique->setLight(light.get());
-            _uploadedGeneration = light->generation;
+            _queuedGeneration = light->generation;
         }
     }
+    if (_technique->advanceLight())
+        _uploadedGeneration = _technique->getLight()->generation;
 }
 
 void CloudNode::traverse(osg::NodeVisitor& nv)

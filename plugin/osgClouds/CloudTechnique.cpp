@@ -37,7 +37,9 @@ enum TextureUnit
     UNIT_LIGHT_Z = 4,
     UNIT_SKIP_MAX = 5,
     UNIT_SKIP_Z = 6,
-    UNIT_SCENE_DEPTH = 7
+    UNIT_SCENE_DEPTH = 7,
+    // Not read by the shader: where the next light's texture is applied while it uploads.
+    UNIT_LIGHT_UPLOAD = 8
 };
 
 // The render bin of the depth copy: after the opaque bins, before the clouds' transparent bin 10.
@@ -155,6 +157,195 @@ public:
 
 private:
     osg::ref_ptr<osg::Texture2D> _texture;
+};
+
+} // namespace
+
+namespace detail
+{
+// One light volume's texture content, uploaded in slabs of levels (glTexSubImage3D into storage
+// allocated once by glTexImage3D) each time the texture is applied, in every context that
+// applies it; a context that has no texture object yet (first use, or after a release) gets the
+// whole light at once. The light is held, not copied: a LightVolume is immutable.
+class LightSubload : public osg::Texture3D::SubloadCallback
+{
+public:
+    LightSubload(int nx, int ny, int nz) : _nx(nx), _ny(ny), _nz(nz) {}
+
+    void setLight(const LightVolume* light, int slabs)
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        _light = light;
+        ++_generation;
+        _levelsPerApply = std::max(1, (_nz + slabs - 1) / std::max(1, slabs));
+    }
+
+    /** True when every context that applied this texture has all of the current light (false
+     *  before any has). */
+    bool complete() const
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        if (_progress.empty() || !_light.valid())
+            return false;
+        for (const auto& p : _progress)
+            if (p.second.generation != _generation || p.second.levels < _nz)
+                return false;
+        return true;
+    }
+
+    virtual void load(const osg::Texture3D& texture, osg::State& state) const
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        const osg::GLExtensions* ext = state.get<osg::GLExtensions>();
+        texture.setTextureSize(_nx, _ny, _nz);
+        glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+        ext->glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, _nx, _ny, _nz, 0, GL_RED, GL_FLOAT,
+                          _light.valid() ? _light->getRadiance().data() : nullptr);
+        Progress& p = _progress[state.getContextID()];
+        p.generation = _generation;
+        p.levels = _light.valid() ? _nz : 0;
+    }
+
+    virtual void subload(const osg::Texture3D&, osg::State& state) const
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        Progress& p = _progress[state.getContextID()];
+        if (p.generation != _generation)
+        {
+            p.generation = _generation;
+            p.levels = 0;
+        }
+        if (!_light.valid() || p.levels >= _nz)
+            return;
+        const int levels = std::min(_levelsPerApply, _nz - p.levels);
+        const std::size_t slab = std::size_t(_nx) * std::size_t(_ny);
+        glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+        state.get<osg::GLExtensions>()->glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, p.levels, _nx, _ny, levels, GL_RED,
+                                                         GL_FLOAT, _light->getRadiance().data() + slab * p.levels);
+        p.levels += levels;
+    }
+
+    /** A context's texture object is gone (released): it will load() again. */
+    void forget(unsigned int contextID)
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        _progress.erase(contextID);
+    }
+    void forgetAll()
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        _progress.clear();
+    }
+
+private:
+    struct Progress
+    {
+        std::uint64_t generation = 0;
+        int levels = 0;
+    };
+    const int _nx, _ny, _nz;
+    mutable std::mutex _mutex;
+    osg::ref_ptr<const LightVolume> _light;
+    std::uint64_t _generation = 0;
+    int _levelsPerApply = 1;
+    mutable std::map<unsigned int, Progress> _progress;
+};
+
+} // namespace detail
+
+// Two light textures of one grid size: the front one is drawn, the back one receives the next
+// light slab by slab; they swap once the back one is complete.
+class CloudTechnique::LightBuffers : public osg::Referenced
+{
+public:
+    LightBuffers(int nx, int ny, int nz) : _nx(nx), _ny(ny), _nz(nz)
+    {
+        for (int i = 0; i < 2; ++i)
+        {
+            _subload[i] = new detail::LightSubload(nx, ny, nz);
+            _texture[i] = new osg::Texture3D;
+            _texture[i]->setTextureSize(nx, ny, nz);
+            _texture[i]->setInternalFormat(GL_R32F);
+            _texture[i]->setSourceFormat(GL_RED);
+            _texture[i]->setSourceType(GL_FLOAT);
+            _texture[i]->setFilter(osg::Texture::MIN_FILTER, osg::Texture::LINEAR);
+            _texture[i]->setFilter(osg::Texture::MAG_FILTER, osg::Texture::LINEAR);
+            _texture[i]->setWrap(osg::Texture::WRAP_S, osg::Texture::CLAMP_TO_EDGE);
+            _texture[i]->setWrap(osg::Texture::WRAP_T, osg::Texture::CLAMP_TO_EDGE);
+            _texture[i]->setWrap(osg::Texture::WRAP_R, osg::Texture::CLAMP_TO_EDGE);
+            _texture[i]->setResizeNonPowerOfTwoHint(false);
+            _texture[i]->setUseHardwareMipMapGeneration(false);
+            _texture[i]->setSubloadCallback(_subload[i].get());
+        }
+    }
+    bool fits(const VolumeGrid& g) const { return g.nx == _nx && g.ny == _ny && g.nz == _nz; }
+    detail::LightSubload* back() { return _subload[1 - _front].get(); }
+    osg::Texture3D* backTexture() { return _texture[1 - _front.load()].get(); }
+    osg::Texture3D* frontTexture() { return _texture[_front].get(); }
+    void swap() { _front = 1 - _front; }
+
+    void resizeGLObjectBuffers(unsigned int maxSize)
+    {
+        for (auto& t : _texture)
+            t->resizeGLObjectBuffers(maxSize);
+    }
+    void releaseGLObjects(osg::State* state)
+    {
+        for (int i = 0; i < 2; ++i)
+        {
+            _texture[i]->releaseGLObjects(state);
+            if (state)
+                _subload[i]->forget(state->getContextID());
+            else
+                _subload[i]->forgetAll();
+        }
+    }
+
+private:
+    const int _nx, _ny, _nz;
+    std::atomic<int> _front{0};
+    osg::ref_ptr<osg::Texture3D> _texture[2];
+    osg::ref_ptr<detail::LightSubload> _subload[2];
+};
+
+namespace
+{
+// Applies the back light texture once per draw of a view while a new light is on its way, so
+// that its slabs reach the context (drawn in kDepthCopyBin, before the clouds; draws nothing).
+class LightUploader : public osg::Drawable
+{
+public:
+    explicit LightUploader(CloudTechnique::LightBuffers* buffers) : _buffers(buffers)
+    {
+        setName("osgClouds::LightUploader");
+        setUseDisplayList(false);
+        setSupportsDisplayList(false);
+        setCullingActive(false);
+        osg::ref_ptr<osg::StateSet> stateSet = new osg::StateSet;
+        stateSet->setRenderBinDetails(kDepthCopyBin, "RenderBin");
+        setStateSet(stateSet.get());
+    }
+    LightUploader(const LightUploader& rhs, const osg::CopyOp& copyop) : osg::Drawable(rhs, copyop), _buffers(rhs._buffers)
+    {
+    }
+    LightUploader() {}
+    META_Object(osgClouds, LightUploader);
+
+    virtual osg::BoundingBox computeBoundingBox() const { return osg::BoundingBox(); }
+
+    virtual void drawImplementation(osg::RenderInfo& renderInfo) const
+    {
+        if (!_buffers.valid())
+            return;
+        osg::State& state = *renderInfo.getState();
+        osg::Texture3D* texture = _buffers->backTexture();
+        state.setActiveTextureUnit(UNIT_LIGHT_UPLOAD);
+        texture->apply(state);
+        state.haveAppliedTextureAttribute(UNIT_LIGHT_UPLOAD, texture);
+    }
+
+private:
+    osg::ref_ptr<CloudTechnique::LightBuffers> _buffers;
 };
 
 // The local frame's origin: the grid's lowest corner, origin + (0, 0, zLevels[0]) (the first
@@ -360,8 +551,8 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
 {
     _volume = volume;
     _light = nullptr;
-    _lightImage = nullptr;
-    _lightTexture = nullptr;
+    _pendingLight = nullptr;
+    _lightBuffers = nullptr;
     _medium = nullptr;
     _lobeWeights = nullptr;
     _densityZCentres = nullptr;
@@ -469,35 +660,34 @@ void CloudTechnique::setLight(const LightVolume* light)
     if (!light || !_volume.valid() || !_transform->getNumChildren())
     {
         _light = nullptr;
+        _pendingLight = nullptr;
         return;
     }
-    const VolumeGrid& g = _volume->getGrid();
     const VolumeGrid& lg = light->getGrid();
-    const bool sameSize = _lightImage.valid() && _lightImage->s() == lg.nx && _lightImage->t() == lg.ny &&
-                          _lightImage->r() == lg.nz;
-    if (sameSize)
+    // Storage is allocated per light grid size: another size builds both buffers anew (and shows
+    // the new light once it is uploaded, as always).
+    if (!_lightBuffers.valid() || !_lightBuffers->fits(lg))
     {
-        // Same storage: overwrite and dirty, OSG re-sends the image into the texture object.
-        std::memcpy(_lightImage->data(), light->getRadiance().data(), lg.voxelCount() * sizeof(float));
-        _lightImage->dirty();
-    }
-    else
-    {
-        _lightImage = makeFloatImage(lg.nx, lg.ny, lg.nz, GL_RED);
-        std::memcpy(_lightImage->data(), light->getRadiance().data(), lg.voxelCount() * sizeof(float));
-        if (_lightTexture.valid())
-        {
-            _lightTexture->setImage(_lightImage.get());
-            _lightTexture->dirtyTextureObject();
-        }
-        else
-        {
-            _lightTexture = makeTexture3D(_lightImage.get(), GL_R32F);
-            _stateSet->setTextureAttribute(UNIT_LIGHT, _lightTexture.get());
-        }
+        _lightBuffers = new LightBuffers(lg.nx, lg.ny, lg.nz);
+        _stateSet->removeTextureAttribute(UNIT_LIGHT, osg::StateAttribute::TEXTURE);
+        _light = nullptr;
         ++_lightAllocations;
     }
+    _lightBuffers->back()->setLight(light, _uploadSlabs);
+    _pendingLight = light;
+}
 
+bool CloudTechnique::advanceLight()
+{
+    if (!_pendingLight.valid() || !_lightBuffers->back()->complete())
+        return false;
+    // Every context that draws has the whole new light: it becomes the one drawn, with its
+    // uniforms, in this update traversal (no frame sees half of one light and half of another).
+    _lightBuffers->swap();
+    _stateSet->setTextureAttribute(UNIT_LIGHT, _lightBuffers->frontTexture());
+    const LightVolume* light = _pendingLight.get();
+    const VolumeGrid& g = _volume->getGrid();
+    const VolumeGrid& lg = light->getGrid();
     osg::Vec3d sun = light->getSunDirection();
     sun.normalize();
     _stateSet->addUniform(new osg::Uniform("u_sunDirection", osg::Vec3(sun)));
@@ -527,7 +717,26 @@ void CloudTechnique::setLight(const LightVolume* light)
         _nonUniformZ = nonUniform;
         updateDefines();
     }
-    _light = light;
+    _light = _pendingLight;
+    _pendingLight = nullptr;
+    return true;
+}
+
+void CloudTechnique::setLightUploadSlabs(int slabs)
+{
+    _uploadSlabs = std::max(1, slabs);
+}
+
+osg::Drawable* CloudTechnique::viewUploader(osgUtil::CullVisitor* cv)
+{
+    std::lock_guard<std::mutex> lock(_viewMutex);
+    ViewState& view = _views[cv];
+    if (view.uploaderBuffers != _lightBuffers)
+    {
+        view.lightUploader = new LightUploader(_lightBuffers.get());
+        view.uploaderBuffers = _lightBuffers;
+    }
+    return view.lightUploader.get();
 }
 
 CloudTechnique::ViewSlot& CloudTechnique::viewSlot(osgUtil::CullVisitor* cv)
@@ -564,7 +773,14 @@ void CloudTechnique::cull(osgUtil::CullVisitor* cv)
 {
     // Nothing is drawn before the first light: a cloud lit by zeros would show as a dark
     // silhouette of ambient light only, which is not the cloud.
-    if (!cv || !_light.valid() || !_transform->getNumChildren())
+    if (!cv || !_transform->getNumChildren())
+        return;
+    // A light on its way reaches this view's context through the uploader, drawn or not.
+    if (_pendingLight.valid() && _lightBuffers.valid())
+    {
+        viewUploader(cv)->accept(*cv);
+    }
+    if (!_light.valid())
         return;
     // Tight bounds of a volume with no extinction anywhere: nothing to draw.
     if (_settings.tightBounds && !_occupied.valid())
@@ -614,8 +830,8 @@ osg::BoundingSphere CloudTechnique::computeBound() const
 void CloudTechnique::resizeGLObjectBuffers(unsigned int maxSize)
 {
     _transform->resizeGLObjectBuffers(maxSize);
-    if (_lightTexture.valid())
-        _lightTexture->resizeGLObjectBuffers(maxSize);
+    if (_lightBuffers.valid())
+        _lightBuffers->resizeGLObjectBuffers(maxSize);
     for (osg::Texture* t : {static_cast<osg::Texture*>(_skipMax.get()), static_cast<osg::Texture*>(_skipZ.get())})
         if (t)
             t->resizeGLObjectBuffers(maxSize);
@@ -628,9 +844,16 @@ void CloudTechnique::resizeGLObjectBuffers(unsigned int maxSize)
         }
 }
 
+osg::Texture3D* CloudTechnique::getLightTexture()
+{
+    return _light.valid() && _lightBuffers.valid() ? _lightBuffers->frontTexture() : nullptr;
+}
+
 void CloudTechnique::releaseGLObjects(osg::State* state) const
 {
     _transform->releaseGLObjects(state);
+    if (_lightBuffers.valid())
+        _lightBuffers->releaseGLObjects(state);
     _stateSet->releaseGLObjects(state);
     std::lock_guard<std::mutex> lock(_viewMutex);
     for (const auto& view : _views)
