@@ -81,6 +81,8 @@ struct RenderOptions
     int maxSteps = -1;
     bool noJitter = false;
     bool noTightBounds = false;
+    /** The relight threads' priority during the sun run. */
+    LightingEngine::WorkerPriority lightPriority = LightingEngine::PRIORITY_IDLE;
     /** The bench's scene has no opaque geometry: no depth copy (CloudEffects::sceneDepth). */
     bool sceneDepth = false;
     std::string outDir;
@@ -298,6 +300,11 @@ void lightMode(const RenderOptions& o, headless::HeadlessViewer& harness, osg::S
     modes.setSingleChildOn(index);
     CloudNode& node = *m.node;
     const LightModel wanted = node.getEffectiveLightModel();
+    // One frame hands the volume and the sun to the engine; the relight then runs on an idle
+    // machine (relight_ms is its own time), and the frames after it upload the light.
+    if (!harness.renderFrame())
+        throw std::runtime_error("the frame failed");
+    node.getLightingEngine()->waitIdle(600000.0);
     const bool lit = renderUntil(harness,
                                  [&]()
                                  {
@@ -341,6 +348,7 @@ struct SunRun
 {
     unsigned int changes = 0;
     double stepDeg = 0.0;
+    std::string priority;
     headless::FrameStats stats;
     double maxOverMedian = std::numeric_limits<double>::quiet_NaN();
     unsigned int framesOver15 = 0;
@@ -356,7 +364,12 @@ SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, 
     SunRun s;
     s.changes = o.sunChanges;
     s.stepDeg = o.sunStepDeg;
+    s.priority = o.lightPriority == LightingEngine::PRIORITY_NORMAL       ? "normal"
+                 : o.lightPriority == LightingEngine::PRIORITY_BACKGROUND ? "background"
+                                                                          : "idle";
+    node.getLightingEngine()->setWorkerPriority(o.lightPriority);
     harness.renderFrame();
+    node.getLightingEngine()->waitIdle(600000.0);
     renderUntil(harness, [&]() { return node.getUploadedGeneration() > 0; });
     harness.timeFrames(o.warmup, 0);
     const LightingEngine::Stats before = node.getLightingEngine()->getStats();
@@ -447,6 +460,17 @@ int runRender(osg::ArgumentParser& args)
     o.maxSteps = int(readInteger(args, "--max-steps", o.maxSteps, 1, 65536));
     o.noJitter = args.read("--no-jitter");
     o.noTightBounds = args.read("--no-tight-bounds");
+    if (readValue(args, "--light-priority", text))
+    {
+        if (text == "normal")
+            o.lightPriority = LightingEngine::PRIORITY_NORMAL;
+        else if (text == "background")
+            o.lightPriority = LightingEngine::PRIORITY_BACKGROUND;
+        else if (text == "idle")
+            o.lightPriority = LightingEngine::PRIORITY_IDLE;
+        else
+            throw UsageError("--light-priority: unknown '" + text + "' (normal, background or idle)");
+    }
     o.sceneDepth = args.read("--scene-depth");
     readValue(args, "--out", o.outDir);
     o.json = args.read("--json");
@@ -649,7 +673,8 @@ int runRender(osg::ArgumentParser& args)
         if (o.sunChanges > 0)
         {
             Json s;
-            s.field("changes", int(sun.changes))
+            s.field("light_priority", sun.priority)
+                .field("changes", int(sun.changes))
                 .field("step_deg", sun.stepDeg)
                 .field("frame_ms", frameJson(sun.stats))
                 .field("max_over_median", sun.maxOverMedian)

@@ -35,7 +35,9 @@ void describe(osg::ApplicationUsage& usage)
                                          "(--size 640x480, --frames 10, --warmup 2, --modes naive,default,rtrc,"
                                          "cvvr,paper, --reference-steps 512, --nx/--ny/--nz, --elevation 30, "
                                          "--azimuth 40, --sun-changes 100, --sun-step 0.5, --pt-paths 1024, "
-                                         "--pt-size 48x30, --light-threads 0, --out DIR, --quiet)");
+                                         "--pt-size 48x30, --light-threads 0, --light-priority idle|background|normal, "
+                                         "--step-cells, --skip-block (0: off), --early-exit, --max-steps, "
+                                         "--no-jitter, --no-tight-bounds, --scene-depth, --out DIR, --quiet)");
     usage.addCommandLineOption("--phase <name>", std::string("sampling: target phase function: ") +
                                                      bench::phaseNamesHelp() + " (default schlick)");
     usage.addCommandLineOption("--k <k>", "Schlick parameter in [-1, 1], k > 0 forward (default 0.87)");

@@ -9,6 +9,8 @@
 #ifdef __linux__
 #include <sys/resource.h>
 #include <sys/syscall.h>
+#include <pthread.h>
+#include <sched.h>
 #include <unistd.h>
 #endif
 
@@ -141,34 +143,34 @@ LightingEngine::Stats LightingEngine::getStats() const
     return _stats;
 }
 
-void LightingEngine::setWorkerNice(int nice)
-{
-    _workerNice.store(std::clamp(nice, 0, 19));
-}
-
 namespace
 {
-// The calling thread's niceness (Linux: per thread; threads it starts inherit it).
-void applyThreadNice(int nice, int& applied)
+// The calling thread's scheduling (Linux: per thread; the threads it starts inherit it).
+void applyWorkerPriority(int priority, int& applied)
 {
-    if (nice == applied)
+    if (priority == applied)
         return;
 #ifdef __linux__
-    if (setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), nice) != 0)
+    sched_param param{};
+    const int policy = priority == LightingEngine::PRIORITY_IDLE ? SCHED_IDLE : SCHED_OTHER;
+    int error = pthread_setschedparam(pthread_self(), policy, &param);
+    if (error == 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)),
+                                  priority == LightingEngine::PRIORITY_BACKGROUND ? 10 : 0) != 0)
+        error = errno;
+    if (error != 0)
     {
-        // Lowering niceness below the current one needs privileges; raising it never fails.
-        OSG_INFO << LC << "relight threads stay at niceness " << applied << " (setpriority: " << std::strerror(errno)
-                 << ")" << std::endl;
+        // Raising priority again may need privileges; lowering it never does.
+        OSG_INFO << LC << "relight priority " << priority << " not applied: " << std::strerror(error) << std::endl;
         return;
     }
 #endif
-    applied = nice;
+    applied = priority;
 }
 } // namespace
 
 void LightingEngine::run()
 {
-    int appliedNice = 0;
+    int appliedPriority = PRIORITY_NORMAL;
     std::unique_lock<std::mutex> lock(_mutex);
     for (;;)
     {
@@ -187,7 +189,7 @@ void LightingEngine::run()
         _cancel.store(false);
         lock.unlock();
 
-        applyThreadNice(_workerNice.load(), appliedNice);
+        applyWorkerPriority(_workerPriority.load(), appliedPriority);
         LightResult result = computeLight(*volume, sun, model, &_cancel);
 
         lock.lock();
