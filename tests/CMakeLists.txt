@@ -219,6 +219,8 @@ if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds_headless)
     add_executable(test_cloudnode test_cloudnode.cpp)
     target_link_libraries(test_cloudnode PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgClouds
         GTest::gtest GTest::gtest_main osgclouds_warnings)
+    target_compile_definitions(test_cloudnode PRIVATE OSGCLOUDS_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+    target_include_directories(test_cloudnode PRIVATE ${OSGCLOUDS_OSMESA_INCLUDE_DIR})
     gtest_discover_tests(test_cloudnode DISCOVERY_TIMEOUT 60)
     osgclouds_check_osmesa_link(test_cloudnode)
 

@@ -7,6 +7,8 @@
 // shared/docs/DESIGN.md); OSMesaLinkOrder.test_cloudnode checks its NEEDED list.
 #include <headless/HeadlessViewer.h>
 
+#include <GL/osmesa.h>
+
 #include "support/TestScenes.h"
 
 #include <osgClouds/CloudNode>
@@ -14,9 +16,11 @@
 #include <osgClouds/ReferenceRenderer>
 
 #include <osg/ColorMask>
+#include <osgViewer/CompositeViewer>
 #include <osg/Geometry>
 #include <osg/Matrixd>
 
+#include <osgDB/ReadFile>
 #include <osgUtil/IntersectionVisitor>
 #include <osgUtil/LineSegmentIntersector>
 
@@ -26,6 +30,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <limits>
 #include <string>
 #include <thread>
@@ -641,4 +646,249 @@ TEST(CloudNode, ReleaseGLObjectsThenDrawsAgain)
     again->setSceneData(node.get());
     ASSERT_TRUE(again->renderFrame());
     expectParity(*again, *node, camera, "CloudNode released and drawn in a new context");
+}
+
+namespace
+{
+// Golden images: the node's 8-bit frame over a sky, paper preset (default view pass, jitter on),
+// held to a PNG in tests/golden/. They catch any change of what a user sees, beyond what the
+// parity tests (float, CPU reference) pin down: the composite over a background, the terrain's
+// occlusion, the preset's effects. OSGCLOUDS_UPDATE_GOLDEN=1 rewrites them (after a deliberate
+// change; look at them before committing).
+const int kGoldenWidth = 96;
+const int kGoldenHeight = 72;
+
+struct GoldenTolerance
+{
+    double meanLevels; // mean |difference| over all channels, 8-bit levels
+    int maxLevels;     // largest |difference| of any channel
+};
+
+// A ridge of terrain: an opaque, shaded wall of quads along x at y = y0 rising to height top,
+// drawn with lighting off and its own colours.
+osg::ref_ptr<osg::Geometry> makeRidge(double y0, double top)
+{
+    osg::ref_ptr<osg::Geometry> g = new osg::Geometry;
+    osg::ref_ptr<osg::Vec3Array> v = new osg::Vec3Array;
+    osg::ref_ptr<osg::Vec4Array> c = new osg::Vec4Array;
+    const int n = 24;
+    for (int i = 0; i <= n; ++i)
+    {
+        const double x = -9000.0 + 18000.0 * i / n;
+        const double h = top * (0.75 + 0.25 * std::sin(0.9 * i));
+        v->push_back(osg::Vec3(float(x), float(y0), 0.0f));
+        v->push_back(osg::Vec3(float(x), float(y0 + 300.0 * std::cos(0.7 * i)), float(h)));
+        c->push_back(osg::Vec4(0.25f, 0.32f, 0.18f, 1.0f));
+        c->push_back(osg::Vec4(0.42f, 0.45f, 0.33f, 1.0f));
+    }
+    g->setVertexArray(v.get());
+    g->setColorArray(c.get(), osg::Array::BIND_PER_VERTEX);
+    g->addPrimitiveSet(new osg::DrawArrays(GL_TRIANGLE_STRIP, 0, GLsizei(v->size())));
+    g->getOrCreateStateSet()->setMode(GL_LIGHTING, osg::StateAttribute::OFF);
+    g->getOrCreateStateSet()->setMode(GL_CULL_FACE, osg::StateAttribute::OFF);
+    return g;
+}
+
+void expectGolden(const std::string& name, const ReferenceCamera& camera, osg::Node* extra,
+                  const GoldenTolerance& tolerance)
+{
+    SCOPED_TRACE(name);
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    CloudMode mode;
+    ASSERT_TRUE(CloudMode::preset("paper", mode));
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    node->setMode(mode);
+    osg::ref_ptr<osg::Group> root = new osg::Group;
+    if (extra)
+        root->addChild(extra);
+    root->addChild(node.get());
+
+    HeadlessViewer::Settings s;
+    s.width = camera.width;
+    s.height = camera.height;
+    osg::ref_ptr<HeadlessViewer> harness = new HeadlessViewer(s);
+    ASSERT_TRUE(harness->valid()) << harness->getError();
+    osg::Camera* c = harness->getCamera();
+    c->setClearColor(osg::Vec4(0.36f, 0.52f, 0.78f, 1.0f));
+    c->setProjectionMatrix(
+        osg::Matrixd::perspective(camera.fovyDeg, double(camera.width) / double(camera.height), 10.0, 5e4));
+    c->setComputeNearFarMode(osg::CullSettings::DO_NOT_COMPUTE_NEAR_FAR);
+    c->setViewMatrix(osg::Matrixd::lookAt(camera.eye, camera.center, camera.up));
+    harness->setSceneData(root.get());
+    ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+    ASSERT_TRUE(harness->renderFrame());
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
+    osg::ref_ptr<osg::Image> frame = harness->readRGBA8();
+    ASSERT_TRUE(frame.valid());
+
+    // The frame must show cloud: many pixels away from the plain sky.
+    int cloudy = 0;
+    for (int y = 0; y < frame->t(); ++y)
+        for (int x = 0; x < frame->s(); ++x)
+        {
+            const unsigned char* p = frame->data(x, y);
+            cloudy += std::abs(int(p[2]) - int(0.78f * 255.0f + 0.5f)) > 8 ? 1 : 0;
+        }
+    EXPECT_GT(cloudy, frame->s() * frame->t() / 10) << "the frame shows (almost) no cloud";
+
+    const std::string path = std::string(OSGCLOUDS_TEST_SOURCE_DIR) + "/golden/cloudnode_" + name + ".png";
+    if (std::getenv("OSGCLOUDS_UPDATE_GOLDEN"))
+    {
+        std::string error;
+        ASSERT_TRUE(HeadlessViewer::writeImage(*frame, path, &error)) << error;
+        std::printf("[ golden   ] wrote %s\n", path.c_str());
+        return;
+    }
+    osg::ref_ptr<osg::Image> golden = osgDB::readImageFile(path);
+    ASSERT_TRUE(golden.valid()) << "no golden image " << path << " (OSGCLOUDS_UPDATE_GOLDEN=1 writes it)";
+    ASSERT_EQ(golden->s(), frame->s());
+    ASSERT_EQ(golden->t(), frame->t());
+    const int channels = osg::Image::computeNumComponents(golden->getPixelFormat());
+    ASSERT_GE(channels, 3);
+    double sum = 0.0;
+    int worst = 0;
+    for (int y = 0; y < frame->t(); ++y)
+        for (int x = 0; x < frame->s(); ++x)
+        {
+            const unsigned char* a = frame->data(x, y);
+            const unsigned char* b = golden->data(x, y);
+            for (int k = 0; k < 3; ++k)
+            {
+                const int d = std::abs(int(a[k]) - int(b[k]));
+                sum += d;
+                worst = std::max(worst, d);
+            }
+        }
+    const double mean = sum / (3.0 * frame->s() * frame->t());
+    std::printf("[ golden   ] %s: mean |diff| %.3f levels, max %d (limits %.2f, %d)\n", name.c_str(), mean, worst,
+                tolerance.meanLevels, tolerance.maxLevels);
+    EXPECT_LE(mean, tolerance.meanLevels);
+    EXPECT_LE(worst, tolerance.maxLevels);
+}
+
+ReferenceCamera goldenCamera()
+{
+    ReferenceCamera c = testscenes::outsideCamera(kGoldenWidth, kGoldenHeight);
+    return c;
+}
+} // namespace
+
+// The limits: the same build on the same Mesa reproduces the frame exactly (measured 0 levels);
+// mean 0.5 and max 6 levels leave room for another LLVM's exp and filter rounding, while a real
+// change of the view pass (a phase sign, a light shifted half a cell, a lost occlusion) moves
+// the mean by several levels.
+const GoldenTolerance kGoldenTolerance = {0.5, 6};
+
+TEST(CloudNodeGolden, Outside)
+{
+    expectGolden("outside", goldenCamera(), nullptr, kGoldenTolerance);
+}
+
+TEST(CloudNodeGolden, InsideTheCloud)
+{
+    ReferenceCamera c = goldenCamera();
+    c.eye = osg::Vec3d(0.0, -1000.0, 900.0);
+    c.center = osg::Vec3d(200.0, 3000.0, 1000.0);
+    expectGolden("inside", c, nullptr, kGoldenTolerance);
+}
+
+TEST(CloudNodeGolden, UnderTheBaseLookingUp)
+{
+    ReferenceCamera c = goldenCamera();
+    c.eye = osg::Vec3d(-300.0, -600.0, 120.0); // the base is at 300 m
+    c.center = osg::Vec3d(0.0, 400.0, 1600.0);
+    c.fovyDeg = 60.0;
+    expectGolden("below", c, nullptr, kGoldenTolerance);
+}
+
+TEST(CloudNodeGolden, TerrainOccludingHalfTheCloud)
+{
+    // A ridge 1.5 km in front of the camera hides the cloud's lower half; the ridge is part of
+    // the golden frame, so a lost occlusion (clouds drawn over it) fails as surely as a changed
+    // cloud.
+    ReferenceCamera c = goldenCamera();
+    osg::ref_ptr<osg::Geometry> ridge = makeRidge(-2300.0, 820.0);
+    expectGolden("terrain", c, ridge.get(), kGoldenTolerance);
+}
+
+TEST(CloudNode, OneRelightServesTwoViewsOfACompositeViewer)
+{
+    // Two osgViewer::Views of one CompositeViewer, side by side in one OSMesa context (float
+    // buffer), each with its own camera on the same CloudNode: each view matches the CPU view
+    // pass from its own eye, and the light is computed once.
+    const ReferenceCamera left = outsideCamera();
+    ReferenceCamera right = left;
+    right.eye = osg::Vec3d(-3000.0, -4500.0, 400.0);
+    right.center = osg::Vec3d(0.0, 0.0, 1000.0);
+    const int w = left.width, h = left.height;
+    const int attribs[] = {OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 24, OSMESA_PROFILE, OSMESA_COMPAT_PROFILE,
+                           OSMESA_CONTEXT_MAJOR_VERSION, 3, OSMESA_CONTEXT_MINOR_VERSION, 3, 0};
+    OSMesaContext ctx = OSMesaCreateContextAttribs(attribs, nullptr);
+    ASSERT_NE(ctx, nullptr);
+    std::vector<float> buffer(std::size_t(4) * std::size_t(2 * w) * std::size_t(h), 0.0f);
+    ASSERT_TRUE(OSMesaMakeCurrent(ctx, buffer.data(), GL_FLOAT, 2 * w, h));
+    // Float reads unclamped (as the harness does): glClampColor is GL 3.0, reached through OSMesa.
+    using ClampColor = void (*)(GLenum, GLenum);
+    if (ClampColor clampColor = reinterpret_cast<ClampColor>(OSMesaGetProcAddress("glClampColor")))
+        clampColor(0x891C /* GL_CLAMP_READ_COLOR */, GL_FALSE);
+
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    {
+        osg::ref_ptr<osgViewer::CompositeViewer> viewer = new osgViewer::CompositeViewer;
+        viewer->setThreadingModel(osgViewer::ViewerBase::SingleThreaded);
+        osg::ref_ptr<osgViewer::GraphicsWindowEmbedded> window = new osgViewer::GraphicsWindowEmbedded(0, 0, 2 * w, h);
+        const ReferenceCamera* cams[2] = {&left, &right};
+        for (int i = 0; i < 2; ++i)
+        {
+            osg::ref_ptr<osgViewer::View> view = new osgViewer::View;
+            osg::Camera* camera = view->getCamera();
+            camera->setGraphicsContext(window.get());
+            camera->setViewport(new osg::Viewport(i * w, 0, w, h));
+            camera->setClearColor(osg::Vec4(0.0f, 0.0f, 0.0f, 0.0f));
+            camera->setComputeNearFarMode(osg::CullSettings::DO_NOT_COMPUTE_NEAR_FAR);
+            camera->setProjectionMatrix(osg::Matrixd::perspective(cams[i]->fovyDeg, double(w) / double(h), 1.0, 1e5));
+            camera->setViewMatrix(osg::Matrixd::lookAt(cams[i]->eye, cams[i]->center, cams[i]->up));
+            camera->setDrawBuffer(GL_FRONT);
+            camera->setReadBuffer(GL_FRONT);
+            view->setSceneData(node.get());
+            viewer->addView(view.get());
+        }
+        viewer->realize();
+        const auto start = std::chrono::steady_clock::now();
+        while (node->getUploadedGeneration() == 0 &&
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 30.0)
+        {
+            viewer->frame();
+            std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        }
+        ASSERT_GT(node->getUploadedGeneration(), 0u) << "no light within the time limit";
+        viewer->frame();
+        glFinish();
+
+        std::vector<float> pixels(std::size_t(4) * std::size_t(2 * w) * std::size_t(h));
+        glReadPixels(0, 0, 2 * w, h, GL_RGBA, GL_FLOAT, pixels.data());
+        EXPECT_EQ(glGetError(), GLenum(GL_NO_ERROR));
+        const LightVolume* light = node->getTechnique()->getLight();
+        for (int i = 0; i < 2; ++i)
+        {
+            Frame half;
+            for (int y = 0; y < h; ++y)
+                for (int x = 0; x < w; ++x)
+                {
+                    const float* p = &pixels[4 * (std::size_t(h - 1 - y) * std::size_t(2 * w) + std::size_t(i * w + x))];
+                    half.radiance.push_back(p[0]);
+                    half.alpha.push_back(p[3]);
+                }
+            RenderedImage cpu =
+                renderReference(*node->getDrawnVolume(), *light, *cams[i], node->getEffectiveRenderSettings());
+            expectWithinParityTolerances(compare(cpu, half), w * h,
+                                         i == 0 ? "CompositeViewer, first view" : "CompositeViewer, second view");
+        }
+        EXPECT_EQ(node->getLightingEngine()->getStats().started, 1u);
+        EXPECT_EQ(node->getLightingEngine()->getStats().completed, 1u);
+        node->releaseGLObjects();
+        viewer = nullptr;
+    }
+    OSMesaDestroyContext(ctx);
 }

@@ -287,6 +287,9 @@ ModeNode makeModeNode(const RenderOptions& o, const CloudVolume& volume, const o
     applyOverrides(o, r.mode);
     m.node = new CloudNode;
     m.node->setName(name);
+    // Each mode is lit while nothing renders (lightMode): at the render's priority, so that
+    // relight_ms is the relight's own time. The sun run sets --light-priority.
+    m.node->getLightingEngine()->setWorkerPriority(LightingEngine::PRIORITY_NORMAL);
     m.node->setMode(r.mode);
     m.node->setVolume(&volume);
     m.node->setSunDirection(sun);
