@@ -74,6 +74,8 @@ struct RenderOptions
     long long ptPaths = 1024;
     int ptWidth = 48, ptHeight = 30;
     int lightThreads = 0;
+    /** Light cells per density cell and axis of every mode (LightModel::downsample); 0: the preset's. */
+    int lightDownsample = 0;
     /** Overrides of the view pass of every mode but naive (NaN / -1: the preset's). */
     double stepCells = std::numeric_limits<double>::quiet_NaN();
     int skipBlock = -1;
@@ -240,6 +242,8 @@ ReferenceRenderSettings referenceSettings(const ReferenceRenderSettings& mode, i
 void applyOverrides(const RenderOptions& o, CloudMode& mode)
 {
     mode.effects.sceneDepth = o.sceneDepth;
+    if (o.lightDownsample > 0)
+        mode.lightModel.downsample = o.lightDownsample;
     if (mode.name == "naive")
         return;
     ReferenceRenderSettings& s = mode.renderSettings;
@@ -457,6 +461,7 @@ int runRender(osg::ArgumentParser& args)
     if (readValue(args, "--pt-size", text))
         parseSize("--pt-size", text, o.ptWidth, o.ptHeight);
     o.lightThreads = int(readInteger(args, "--light-threads", o.lightThreads, 0, 1024));
+    o.lightDownsample = int(readInteger(args, "--light-downsample", o.lightDownsample, 0, 64));
     o.stepCells = readNumber(args, "--step-cells", o.stepCells, 0.0, 1e6);
     o.skipBlock = int(readInteger(args, "--skip-block", o.skipBlock, 0, 64));
     o.earlyExit = readNumber(args, "--early-exit", o.earlyExit, 0.0, 1.0);

@@ -165,8 +165,9 @@ namespace detail
 {
 // One light volume's texture content, uploaded in slabs of levels (glTexSubImage3D into storage
 // allocated once by glTexImage3D) each time the texture is applied, in every context that
-// applies it; a context that has no texture object yet (first use, or after a release) gets the
-// whole light at once. The light is held, not copied: a LightVolume is immutable.
+// applies it. A context with no texture object yet (first use, or after a release) allocates the
+// storage; the texture being drawn then gets the whole light at once, the one being filled gets
+// storage only and its slabs after. The light is held, not copied: a LightVolume is immutable.
 class LightSubload : public osg::Texture3D::SubloadCallback
 {
 public:
@@ -193,17 +194,25 @@ public:
         return true;
     }
 
+    /** Whether this texture is the one drawn (its load() must give the whole light). */
+    void setDrawn(bool drawn)
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        _drawn = drawn;
+    }
+
     virtual void load(const osg::Texture3D& texture, osg::State& state) const
     {
         std::lock_guard<std::mutex> lock(_mutex);
         const osg::GLExtensions* ext = state.get<osg::GLExtensions>();
         texture.setTextureSize(_nx, _ny, _nz);
         glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
+        const bool whole = _drawn && _light.valid();
         ext->glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, _nx, _ny, _nz, 0, GL_RED, GL_FLOAT,
-                          _light.valid() ? _light->getRadiance().data() : nullptr);
+                          whole ? _light->getRadiance().data() : nullptr);
         Progress& p = _progress[state.getContextID()];
         p.generation = _generation;
-        p.levels = _light.valid() ? _nz : 0;
+        p.levels = whole ? _nz : 0;
     }
 
     virtual void subload(const osg::Texture3D&, osg::State& state) const
@@ -248,6 +257,7 @@ private:
     osg::ref_ptr<const LightVolume> _light;
     std::uint64_t _generation = 0;
     int _levelsPerApply = 1;
+    bool _drawn = false;
     mutable std::map<unsigned int, Progress> _progress;
 };
 
@@ -282,7 +292,12 @@ public:
     detail::LightSubload* back() { return _subload[1 - _front].get(); }
     osg::Texture3D* backTexture() { return _texture[1 - _front.load()].get(); }
     osg::Texture3D* frontTexture() { return _texture[_front].get(); }
-    void swap() { _front = 1 - _front; }
+    void swap()
+    {
+        _front = 1 - _front;
+        _subload[_front]->setDrawn(true);
+        _subload[1 - _front]->setDrawn(false);
+    }
 
     void resizeGLObjectBuffers(unsigned int maxSize)
     {
@@ -338,8 +353,13 @@ public:
         if (!_buffers.valid())
             return;
         osg::State& state = *renderInfo.getState();
-        osg::Texture3D* texture = _buffers->backTexture();
         state.setActiveTextureUnit(UNIT_LIGHT_UPLOAD);
+        // The other texture's storage too, the first time in this context (the first light, when
+        // nothing is drawn yet): allocating 4 bytes a light cell later would cost a frame.
+        osg::Texture3D* front = _buffers->frontTexture();
+        if (!front->getTextureObject(state.getContextID()))
+            front->apply(state);
+        osg::Texture3D* texture = _buffers->backTexture();
         texture->apply(state);
         state.haveAppliedTextureAttribute(UNIT_LIGHT_UPLOAD, texture);
     }

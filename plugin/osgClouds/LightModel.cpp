@@ -37,6 +37,7 @@
 #include <osg/Timer>
 
 #include <algorithm>
+#include <memory>
 #include <cmath>
 #include <sstream>
 
@@ -560,7 +561,21 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     std::vector<std::vector<Tap>> coneTap1(nDir), coneTap2(nDir);
     std::vector<char> coneMain(nDir, 0);
 
-    WorkerPool pool(model.threads);
+    // The pool of the calling thread, kept between relights: a lighting worker relights again and
+    // again, and starting threads (stacks mapped, the process's memory map locked) in the middle
+    // of the render's frames would cost them time.
+    // Its threads inherit the caller's scheduling when they start, so a change of it (the
+    // engine's worker priority) starts a new pool.
+    thread_local std::unique_ptr<WorkerPool> cachedPool;
+    thread_local long cachedScheduling = 0;
+    const long scheduling = callerScheduling();
+    if (!cachedPool || cachedPool->size() != resolveThreadCount(model.threads) || cachedScheduling != scheduling)
+    {
+        cachedPool.reset();
+        cachedPool.reset(new WorkerPool(model.threads));
+        cachedScheduling = scheduling;
+    }
+    WorkerPool& pool = *cachedPool;
     for (int step = 0; step < ns; ++step)
     {
         if (cancel && cancel->load(std::memory_order_relaxed))

@@ -1,5 +1,13 @@
 #include "WorkerPool.h"
 
+#ifdef __linux__
+#include <cerrno>
+#include <sched.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
+
 #include <osg/Notify>
 
 #include <algorithm>
@@ -14,6 +22,17 @@ int resolveThreadCount(int requested)
         return std::min(requested, 1024);
     const unsigned hw = std::thread::hardware_concurrency();
     return hw > 0 ? int(std::min(hw, 1024u)) : 1;
+}
+
+long callerScheduling()
+{
+#ifdef __linux__
+    errno = 0;
+    const int nice = getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)));
+    return long(sched_getscheduler(0)) * 100 + long(nice + 40);
+#else
+    return 0;
+#endif
 }
 
 void runConcurrently(int threads, const std::function<void()>& worker)

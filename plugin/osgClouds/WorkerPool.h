@@ -18,6 +18,10 @@ namespace osgClouds
 /** Threads for a request: requested when > 0 (at most 1024), else every hardware thread. */
 int resolveThreadCount(int requested);
 
+/** The calling thread's scheduling policy and niceness as one number (Linux; 0 elsewhere): what
+ *  threads it starts inherit. */
+long callerScheduling();
+
 /** Runs worker() on `threads` threads at once, the calling thread included, and returns when all
  *  have returned. worker pulls its work from shared state (an atomic counter), so a thread that
  *  cannot be started is logged and its share is done by the others. */
