@@ -96,6 +96,17 @@ if(OSGCLOUDS_BUILD_DEMO)
     osgclouds_bench_test(RejectsUnknownCommand 2 ARGS render-everything ERR "unknown subcommand")
     osgclouds_bench_test(RejectsNegativeBeta 2 ARGS sampling --phase mix --beta-rayleigh -1 ERR ">= 0")
     osgclouds_bench_test(RejectsBadMinTime 2 ARGS phase --min-time 0 ERR "--min-time")
+    if(TARGET osgclouds_headless)
+        # render on a small field and a small frame: the JSON's shape, every mode drawn, the
+        # sun run caught up, no GL error (the figures themselves come from the full run).
+        osgclouds_bench_test(RenderSmallJson 0
+            ARGS render --size 64x48 --frames 2 --warmup 1 --nx 40 --ny 40 --nz 10 --sun-changes 5 --pt-paths 8
+                 --pt-size 16x10 --quiet --json
+            JSON "modes.0.mode=naive|modes.1.mode=default|modes.2.mode=rtrc|modes.3.mode=cvvr|modes.4.mode=paper|modes.0.samples_per_pixel=128|modes.4.finite~ON|modes.4.pt_image_error~^[0-9]|paper_table1.2.fps~^25.8|gl_errors=0|sun_changes.caught_up~ON|sun_changes.changes=5")
+        osgclouds_bench_test(RenderRejectsUnknownMode 2 ARGS render --modes fast ERR "unknown mode 'fast'")
+        osgclouds_bench_test(RenderRejectsBadSize 2 ARGS render --size 0x10 ERR "--size")
+        osgclouds_bench_test(RenderRejectsBadPriority 2 ARGS render --light-priority high ERR "--light-priority")
+    endif()
 endif()
 osgclouds_add_test(test_lighting test_lighting.cpp)
 osgclouds_add_test(test_lighting_engine test_lighting_engine.cpp)
@@ -223,6 +234,9 @@ if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds_headless)
     target_include_directories(test_cloudnode PRIVATE ${OSGCLOUDS_OSMESA_INCLUDE_DIR})
     gtest_discover_tests(test_cloudnode DISCOVERY_TIMEOUT 60)
     osgclouds_check_osmesa_link(test_cloudnode)
+    if(TARGET osgclouds_bench)
+        osgclouds_check_osmesa_link(osgclouds_bench)
+    endif()
 
     # The trap sprung on purpose: libGL linked ahead of the harness. The harness must report it
     # (and the link check must catch it); this is the one target here that links libGL. Debian's
