@@ -140,6 +140,25 @@ bool renderUntilLit(HeadlessViewer& harness, const CloudNode& node, std::uint64_
     }
 }
 
+// A float harness for camera with node as its scene, rendered until the node draws its first
+// light; null (and a failure recorded) when that does not happen.
+osg::ref_ptr<HeadlessViewer> litHarness(CloudNode& node, const ReferenceCamera& camera)
+{
+    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+    if (!harness->valid())
+    {
+        ADD_FAILURE() << harness->getError();
+        return nullptr;
+    }
+    harness->setSceneData(&node);
+    if (!renderUntilLit(*harness, node, 1))
+    {
+        ADD_FAILURE() << "no light within the time limit";
+        return nullptr;
+    }
+    return harness;
+}
+
 struct Frame
 {
     std::vector<float> radiance, alpha; // row 0 at the top, as RenderedImage
@@ -240,10 +259,8 @@ TEST(CloudNode, MatchesTheReferenceOnNonUniformLevels)
     model.downsample = 2;
     osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun, model);
     const ReferenceCamera camera = outsideCamera();
-    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
-    ASSERT_TRUE(harness->valid()) << harness->getError();
-    harness->setSceneData(node.get());
-    ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
     EXPECT_EQ(node->getTechnique()->getLight()->getGrid().nx, 12);
     const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
     EXPECT_NE(defines.find("CLOUDS_NONUNIFORM_Z"), defines.end());
@@ -258,10 +275,8 @@ TEST(CloudNode, MatchesTheReferenceWithARaisedFirstLevel)
     ReferenceCamera camera = outsideCamera();
     camera.eye.z() += 1500.0;
     camera.center.z() += 1500.0;
-    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
-    ASSERT_TRUE(harness->valid()) << harness->getError();
-    harness->setSceneData(node.get());
-    ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
     expectParity(*harness, *node, camera, "CloudNode, first level 1500 m above the origin");
 }
 
@@ -282,10 +297,8 @@ TEST(CloudNode, MatchesTheReferenceWithStepCellsSkippingAndEarlyExit)
         s.earlyExitTransmittance = 0.01;
         node->setRenderSettings(s);
         const ReferenceCamera camera = outsideCamera();
-        osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
-        ASSERT_TRUE(harness->valid()) << harness->getError();
-        harness->setSceneData(node.get());
-        ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+        osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+        ASSERT_TRUE(harness.valid());
         const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
         EXPECT_NE(defines.find("CLOUDS_SKIP_EMPTY"), defines.end());
         EXPECT_NE(defines.find("CLOUDS_EARLY_EXIT"), defines.end());
@@ -378,10 +391,8 @@ TEST(CloudNode, InCloudOffDrawsNothingFromInside)
     ReferenceCamera camera = outsideCamera();
     camera.eye = osg::Vec3d(0.0, -1000.0, 900.0); // inside the box
     camera.center = osg::Vec3d(0.0, 3000.0, 900.0);
-    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
-    ASSERT_TRUE(harness->valid()) << harness->getError();
-    harness->setSceneData(node.get());
-    ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
     expectParity(*harness, *node, camera, "CloudNode, eye inside the box");
     node->getTechnique()->setInCloud(false);
     ASSERT_TRUE(harness->renderFrame());
@@ -422,10 +433,8 @@ TEST(CloudNode, EffectsSwitchedOffLeaveTheWorkAndTheShader)
     osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
     node->setMode(mode);
     const ReferenceCamera camera = outsideCamera();
-    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
-    ASSERT_TRUE(harness->valid()) << harness->getError();
-    harness->setSceneData(node.get());
-    ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
     const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
     EXPECT_EQ(defines.count("CLOUDS_JITTER"), 1u);
     EXPECT_EQ(defines.count("CLOUDS_SCENE_DEPTH"), 1u);

@@ -118,31 +118,39 @@ osg::ref_ptr<osg::Texture2D> makeDepthTexture()
     return texture;
 }
 
-// Copies the current viewport's depth buffer into a view's depth texture (glCopyTexSubImage2D
-// once the size is known, reusing the texture object). Drawn in kDepthCopyBin, so it sees every
-// opaque object of the view and none of the clouds.
-class DepthCopy : public osg::Drawable
+// A drawable that does GL work of its own in kDepthCopyBin (after the opaque bins, before the
+// clouds): no bound, so it is neither culled nor counted in the near/far planes.
+class PassDrawable : public osg::Drawable
 {
 public:
-    explicit DepthCopy(osg::Texture2D* texture) : _texture(texture)
+    explicit PassDrawable(const std::string& name)
     {
-        setName("osgClouds::DepthCopy");
+        setName(name);
         setUseDisplayList(false);
         setSupportsDisplayList(false);
-        // No bound: neither culled nor counted in the near/far planes.
         setCullingActive(false);
         osg::ref_ptr<osg::StateSet> stateSet = new osg::StateSet;
         stateSet->setRenderBinDetails(kDepthCopyBin, "RenderBin");
         setStateSet(stateSet.get());
     }
-    DepthCopy(const DepthCopy& rhs, const osg::CopyOp& copyop)
-        : osg::Drawable(rhs, copyop), _texture(rhs._texture)
+    PassDrawable(const PassDrawable& rhs, const osg::CopyOp& copyop) : osg::Drawable(rhs, copyop) {}
+    PassDrawable() {}
+
+    virtual osg::BoundingBox computeBoundingBox() const { return osg::BoundingBox(); }
+};
+
+// Copies the current viewport's depth buffer into a view's depth texture (glCopyTexSubImage2D
+// once the size is known, reusing the texture object): it sees every opaque object of the view
+// and none of the clouds.
+class DepthCopy : public PassDrawable
+{
+public:
+    explicit DepthCopy(osg::Texture2D* texture) : PassDrawable("osgClouds::DepthCopy"), _texture(texture) {}
+    DepthCopy(const DepthCopy& rhs, const osg::CopyOp& copyop) : PassDrawable(rhs, copyop), _texture(rhs._texture)
     {
     }
     META_Object(osgClouds, DepthCopy);
     DepthCopy() {}
-
-    virtual osg::BoundingBox computeBoundingBox() const { return osg::BoundingBox(); }
 
     virtual void drawImplementation(osg::RenderInfo& renderInfo) const
     {
@@ -327,26 +335,19 @@ namespace
 {
 // Applies the back light texture once per draw of a view while a new light is on its way, so
 // that its slabs reach the context (drawn in kDepthCopyBin, before the clouds; draws nothing).
-class LightUploader : public osg::Drawable
+class LightUploader : public PassDrawable
 {
 public:
-    explicit LightUploader(CloudTechnique::LightBuffers* buffers) : _buffers(buffers)
+    explicit LightUploader(CloudTechnique::LightBuffers* buffers)
+        : PassDrawable("osgClouds::LightUploader"), _buffers(buffers)
     {
-        setName("osgClouds::LightUploader");
-        setUseDisplayList(false);
-        setSupportsDisplayList(false);
-        setCullingActive(false);
-        osg::ref_ptr<osg::StateSet> stateSet = new osg::StateSet;
-        stateSet->setRenderBinDetails(kDepthCopyBin, "RenderBin");
-        setStateSet(stateSet.get());
     }
-    LightUploader(const LightUploader& rhs, const osg::CopyOp& copyop) : osg::Drawable(rhs, copyop), _buffers(rhs._buffers)
+    LightUploader(const LightUploader& rhs, const osg::CopyOp& copyop)
+        : PassDrawable(rhs, copyop), _buffers(rhs._buffers)
     {
     }
     LightUploader() {}
     META_Object(osgClouds, LightUploader);
-
-    virtual osg::BoundingBox computeBoundingBox() const { return osg::BoundingBox(); }
 
     virtual void drawImplementation(osg::RenderInfo& renderInfo) const
     {
