@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <thread>
 #include <cmath>
 
 using namespace osgClouds;
@@ -219,4 +220,50 @@ TEST(LightingEngine, NoVolumeMeansNoWork)
     EXPECT_FALSE(engine->isBusy());
     EXPECT_TRUE(engine->waitIdle(10));
     EXPECT_EQ(engine->getGeneration(), 0u);
+}
+
+TEST(LightingEngine, APacedRelightGoesOnOnlyFrameByFrame)
+{
+    // With a frame budget, a relight after the first computes until its budget is spent and then
+    // waits for frame(): without frames it does not finish; with frames it does; a cancel wakes a
+    // waiting relight, and destroying the engine never hangs on one.
+    osg::ref_ptr<CloudVolume> v = field(48, 24);
+    osg::ref_ptr<LightingEngine> engine = new LightingEngine();
+    engine->setFrameBudgetMs(0.01);
+    engine->setVolume(v.get());
+    ASSERT_TRUE(engine->requestSun(sunAt(40.0, 0.0)));
+    ASSERT_TRUE(engine->waitIdle(60000.0)) << "the first relight is not paced";
+    EXPECT_EQ(engine->getGeneration(), 1u);
+
+    ASSERT_TRUE(engine->requestSun(sunAt(40.0, 1.0)));
+    EXPECT_FALSE(engine->waitIdle(300.0)) << "a paced relight finished without frames";
+    EXPECT_EQ(engine->getGeneration(), 1u);
+    const auto start = std::chrono::steady_clock::now();
+    while (engine->isBusy() && msSince(start) < 60000.0)
+    {
+        engine->frame();
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    EXPECT_FALSE(engine->isBusy());
+    EXPECT_EQ(engine->getGeneration(), 2u);
+
+    // A jump of more than 2 degrees cancels a waiting relight at once, and the next one waits.
+    ASSERT_TRUE(engine->requestSun(sunAt(40.0, 2.0)));
+    ASSERT_TRUE(waitStarted(*engine, 3));
+    ASSERT_TRUE(engine->requestSun(sunAt(40.0, 30.0)));
+    const auto cancelStart = std::chrono::steady_clock::now();
+    while (engine->getStats().cancelled == 0 && msSince(cancelStart) < 10000.0)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    EXPECT_EQ(engine->getStats().cancelled, 1u);
+    // Unpaced again, the last relight finishes on its own.
+    engine->setFrameBudgetMs(0.0);
+    EXPECT_TRUE(engine->waitIdle(60000.0));
+    EXPECT_EQ(engine->getGeneration(), 3u);
+
+    // Destruction while a paced relight waits.
+    engine->setFrameBudgetMs(0.01);
+    ASSERT_TRUE(engine->requestSun(sunAt(45.0, 60.0)));
+    ASSERT_TRUE(waitStarted(*engine, 5));
+    engine = nullptr; // joins the worker: must not hang
+    SUCCEED();
 }

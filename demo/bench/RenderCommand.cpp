@@ -83,6 +83,8 @@ struct RenderOptions
     int maxSteps = -1;
     bool noJitter = false;
     bool noTightBounds = false;
+    /** The worker's frame budget during the sun run, ms (0: unpaced). */
+    double lightBudgetMs = 0.0;
     /** The relight threads' priority during the sun run. */
     LightingEngine::WorkerPriority lightPriority = LightingEngine::PRIORITY_IDLE;
     /** The bench's scene has no opaque geometry: no depth copy (CloudEffects::sceneDepth). */
@@ -375,6 +377,7 @@ SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, 
                  : o.lightPriority == LightingEngine::PRIORITY_BACKGROUND ? "background"
                                                                           : "idle";
     node.getLightingEngine()->setWorkerPriority(o.lightPriority);
+    node.getLightingEngine()->setFrameBudgetMs(o.lightBudgetMs);
     harness.renderFrame();
     node.getLightingEngine()->waitIdle(600000.0);
     renderUntil(harness, [&]() { return node.getUploadedGeneration() > 0; });
@@ -468,6 +471,7 @@ int runRender(osg::ArgumentParser& args)
     o.maxSteps = int(readInteger(args, "--max-steps", o.maxSteps, 1, 65536));
     o.noJitter = args.read("--no-jitter");
     o.noTightBounds = args.read("--no-tight-bounds");
+    o.lightBudgetMs = readNumber(args, "--light-budget", o.lightBudgetMs, 0.0, 1e6);
     if (readValue(args, "--light-priority", text))
     {
         if (text == "normal")
@@ -682,6 +686,7 @@ int runRender(osg::ArgumentParser& args)
         {
             Json s;
             s.field("light_priority", sun.priority)
+                .field("light_budget_ms", o.lightBudgetMs)
                 .field("changes", int(sun.changes))
                 .field("step_deg", sun.stepDeg)
                 .field("frame_ms", frameJson(sun.stats))

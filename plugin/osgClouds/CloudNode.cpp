@@ -153,6 +153,7 @@ void CloudNode::update()
         _volumeDirty = false;
         _sunDirty = true;
     }
+    _engine->frame();
     if (_sunDirty && _volume.valid())
     {
         _engine->requestSun(_sunDirection);

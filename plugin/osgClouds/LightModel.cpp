@@ -461,7 +461,7 @@ ConeSetup makeCone(const LightInputs& in, const osg::Vec3d& d, const LightModel&
 } // namespace
 
 LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirection, const LightModel& model,
-                         const std::atomic<bool>* cancel)
+                         const std::atomic<bool>* cancel, LightPacer* pacer)
 {
     LightResult result;
     osg::Timer_t start = osg::Timer::instance()->tick();
@@ -532,6 +532,9 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
         float w[kMaxLobes];
         for (std::size_t cell = 0; cell < g.voxelCount(); ++cell)
         {
+            // A whole-volume pass on one thread: paced like the slabs, a block of cells at a time.
+            if (pacer && (cell & 0xFFFF) == 0)
+                pacer->beforeSlab();
             double s = double(in.sigma[cell]) * in.albedo[cell];
             if (!(s > 0.0))
                 continue;
@@ -578,6 +581,8 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     WorkerPool& pool = *cachedPool;
     for (int step = 0; step < ns; ++step)
     {
+        if (pacer)
+            pacer->beforeSlab();
         if (cancel && cancel->load(std::memory_order_relaxed))
         {
             result.cancelled = true;

@@ -41,6 +41,7 @@ LightingEngine::~LightingEngine()
         std::lock_guard<std::mutex> lock(_mutex);
         _quit = true;
         _cancel.store(true);
+        wakePacer();
     }
     _wake.notify_all();
     if (_thread.joinable())
@@ -68,7 +69,10 @@ void LightingEngine::setVolume(const CloudVolume* volume)
     if (_volume.valid())
         startLocked();
     if (_running)
+    {
         _cancel.store(true);
+        wakePacer();
+    }
     if (_hasScheduledSun)
         scheduleLocked();
 }
@@ -80,7 +84,10 @@ void LightingEngine::setModel(const LightModel& model)
         return;
     _model = model;
     if (_running)
+    {
         _cancel.store(true);
+        wakePacer();
+    }
     if (_hasScheduledSun)
         scheduleLocked();
 }
@@ -113,7 +120,10 @@ bool LightingEngine::requestSun(const osg::Vec3d& sunDirection)
     _scheduledSun = sun;
     _hasScheduledSun = true;
     if (_running && !_runningProtected && sun * _runningSun < _cancelCos)
+    {
         _cancel.store(true);
+        wakePacer();
+    }
     scheduleLocked();
     return true;
 }
@@ -141,6 +151,63 @@ LightingEngine::Stats LightingEngine::getStats() const
 {
     std::lock_guard<std::mutex> lock(_mutex);
     return _stats;
+}
+
+// Between slabs: counts the worker's time against the frame's budget and, once it is spent,
+// waits for the next frame (or a cancel, or the end).
+class LightingEngine::Pacer : public LightPacer
+{
+public:
+    explicit Pacer(LightingEngine& engine) : _engine(engine), _start(std::chrono::steady_clock::now()) {}
+    void beforeSlab() override
+    {
+        LightingEngine& e = _engine;
+        std::unique_lock<std::mutex> lock(e._paceMutex);
+        const auto now = std::chrono::steady_clock::now();
+        e._usedMs += std::chrono::duration<double, std::milli>(now - _start).count();
+        while (e._pacing && e._budgetMs > 0.0 && e._usedMs >= e._budgetMs && !e._cancel.load())
+            e._paceWake.wait(lock);
+        _start = std::chrono::steady_clock::now();
+    }
+
+private:
+    LightingEngine& _engine;
+    std::chrono::steady_clock::time_point _start;
+};
+
+void LightingEngine::wakePacer()
+{
+    // Taking the pacer's mutex orders this after a pacer's check of _cancel: it is either before
+    // the check (which then sees the cancel) or the pacer is already waiting and is woken.
+    {
+        std::lock_guard<std::mutex> lock(_paceMutex);
+    }
+    _paceWake.notify_all();
+}
+
+void LightingEngine::setFrameBudgetMs(double ms)
+{
+    {
+        std::lock_guard<std::mutex> lock(_paceMutex);
+        _budgetMs = std::isfinite(ms) && ms > 0.0 ? ms : 0.0;
+    }
+    _paceWake.notify_all();
+}
+
+double LightingEngine::getFrameBudgetMs() const
+{
+    std::lock_guard<std::mutex> lock(_paceMutex);
+    return _budgetMs;
+}
+
+void LightingEngine::frame()
+{
+    {
+        std::lock_guard<std::mutex> lock(_paceMutex);
+        _usedMs = 0.0;
+        ++_frames;
+    }
+    _paceWake.notify_all();
 }
 
 namespace
@@ -190,7 +257,13 @@ void LightingEngine::run()
         lock.unlock();
 
         applyWorkerPriority(_workerPriority.load(), appliedPriority);
-        LightResult result = computeLight(*volume, sun, model, &_cancel);
+        {
+            std::lock_guard<std::mutex> pace(_paceMutex);
+            _pacing = _generation.load() > 0;
+            _usedMs = 0.0;
+        }
+        Pacer pacer(*this);
+        LightResult result = computeLight(*volume, sun, model, &_cancel, &pacer);
 
         lock.lock();
         _running = false;
