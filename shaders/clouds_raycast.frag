@@ -19,6 +19,10 @@
 //   CLOUDS_SKIP_ZERO_SAMPLES  a sample with no extinction is not shaded (5.): the same image, less
 //                        work; without it every sample is shaded (the naive march).
 //   CLOUDS_SCENE_DEPTH   end each ray at the opaque scene (1.), read from u_sceneDepth.
+//   CLOUDS_LIGHT_BLEND   for a few frames after a new light: the sun term phase I_light is
+//                        mix(previous light with its sun, new light with its sun, u_lightBlend),
+//                        so the lighting changes without a pop (not part of the CPU reference,
+//                        which has one light).
 //   CLOUDS_SEPARATE_WEIGHTS  the lobe weights in their own texture u_lobeWeights (3 or 4 lobes);
 //                        without it u_medium carries the first two in B and A (one fetch a step).
 //
@@ -59,6 +63,10 @@
 //   vec3  u_skipCells          macro cells nx, ny, nz, as floats.
 //   vec3  u_skipCellSize       macro-cell size, metres (z: of every macro level but the last, used
 //                              without CLOUDS_NONUNIFORM_Z only).
+//   CLOUDS_LIGHT_BLEND:
+//   sampler3D u_lightPrevious  the light drawn before the current one (same grid).
+//   vec3  u_sunDirectionPrevious  its sun.
+//   float u_lightBlend         the current light's share, (0, 1).
 //   CLOUDS_SCENE_DEPTH:
 //   sampler2D u_sceneDepth     the opaque scene's depth over this view's viewport (texel (0, 0) at
 //                              the viewport's corner), copied before the clouds draw; the built-in
@@ -75,7 +83,7 @@
 // Output (7.): premultiplied vec4(radiance, radiance, radiance, 1 - T), grey radiance relative to
 // I0 = 1; blend with ONE, ONE_MINUS_SRC_ALPHA. A ray that misses the box gives vec4(0).
 
-#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS)
+#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND)
 
 #pragma include clouds_optics.glsl
 #pragma include clouds_hash.glsl
@@ -122,6 +130,11 @@ uniform vec3 u_skipCellSize;
 #endif
 #ifdef CLOUDS_SCENE_DEPTH
 uniform sampler2D u_sceneDepth;
+#endif
+#ifdef CLOUDS_LIGHT_BLEND
+uniform sampler3D u_lightPrevious;
+uniform vec3 u_sunDirectionPrevious;
+uniform float u_lightBlend;
 #endif
 #ifdef CLOUDS_EARLY_EXIT
 uniform float u_earlyExitTransmittance;
@@ -197,6 +210,18 @@ float cloudsLevelIndex(sampler1D centres, inout CloudsLevelWalk w, float z)
 }
 #endif
 
+// 5. Every lobe's value at a ray's one angle (each step only weights them).
+vec4 cloudsRayLobeValues(float cosTheta)
+{
+#ifdef CLOUDS_SEPARATE_WEIGHTS
+    return phaseLobeValues(u_lobeKind, u_lobeParam, cosTheta);
+#else
+    // At most two lobes (the packed medium): the others have weight 0 and are left out.
+    return vec4(phaseLobe(u_lobeKind[0], u_lobeParam[0], cosTheta), phaseLobe(u_lobeKind[1], u_lobeParam[1], cosTheta),
+                0.0, 0.0);
+#endif
+}
+
 #ifdef CLOUDS_SKIP_EMPTY
 // 8. Whether the macro cell holding p has no extinction, and where the ray eye + t dir leaves
 // it. The walk over the macro-level boundaries (as the level walk over centres: its bracket is
@@ -268,12 +293,10 @@ void main()
     // 5. theta = 0 when looking into the sun (no deflection), one cosine per ray.
     float cosTheta = cloudsClampCos(dot(u_sunDirection, dir));
     // Every lobe's value at the ray's one angle, once per ray; each step only weights them.
-#ifdef CLOUDS_SEPARATE_WEIGHTS
-    vec4 lobeValues = phaseLobeValues(u_lobeKind, u_lobeParam, cosTheta);
-#else
-    // At most two lobes (the packed medium): the others have weight 0 and are left out.
-    vec4 lobeValues = vec4(phaseLobe(u_lobeKind[0], u_lobeParam[0], cosTheta),
-                           phaseLobe(u_lobeKind[1], u_lobeParam[1], cosTheta), 0.0, 0.0);
+    vec4 lobeValues = cloudsRayLobeValues(cosTheta);
+#ifdef CLOUDS_LIGHT_BLEND
+    // The previous light came with its own sun: its phase term fades out with it.
+    vec4 lobeValuesPrevious = cloudsRayLobeValues(cloudsClampCos(dot(u_sunDirectionPrevious, dir)));
 #endif
 
 #ifdef CLOUDS_NONUNIFORM_Z
@@ -355,9 +378,15 @@ void main()
         cl.z = (cloudsLevelIndex(u_lightZCentres, lightLevels, p.z - u_lightOrigin.z) + 0.5) / u_lightCells.z;
 #endif
         float light = textureLod(u_light, cl, 0.0).r;
+        float sunTerm = phase * light;
+#ifdef CLOUDS_LIGHT_BLEND
+        // The frames after a new light: the previous one (same grid, its own sun) fades out.
+        float previous = phaseMixtureOfValues(beta, lobeValuesPrevious) * textureLod(u_lightPrevious, cl, 0.0).r;
+        sunTerm = mix(previous, sunTerm, u_lightBlend);
+#endif
 
         // 5. S = albedo (phase I_light + ambient); 1 - Ts as such (GLSL has no expm1).
-        float S = medium.g * (phase * light + u_ambient);
+        float S = medium.g * (sunTerm + u_ambient);
         radiance += T * (1.0 - Ts) * S;
         T *= Ts;
 #ifdef CLOUDS_EARLY_EXIT

@@ -130,7 +130,8 @@ bool renderUntilLit(HeadlessViewer& harness, const CloudNode& node, std::uint64_
     {
         if (!harness.renderFrame())
             return false;
-        if (node.getUploadedGeneration() >= minGeneration)
+        // Lit, and any fade from the previous light over (the CPU reference has one light).
+        if (node.getUploadedGeneration() >= minGeneration && !node.getTechnique()->isBlendingLight())
             return true;
         const double elapsed =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -900,4 +901,66 @@ TEST(CloudNode, OneRelightServesTwoViewsOfACompositeViewer)
         viewer = nullptr;
     }
     OSMesaDestroyContext(ctx);
+}
+
+TEST(CloudNode, ANewLightFadesInOverTheOldOneAndNoFrameMixesUploads)
+{
+    // Sun A lit; sun B queued. Until B's upload is whole, every frame is A's image exactly (the
+    // slabs go into the other texture); then B fades in over 4 frames, each frame between the two
+    // images, and ends exactly at B's.
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    node->getTechnique()->setLightBlendFrames(4);
+    node->getTechnique()->setLightUploadSlabs(6);
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    const Frame a = readFrame(*harness);
+    const std::uint64_t first = node->getUploadedGeneration();
+
+    node->setSunDirection(kOtherSun);
+    int uploadFrames = 0, fadeFrames = 0;
+    std::vector<Frame> fade;
+    const auto start = std::chrono::steady_clock::now();
+    while (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 30.0)
+    {
+        ASSERT_TRUE(harness->renderFrame());
+        if (node->getUploadedGeneration() == first)
+        {
+            if (node->getTechnique()->getPendingLight())
+                ++uploadFrames;
+            const Frame f = readFrame(*harness);
+            ASSERT_EQ(f.radiance, a.radiance) << "a frame changed before the new light was whole";
+            std::this_thread::sleep_for(std::chrono::milliseconds(2));
+            continue;
+        }
+        if (!node->getTechnique()->isBlendingLight())
+            break;
+        ++fadeFrames;
+        fade.push_back(readFrame(*harness));
+    }
+    ASSERT_GT(node->getUploadedGeneration(), first);
+    EXPECT_GE(uploadFrames, 5) << "6 slabs take 6 draws (the first in the frame that queues them)";
+    EXPECT_EQ(fadeFrames, 4);
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
+    // The frame after the fade is B alone: the CPU reference of B.
+    const Frame b = readFrame(*harness);
+    expectParity(*harness, *node, camera, "CloudNode, after a fade");
+    // Each fade frame lies between A and B, moving toward B.
+    double previous = -1.0;
+    for (const Frame& f : fade)
+    {
+        double towardB = 0.0, total = 0.0;
+        for (std::size_t i = 0; i < f.radiance.size(); ++i)
+        {
+            const double d = double(b.radiance[i]) - double(a.radiance[i]);
+            towardB += (double(f.radiance[i]) - double(a.radiance[i])) * d;
+            total += d * d;
+        }
+        const double share = towardB / total;
+        EXPECT_GT(share, previous);
+        EXPECT_GT(share, 0.0);
+        EXPECT_LT(share, 1.0);
+        previous = share;
+    }
 }

@@ -39,7 +39,9 @@ enum TextureUnit
     UNIT_SKIP_Z = 6,
     UNIT_SCENE_DEPTH = 7,
     // Not read by the shader: where the next light's texture is applied while it uploads.
-    UNIT_LIGHT_UPLOAD = 8
+    UNIT_LIGHT_UPLOAD = 8,
+    // The previous light while CLOUDS_LIGHT_BLEND fades it out.
+    UNIT_LIGHT_PREVIOUS = 9
 };
 
 // The render bin of the depth copy: after the opaque bins, before the clouds' transparent bin 10.
@@ -468,6 +470,9 @@ void CloudTechnique::buildStateSet()
     _stateSet->addUniform(new osg::Uniform("u_skipMaxExtinction", int(UNIT_SKIP_MAX)));
     _stateSet->addUniform(new osg::Uniform("u_skipZBounds", int(UNIT_SKIP_Z)));
     _stateSet->addUniform(new osg::Uniform("u_sceneDepth", int(UNIT_SCENE_DEPTH)));
+    _stateSet->addUniform(new osg::Uniform("u_lightPrevious", int(UNIT_LIGHT_PREVIOUS)));
+    _lightBlend = new osg::Uniform("u_lightBlend", 1.0f);
+    _stateSet->addUniform(_lightBlend.get());
     _steps = new osg::Uniform("u_steps", _settings.steps);
     _stepCells = new osg::Uniform("u_stepCells", float(_settings.stepCells));
     _ambient = new osg::Uniform("u_ambient", float(_settings.ambient));
@@ -566,6 +571,7 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_SKIP_ZERO_SAMPLES", _settings.skipZeroSamples);
     define("CLOUDS_SCENE_DEPTH", _sceneDepth);
     define("CLOUDS_SEPARATE_WEIGHTS", _separateWeights);
+    define("CLOUDS_LIGHT_BLEND", _blendFrame > 0);
 }
 
 void CloudTechnique::setVolume(const CloudVolume* volume)
@@ -586,6 +592,9 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     _transform->removeChildren(0, _transform->getNumChildren());
     _nonUniformZ = false;
     _separateWeights = false;
+    _blendFrame = 0;
+    _pendingHanded = false;
+    _stateSet->removeTextureAttribute(UNIT_LIGHT_PREVIOUS, osg::StateAttribute::TEXTURE);
     _occupied = osg::BoundingBoxd();
     _boxSize = osg::Vec3d();
     _error.clear();
@@ -691,21 +700,62 @@ void CloudTechnique::setLight(const LightVolume* light)
     {
         _lightBuffers = new LightBuffers(lg.nx, lg.ny, lg.nz);
         _stateSet->removeTextureAttribute(UNIT_LIGHT, osg::StateAttribute::TEXTURE);
+        _stateSet->removeTextureAttribute(UNIT_LIGHT_PREVIOUS, osg::StateAttribute::TEXTURE);
         _light = nullptr;
+        _blendFrame = 0;
+        updateDefines();
         ++_lightAllocations;
     }
-    _lightBuffers->back()->setLight(light, _uploadSlabs);
     _pendingLight = light;
+    _pendingHanded = false;
+    // The back texture holds the previous light while it fades out: the new one goes in after.
+    if (_blendFrame == 0)
+    {
+        _lightBuffers->back()->setLight(light, _uploadSlabs);
+        _pendingHanded = true;
+    }
 }
 
 bool CloudTechnique::advanceLight()
 {
-    if (!_pendingLight.valid() || !_lightBuffers->back()->complete())
+    // A fade in progress moves on by a frame; when it ends, the back texture is free again.
+    if (_blendFrame > 0)
+    {
+        if (++_blendFrame > _blendFrames)
+        {
+            _blendFrame = 0;
+            _stateSet->removeTextureAttribute(UNIT_LIGHT_PREVIOUS, osg::StateAttribute::TEXTURE);
+            updateDefines();
+        }
+        else
+            _lightBlend->set(float(_blendFrame) / float(_blendFrames + 1));
+    }
+    if (_pendingLight.valid() && !_pendingHanded && _blendFrame == 0)
+    {
+        _lightBuffers->back()->setLight(_pendingLight.get(), _uploadSlabs);
+        _pendingHanded = true;
+    }
+    if (!_pendingLight.valid() || !_pendingHanded || !_lightBuffers->back()->complete())
         return false;
     // Every context that draws has the whole new light: it becomes the one drawn, with its
     // uniforms, in this update traversal (no frame sees half of one light and half of another).
+    // With a light drawn before it of the same grid, the old one fades out over _blendFrames.
+    const bool fade = _light.valid() && _blendFrames > 0;
+    if (fade)
+    {
+        osg::Vec3d previousSun = _light->getSunDirection();
+        previousSun.normalize();
+        _stateSet->addUniform(new osg::Uniform("u_sunDirectionPrevious", osg::Vec3(previousSun)));
+    }
     _lightBuffers->swap();
     _stateSet->setTextureAttribute(UNIT_LIGHT, _lightBuffers->frontTexture());
+    if (fade)
+    {
+        _blendFrame = 1;
+        _lightBlend->set(1.0f / float(_blendFrames + 1));
+        _stateSet->setTextureAttribute(UNIT_LIGHT_PREVIOUS, _lightBuffers->backTexture());
+        updateDefines();
+    }
     const LightVolume* light = _pendingLight.get();
     const VolumeGrid& g = _volume->getGrid();
     const VolumeGrid& lg = light->getGrid();
@@ -741,6 +791,11 @@ bool CloudTechnique::advanceLight()
     _light = _pendingLight;
     _pendingLight = nullptr;
     return true;
+}
+
+void CloudTechnique::setLightBlendFrames(int frames)
+{
+    _blendFrames = std::max(0, frames);
 }
 
 void CloudTechnique::setLightUploadSlabs(int slabs)
