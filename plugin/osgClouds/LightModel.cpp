@@ -34,11 +34,13 @@
 #include <osgClouds/Random>
 
 #include <osg/Notify>
+#include <osg/observer_ptr>
 #include <osg/Timer>
 
 #include <algorithm>
-#include <memory>
 #include <cmath>
+#include <memory>
+#include <mutex>
 #include <sstream>
 
 #define LC "[osgClouds::LightModel] "
@@ -460,6 +462,64 @@ ConeSetup makeCone(const LightInputs& in, const osg::Vec3d& d, const LightModel&
 }
 } // namespace
 
+namespace
+{
+// The scattering-weighted mean lobe weights of the inputs (what the mixture sampler's cone is
+// built for). A pass over every cell on one thread, reading the whole medium: a relight of the
+// same volume again (the sun moved) takes it from a small cache keyed by the volume instead, so
+// that the render does not lose memory bandwidth to it at the start of every relight. source is
+// the volume the inputs are (null for downsampled inputs, which are not cached).
+glm::dvec4 meanScatteringWeights(const LightInputs& in, const CloudVolume* source, LightPacer* pacer)
+{
+    struct Entry
+    {
+        osg::observer_ptr<const CloudVolume> volume;
+        const CloudVolume* key;
+        glm::dvec4 mean;
+    };
+    static std::mutex cacheMutex;
+    static std::vector<Entry> cache;
+    if (source)
+    {
+        std::lock_guard<std::mutex> lock(cacheMutex);
+        cache.erase(std::remove_if(cache.begin(), cache.end(), [](const Entry& e) { return !e.volume.valid(); }),
+                    cache.end());
+        for (const Entry& e : cache)
+            if (e.key == source)
+                return e.mean;
+    }
+    glm::dvec4 meanBeta(0.0);
+    double total = 0.0;
+    float w[kMaxLobes];
+    const std::size_t n = in.grid.voxelCount();
+    for (std::size_t cell = 0; cell < n; ++cell)
+    {
+        // A whole-volume pass on one thread: paced like the slabs, a block of cells at a time.
+        if (pacer && (cell & 0xFFFF) == 0)
+            pacer->beforeSlab();
+        double s = double(in.sigma[cell]) * in.albedo[cell];
+        if (!(s > 0.0))
+            continue;
+        cellWeights(in, cell, w);
+        for (int l = 0; l < in.lobes; ++l)
+            meanBeta[l] += s * w[l];
+        total += s;
+    }
+    if (total > 0.0)
+        meanBeta /= total;
+    else
+        meanBeta[0] = 1.0;
+    if (source)
+    {
+        std::lock_guard<std::mutex> lock(cacheMutex);
+        if (cache.size() >= 16)
+            cache.erase(cache.begin());
+        cache.push_back(Entry{osg::observer_ptr<const CloudVolume>(source), source, meanBeta});
+    }
+    return meanBeta;
+}
+} // namespace
+
 LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirection, const LightModel& model,
                          const std::atomic<bool>* cancel, LightPacer* pacer)
 {
@@ -527,26 +587,7 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     }
     else if (model.mode == LightModel::CONE)
     {
-        glm::dvec4 meanBeta(0.0);
-        double total = 0.0;
-        float w[kMaxLobes];
-        for (std::size_t cell = 0; cell < g.voxelCount(); ++cell)
-        {
-            // A whole-volume pass on one thread: paced like the slabs, a block of cells at a time.
-            if (pacer && (cell & 0xFFFF) == 0)
-                pacer->beforeSlab();
-            double s = double(in.sigma[cell]) * in.albedo[cell];
-            if (!(s > 0.0))
-                continue;
-            cellWeights(in, cell, w);
-            for (int l = 0; l < in.lobes; ++l)
-                meanBeta[l] += s * w[l];
-            total += s;
-        }
-        if (total > 0.0)
-            meanBeta /= total;
-        else
-            meanBeta[0] = 1.0;
+        const glm::dvec4 meanBeta = meanScatteringWeights(in, model.downsample == 1 ? &volume : nullptr, pacer);
         cone = makeCone(in, d, model, meanBeta);
         for (int l = 0; l < in.lobes; ++l)
             lobeMass[l] = cone.mass[l];
