@@ -536,6 +536,9 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     }
     osg::Vec3d sun = sunDirection / sunDirection.length();
 
+    // A paced computation starts inside a slice of its caller's frame, preparation included.
+    if (pacer)
+        pacer->beforeSlab();
     LightInputs in;
     prepareInputs(volume, model.downsample, in);
     const VolumeGrid& g = in.grid;
@@ -588,6 +591,8 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     else if (model.mode == LightModel::CONE)
     {
         const glm::dvec4 meanBeta = meanScatteringWeights(in, model.downsample == 1 ? &volume : nullptr, pacer);
+        if (pacer)
+            pacer->beforeSlab();
         cone = makeCone(in, d, model, meanBeta);
         for (int l = 0; l < in.lobes; ++l)
             lobeMass[l] = cone.mass[l];
@@ -620,6 +625,8 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
         cachedScheduling = scheduling;
     }
     WorkerPool& pool = *cachedPool;
+    if (pacer)
+        pacer->beforeSlab();
     for (int step = 0; step < ns; ++step)
     {
         if (pacer)

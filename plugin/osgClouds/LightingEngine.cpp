@@ -164,8 +164,17 @@ public:
         LightingEngine& e = _engine;
         std::unique_lock<std::mutex> lock(e._paceMutex);
         const auto now = std::chrono::steady_clock::now();
-        e._usedMs += std::chrono::duration<double, std::milli>(now - _start).count();
-        while (e._pacing && e._budgetMs > 0.0 && e._usedMs >= e._budgetMs && !e._cancel.load())
+        if (e._sliceOpen)
+        {
+            e._usedMs += std::chrono::duration<double, std::milli>(now - _start).count();
+            if (e._usedMs >= e._budgetMs)
+            {
+                // The frame's slice is spent: hand the frame back.
+                e._sliceOpen = false;
+                e._sliceDone.notify_all();
+            }
+        }
+        while (e._pacing && e._budgetMs > 0.0 && !e._sliceOpen && !e._cancel.load())
             e._paceWake.wait(lock);
         _start = std::chrono::steady_clock::now();
     }
@@ -202,12 +211,18 @@ double LightingEngine::getFrameBudgetMs() const
 
 void LightingEngine::frame()
 {
-    {
-        std::lock_guard<std::mutex> lock(_paceMutex);
-        _usedMs = 0.0;
-        ++_frames;
-    }
+    std::unique_lock<std::mutex> lock(_paceMutex);
+    ++_frames;
+    if (!_pacing || !(_budgetMs > 0.0))
+        return;
+    // The paced relight runs now, on the worker's threads, while this frame waits: for the
+    // slice's budget, or until the relight ends, or (a slab longer than the budget) at most 3x
+    // the budget, after which the slab finishes alongside the frame.
+    _usedMs = 0.0;
+    _sliceOpen = true;
     _paceWake.notify_all();
+    _sliceDone.wait_for(lock, std::chrono::duration<double, std::milli>(3.0 * _budgetMs),
+                        [this] { return !_sliceOpen || !_pacing; });
 }
 
 namespace
@@ -264,6 +279,13 @@ void LightingEngine::run()
         }
         Pacer pacer(*this);
         LightResult result = computeLight(*volume, sun, model, &_cancel, &pacer);
+        {
+            // The relight is over: a frame waiting on its slice goes on.
+            std::lock_guard<std::mutex> pace(_paceMutex);
+            _pacing = false;
+            _sliceOpen = false;
+        }
+        _sliceDone.notify_all();
 
         lock.lock();
         _running = false;
