@@ -36,6 +36,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <limits>
@@ -83,6 +84,8 @@ struct RenderOptions
     int maxSteps = -1;
     bool noJitter = false;
     bool noTightBounds = false;
+    /** llvmpipe's rasterizer threads (LP_NUM_THREADS; 0: llvmpipe's choice, one a core). */
+    int renderThreads = 0;
     /** The worker's frame budget during the sun run, ms (0: unpaced). */
     double lightBudgetMs = 0.0;
     /** The relight threads' priority during the sun run. */
@@ -472,6 +475,7 @@ int runRender(osg::ArgumentParser& args)
     o.noJitter = args.read("--no-jitter");
     o.noTightBounds = args.read("--no-tight-bounds");
     o.lightBudgetMs = readNumber(args, "--light-budget", o.lightBudgetMs, 0.0, 1e6);
+    o.renderThreads = int(readInteger(args, "--render-threads", o.renderThreads, 0, 64));
     if (readValue(args, "--light-priority", text))
     {
         if (text == "normal")
@@ -508,6 +512,9 @@ int runRender(osg::ArgumentParser& args)
     if (!volume)
         throw std::runtime_error(error);
 
+    // A software GL's threads are fixed when its first context is made: before the harness.
+    if (o.renderThreads > 0)
+        setenv("LP_NUM_THREADS", std::to_string(o.renderThreads).c_str(), 1);
     headless::HeadlessViewer::Settings hs;
     hs.width = o.width;
     hs.height = o.height;
@@ -674,6 +681,7 @@ int runRender(osg::ArgumentParser& args)
             .field("warmup", int(o.warmup))
             .field("reference_steps", o.referenceSteps)
             .field("renderer", harness->getGLRenderer())
+            .field("render_threads", o.renderThreads)
             .field("modes", modeJson)
             .field("paper_table1", table)
             .field("paper_table1_gpu", "Intel HD Graphics (2016)")

@@ -36,6 +36,7 @@ void describe(osg::ApplicationUsage& usage)
                                          "cvvr,paper, --reference-steps 512, --nx/--ny/--nz, --elevation 30, "
                                          "--azimuth 40, --sun-changes 100, --sun-step 0.5, --pt-paths 1024, "
                                          "--pt-size 48x30, --light-threads 0, --light-priority idle|background|normal, "
+                                         "--light-budget MS, --light-downsample F, --render-threads N (llvmpipe), "
                                          "--step-cells, --skip-block (0: off), --early-exit, --max-steps, "
                                          "--no-jitter, --no-tight-bounds, --scene-depth, --out DIR, --quiet)");
     usage.addCommandLineOption("--phase <name>", std::string("sampling: target phase function: ") +

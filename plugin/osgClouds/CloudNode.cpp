@@ -160,10 +160,14 @@ void CloudNode::update()
         _sunDirty = false;
     }
 
-    // One atomic load a frame; the light is taken only when a new one is published. The
-    // technique uploads it over the next frames and draws it once it is whole.
+    // One atomic load a frame; the light is taken only when a new one is published and the
+    // technique is not still uploading (or fading in) the one before: the technique uploads it
+    // over the next frames and draws it once it is whole, and the newest light is taken then.
+    // (Replacing an upload in progress would starve the display while relights come faster
+    // than an upload takes.)
     const std::uint64_t generation = _engine->getGeneration();
-    if (_volume.valid() && generation > _generationAtVolume && generation != _queuedGeneration)
+    if (_volume.valid() && generation > _generationAtVolume && generation != _queuedGeneration &&
+        !_technique->getPendingLight() && !_technique->isBlendingLight())
     {
         osg::ref_ptr<const LightVolume> light = _engine->getLight();
         if (light.valid() && light->generation > _generationAtVolume)
