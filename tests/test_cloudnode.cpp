@@ -964,3 +964,46 @@ TEST(CloudNode, ANewLightFadesInOverTheOldOneAndNoFrameMixesUploads)
         previous = share;
     }
 }
+
+TEST(CloudNode, ASunMovingEveryFrameKeepsTheDisplayUpdatedAndCatchesUp)
+{
+    // The small cloud relights in milliseconds, faster than an 8-slab upload and an 8-frame fade:
+    // new lights must not keep replacing the one on its way (the display would never change),
+    // and after the sun stops the light drawn is the last sun's.
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    node->getLightingEngine()->setWorkerPriority(LightingEngine::PRIORITY_NORMAL);
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    std::uint64_t last = node->getUploadedGeneration();
+    int shown = 0;
+    osg::Vec3d sun;
+    for (int i = 1; i <= 80; ++i)
+    {
+        const double a = osg::DegreesToRadians(30.0 + 0.5 * i);
+        sun = osg::Vec3d(std::cos(a) * 0.8, std::sin(a) * 0.8, 0.6);
+        node->setSunDirection(sun);
+        ASSERT_TRUE(harness->renderFrame());
+        std::this_thread::sleep_for(std::chrono::milliseconds(3)); // room for the relight
+        if (node->getUploadedGeneration() != last)
+        {
+            ++shown;
+            last = node->getUploadedGeneration();
+        }
+    }
+    EXPECT_GE(shown, 3) << "the display should follow the sun while it moves";
+    EXPECT_GT(node->getLightingEngine()->getStats().completed, std::uint64_t(shown));
+    sun.normalize();
+    const auto start = std::chrono::steady_clock::now();
+    bool caughtUp = false;
+    while (!caughtUp && std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 30.0)
+    {
+        ASSERT_TRUE(harness->renderFrame());
+        const LightVolume* l = node->getTechnique()->getLight();
+        caughtUp = l && (l->getSunDirection() - sun).length() < 1e-12 && !node->getTechnique()->isBlendingLight();
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    EXPECT_TRUE(caughtUp) << "the light drawn is not the last sun's";
+    expectParity(*harness, *node, camera, "CloudNode, after 80 sun changes");
+}
