@@ -135,6 +135,12 @@ if(OSGCLOUDS_BUILD_DEMO)
 endif()
 osgclouds_add_test(test_reference_renderer test_reference_renderer.cpp)
 osgclouds_add_test(test_cloudeffects test_cloudeffects.cpp)
+# The WRF reader on ../shared/data's sample, and on broken files it writes here.
+osgclouds_add_test(test_wrf test_wrf.cpp)
+target_include_directories(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
+target_link_libraries(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY})
+target_compile_definitions(test_wrf PRIVATE OSGCLOUDS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 if(OSGCLOUDS_BUILD_DEMO)
     # The physics table (lighting modes against the path tracer), at tiny settings, and bad arguments.
     osgclouds_bench_test(PhysicsTinyJson 0

@@ -27,6 +27,7 @@ add_library(osgClouds SHARED
     CloudTechnique.cpp
     CloudNode.cpp
     CloudEffects.cpp
+    WrfReader.cpp
 )
 add_library(osgClouds::osgClouds ALIAS osgClouds)
 
@@ -42,9 +43,13 @@ target_include_directories(osgClouds PUBLIC
     $<BUILD_INTERFACE:${OSGCLOUDS_GENERATED_INCLUDE}>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
     ${OPENSCENEGRAPH_INCLUDE_DIRS})
+# netCDF (Debian: libnetcdf-dev) for the WRF reader; a private dependency of the library.
+find_library(OSGCLOUDS_NETCDF_LIBRARY NAMES netcdf REQUIRED)
+find_path(OSGCLOUDS_NETCDF_INCLUDE_DIR netcdf.h REQUIRED)
+target_include_directories(osgClouds PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
 target_link_libraries(osgClouds
     PUBLIC ${OPENSCENEGRAPH_LIBRARIES} glm::glm Threads::Threads
-    PRIVATE $<BUILD_INTERFACE:osgclouds_warnings>)
+    PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY} $<BUILD_INTERFACE:osgclouds_warnings>)
 set_target_properties(osgClouds PROPERTIES
     VERSION ${PROJECT_VERSION}
     SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}

@@ -1,0 +1,432 @@
+/* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
+// The wrfout reader: the definitions are at the top of <osgClouds/WrfReader>.
+#include <osgClouds/Optics>
+#include <osgClouds/WrfReader>
+
+#include "Format.h"
+
+#include <netcdf.h>
+
+#include <osg/Notify>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+
+#define LC "[osgClouds::WrfReader] "
+
+namespace osgClouds
+{
+
+std::vector<WrfSpecies> WrfSpecies::defaults()
+{
+    return {{"QCLOUD", 10e-6, 1000.0, 0.9999, 0.05},
+            {"QICE", 30e-6, 917.0, 0.9999, 0.05},
+            {"QSNOW", 250e-6, 100.0, 0.999, 0.02},
+            {"QRAIN", 500e-6, 1000.0, 0.999, 0.02},
+            {"QGRAUP", 500e-6, 400.0, 0.999, 0.02}};
+}
+
+std::string WrfOptions::validate() const
+{
+    if (timeStep < 0)
+        return "WrfOptions: timeStep = " + std::to_string(timeStep) + " is negative";
+    if (levels < 0 || levels > 2048)
+        return "WrfOptions: levels = " + std::to_string(levels) + " is not in [0, 2048]";
+    if (species.empty())
+        return "WrfOptions: no species to read";
+    for (const WrfSpecies& s : species)
+        if (!(s.effectiveRadius > 0.0 && std::isfinite(s.effectiveRadius)) ||
+            !(s.density > 0.0 && std::isfinite(s.density)) || !(s.albedo >= 0.0 && s.albedo <= 1.0) ||
+            !(s.rayleighShare >= 0.0 && s.rayleighShare <= 1.0))
+            return "WrfOptions: species " + s.variable +
+                   " needs effectiveRadius > 0, density > 0, albedo and rayleighShare in [0, 1]";
+    return std::string();
+}
+
+std::string WrfReport::summary() const
+{
+    std::ostringstream s;
+    s << file << ": " << westEast << " x " << southNorth << " x " << bottomTop << " model cells, "
+      << times.size() << " time steps; read";
+    for (const std::string& u : used)
+        s << " " << u;
+    if (!missing.empty())
+    {
+        s << "; missing";
+        for (const std::string& m : missing)
+            s << " " << m;
+    }
+    s << "; " << negativeMixingRatios << " negative and " << nonFiniteValues
+      << " non-finite mixing ratios taken as 0";
+    return s.str();
+}
+
+namespace
+{
+const double kGravity = 9.81;
+const double kRd = 287.05;
+const double kRdOverCp = 0.2857;
+
+// An open netCDF file, closed on every way out.
+struct NcFile
+{
+    int id = -1;
+    ~NcFile()
+    {
+        if (id >= 0)
+            nc_close(id);
+    }
+};
+
+struct Reader
+{
+    const std::string& path;
+    int nc;
+    std::string error;
+
+    bool fail(const std::string& what)
+    {
+        if (error.empty())
+            error = "WRF file " + path + ": " + what;
+        return false;
+    }
+
+    bool dim(const char* name, std::size_t& length, bool required = true)
+    {
+        int id;
+        if (nc_inq_dimid(nc, name, &id) != NC_NOERR)
+            return required ? fail(std::string("no dimension ") + name + " (not a WRF file?)") : false;
+        if (nc_inq_dimlen(nc, id, &length) != NC_NOERR)
+            return fail(std::string("dimension ") + name + " unreadable");
+        if (required && length == 0)
+            return fail(std::string("dimension ") + name + " has length 0");
+        return true;
+    }
+
+    /** Reads variable name at time t into out; its spatial dimensions must be exactly dims (a
+     *  leading Time dimension is optional). present = false (and no error) when the variable is
+     *  absent and optional. */
+    bool field(const char* name, std::size_t t, const std::vector<std::string>& dims, std::vector<float>& out,
+               bool required, bool* present = nullptr)
+    {
+        int var;
+        if (nc_inq_varid(nc, name, &var) != NC_NOERR)
+        {
+            if (present)
+                *present = false;
+            return required ? fail(std::string("no variable ") + name) : true;
+        }
+        if (present)
+            *present = true;
+        int ndims = 0;
+        int ids[NC_MAX_VAR_DIMS];
+        nc_inq_varndims(nc, var, &ndims);
+        nc_inq_vardimid(nc, var, ids);
+        std::size_t start[NC_MAX_VAR_DIMS] = {0}, count[NC_MAX_VAR_DIMS] = {0};
+        int first = 0;
+        char dimName[NC_MAX_NAME + 1];
+        if (ndims == int(dims.size()) + 1)
+        {
+            nc_inq_dimname(nc, ids[0], dimName);
+            if (std::string(dimName) != "Time")
+                return fail(std::string(name) + "'s first dimension is " + dimName + ", not Time");
+            std::size_t nt = 0;
+            nc_inq_dimlen(nc, ids[0], &nt);
+            if (t >= nt)
+                return fail(std::string(name) + " has " + std::to_string(nt) + " time steps, step " +
+                            std::to_string(t) + " asked for");
+            start[0] = t;
+            count[0] = 1;
+            first = 1;
+        }
+        else if (ndims != int(dims.size()))
+            return fail(std::string(name) + " has " + std::to_string(ndims) + " dimensions, expected " +
+                        std::to_string(dims.size()) + " (or " + std::to_string(dims.size() + 1) +
+                        " with Time)");
+        std::size_t total = 1;
+        for (std::size_t d = 0; d < dims.size(); ++d)
+        {
+            nc_inq_dimname(nc, ids[first + d], dimName);
+            if (dims[d] != dimName)
+                return fail(std::string(name) + "'s dimension " + std::to_string(d) + " is " + dimName +
+                            ", expected " + dims[d] + " (staggered sizes do not match?)");
+            std::size_t len = 0;
+            nc_inq_dimlen(nc, ids[first + d], &len);
+            count[first + d] = len;
+            total *= len;
+        }
+        out.resize(total);
+        const int status = nc_get_vara_float(nc, var, start, count, out.data());
+        if (status != NC_NOERR)
+            return fail(std::string("cannot read ") + name + ": " + nc_strerror(status));
+        return true;
+    }
+};
+
+} // namespace
+
+osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& options, WrfReport& report,
+                                  std::string& error)
+{
+    report = WrfReport();
+    report.file = path;
+    error = options.validate();
+    if (!error.empty())
+        return nullptr;
+
+    NcFile file;
+    const int status = nc_open(path.c_str(), NC_NOWRITE, &file.id);
+    if (status != NC_NOERR)
+    {
+        file.id = -1;
+        error = "WRF file " + path + ": cannot open as netCDF: " + nc_strerror(status);
+        return nullptr;
+    }
+    Reader r{path, file.id, std::string()};
+
+    std::size_t nt = 0, nz = 0, nzs = 0, ny = 0, nx = 0;
+    if (!r.dim("Time", nt) || !r.dim("bottom_top", nz) || !r.dim("bottom_top_stag", nzs) ||
+        !r.dim("south_north", ny) || !r.dim("west_east", nx))
+    {
+        error = r.error;
+        return nullptr;
+    }
+    report.westEast = int(nx);
+    report.southNorth = int(ny);
+    report.bottomTop = int(nz);
+    if (nzs != nz + 1)
+    {
+        error = "WRF file " + path + ": bottom_top_stag is " + std::to_string(nzs) +
+                ", expected bottom_top + 1 = " + std::to_string(nz + 1);
+        return nullptr;
+    }
+    // Times: char [Time, DateStrLen] (the string dimension's name varies between files).
+    {
+        int var;
+        std::size_t len = 0;
+        int ids[2];
+        int ndims = 0;
+        if (nc_inq_varid(file.id, "Times", &var) == NC_NOERR &&
+            nc_inq_varndims(file.id, var, &ndims) == NC_NOERR && ndims == 2 &&
+            nc_inq_vardimid(file.id, var, ids) == NC_NOERR &&
+            nc_inq_dimlen(file.id, ids[1], &len) == NC_NOERR)
+        {
+            std::vector<char> chars(nt * len + 1, 0);
+            if (nc_get_var_text(file.id, var, chars.data()) == NC_NOERR)
+                for (std::size_t t = 0; t < nt; ++t)
+                    report.times.push_back(std::string(&chars[t * len], strnlen(&chars[t * len], len)));
+        }
+        if (report.times.size() != nt)
+        {
+            report.times.clear();
+            for (std::size_t t = 0; t < nt; ++t)
+                report.times.push_back(std::to_string(t));
+        }
+    }
+    if (std::size_t(options.timeStep) >= nt)
+    {
+        error = "WRF file " + path + ": time step " + std::to_string(options.timeStep) +
+                " asked for, the file has " + std::to_string(nt);
+        return nullptr;
+    }
+    double dx = 0.0, dy = 0.0;
+    if (nc_get_att_double(file.id, NC_GLOBAL, "DX", &dx) != NC_NOERR ||
+        nc_get_att_double(file.id, NC_GLOBAL, "DY", &dy) != NC_NOERR || !(dx > 0.0) || !(dy > 0.0) ||
+        !std::isfinite(dx) || !std::isfinite(dy))
+    {
+        error =
+            "WRF file " + path + ": global attributes DX and DY (grid spacing, m) missing or not positive";
+        return nullptr;
+    }
+
+    const std::size_t t = std::size_t(options.timeStep);
+    const std::vector<std::string> mass = {"bottom_top", "south_north", "west_east"};
+    const std::vector<std::string> stag = {"bottom_top_stag", "south_north", "west_east"};
+    const std::vector<std::string> plane = {"south_north", "west_east"};
+    std::vector<float> P, PB, T, QV, PH, PHB, lat, lon;
+    if (!r.field("P", t, mass, P, true) || !r.field("PB", t, mass, PB, true) ||
+        !r.field("T", t, mass, T, true) || !r.field("PH", t, stag, PH, true) ||
+        !r.field("PHB", t, stag, PHB, true))
+    {
+        error = r.error;
+        return nullptr;
+    }
+    report.used = {"P", "PB", "T", "PH", "PHB"};
+    bool hasQv = false;
+    if (!r.field("QVAPOR", t, mass, QV, false, &hasQv))
+    {
+        error = r.error;
+        return nullptr;
+    }
+    if (hasQv)
+        report.used.push_back("QVAPOR");
+    else
+        report.missing.push_back("QVAPOR");
+    bool hasLat = false, hasLon = false;
+    r.field("XLAT", t, plane, lat, false, &hasLat);
+    r.field("XLONG", t, plane, lon, false, &hasLon);
+    if (!r.error.empty())
+    {
+        error = r.error;
+        return nullptr;
+    }
+    if (hasLat && hasLon)
+    {
+        const std::size_t c = (ny / 2) * nx + nx / 2;
+        report.centreLatitude = lat[c];
+        report.centreLongitude = lon[c];
+        report.used.push_back("XLAT");
+        report.used.push_back("XLONG");
+    }
+
+    // Per model cell: extinction, scattering-weighted albedo, and the two lobes' weights.
+    const std::size_t cells = nz * ny * nx;
+    std::vector<double> beta(cells, 0.0), scatter(cells, 0.0), wRayleigh(cells, 0.0), wSchlick(cells, 0.0);
+    std::vector<double> rhoAir(cells, 0.0);
+    for (std::size_t c = 0; c < cells; ++c)
+    {
+        const double p = double(P[c]) + double(PB[c]);
+        const double theta = double(T[c]) + 300.0;
+        const double qv = hasQv && std::isfinite(QV[c]) ? std::max(0.0, double(QV[c])) : 0.0;
+        const double tAir = theta * std::pow(std::max(p, 1.0) / 1e5, kRdOverCp);
+        const double rho = p / (kRd * tAir * (1.0 + 0.608 * qv));
+        rhoAir[c] = std::isfinite(rho) && rho > 0.0 ? rho : 0.0;
+    }
+    int speciesRead = 0;
+    std::vector<float> q;
+    for (const WrfSpecies& s : options.species)
+    {
+        bool present = false;
+        if (!r.field(s.variable.c_str(), t, mass, q, false, &present))
+        {
+            error = r.error;
+            return nullptr;
+        }
+        if (!present)
+        {
+            report.missing.push_back(s.variable);
+            continue;
+        }
+        report.used.push_back(s.variable);
+        ++speciesRead;
+        const double factor = 3.0 / (2.0 * s.density * s.effectiveRadius);
+        for (std::size_t c = 0; c < cells; ++c)
+        {
+            double v = double(q[c]);
+            if (!std::isfinite(v))
+            {
+                ++report.nonFiniteValues;
+                continue;
+            }
+            if (v < 0.0)
+            {
+                ++report.negativeMixingRatios;
+                continue;
+            }
+            const double b = factor * rhoAir[c] * v;
+            beta[c] += b;
+            scatter[c] += b * s.albedo;
+            wRayleigh[c] += b * s.rayleighShare;
+            wSchlick[c] += b * (1.0 - s.rayleighShare);
+        }
+    }
+    if (speciesRead == 0)
+    {
+        error = "WRF file " + path + ": none of the hydrometeor species asked for is in the file";
+        return nullptr;
+    }
+
+    // Heights of the w levels per column, and the grid's vertical span.
+    std::vector<double> zw(nzs * ny * nx);
+    double zBottom = std::numeric_limits<double>::infinity(), zTop = -std::numeric_limits<double>::infinity(),
+           modelTop = -std::numeric_limits<double>::infinity();
+    for (std::size_t k = 0; k < nzs; ++k)
+        for (std::size_t c = 0; c < ny * nx; ++c)
+        {
+            const double z = (double(PH[k * ny * nx + c]) + double(PHB[k * ny * nx + c])) / kGravity;
+            if (!std::isfinite(z))
+            {
+                error = "WRF file " + path + ": PH + PHB is not finite at level " + std::to_string(k);
+                return nullptr;
+            }
+            zw[k * ny * nx + c] = z;
+            if (k == 0)
+                zBottom = std::min(zBottom, z);
+            modelTop = std::max(modelTop, z);
+        }
+    for (std::size_t k = 0; k < nz; ++k)
+        for (std::size_t c = 0; c < ny * nx; ++c)
+        {
+            if (!(zw[(k + 1) * ny * nx + c] > zw[k * ny * nx + c]))
+            {
+                error = "WRF file " + path + ": the heights (PH + PHB) / g do not increase at level " +
+                        std::to_string(k);
+                return nullptr;
+            }
+            if (beta[k * ny * nx + c] > 0.0)
+                zTop = std::max(zTop, zw[(k + 1) * ny * nx + c]);
+        }
+    if (!std::isfinite(zTop))
+        zTop = modelTop; // clear sky: the whole model column
+    const int levels = options.levels > 0 ? options.levels : int(2 * nz);
+    const double dz = (zTop - zBottom) / levels;
+
+    // Conservative remapping column by column: target cell m takes sum_k beta_k overlap(k, m) / dz.
+    CloudVolume::Fields f;
+    f.grid = VolumeGrid::uniform(int(nx), int(ny), levels,
+                                 osg::Vec3d(-0.5 * dx * double(nx), -0.5 * dy * double(ny), zBottom),
+                                 osg::Vec3d(dx, dy, dz));
+    const std::size_t out = f.grid.voxelCount();
+    std::vector<double> ob(out, 0.0), os(out, 0.0), o0(out, 0.0), o1(out, 0.0);
+    for (std::size_t c = 0; c < ny * nx; ++c)
+        for (std::size_t k = 0; k < nz; ++k)
+        {
+            const std::size_t mc = k * ny * nx + c;
+            if (!(beta[mc] > 0.0))
+                continue;
+            const double lo = zw[k * ny * nx + c], hi = zw[(k + 1) * ny * nx + c];
+            report.columnDepthModel += beta[mc] * (hi - lo);
+            const int m0 = std::max(0, int(std::floor((lo - zBottom) / dz)));
+            const int m1 = std::min(levels - 1, int(std::floor((hi - zBottom) / dz)));
+            for (int m = m0; m <= m1; ++m)
+            {
+                const double a = std::max(lo, zBottom + m * dz), b = std::min(hi, zBottom + (m + 1) * dz);
+                if (!(b > a))
+                    continue;
+                const double share = (b - a) / dz;
+                const std::size_t oc = std::size_t(m) * ny * nx + c;
+                ob[oc] += beta[mc] * share;
+                os[oc] += scatter[mc] * share;
+                o0[oc] += wRayleigh[mc] * share;
+                o1[oc] += wSchlick[mc] * share;
+            }
+        }
+    f.extinction.resize(out);
+    f.albedo.resize(out);
+    f.phaseWeights.resize(2 * out);
+    for (std::size_t c = 0; c < out; ++c)
+    {
+        f.extinction[c] = float(ob[c]);
+        f.albedo[c] = ob[c] > 0.0 ? float(std::min(1.0, os[c] / ob[c])) : 1.0f;
+        f.phaseWeights[2 * c] = float(o0[c]);
+        f.phaseWeights[2 * c + 1] = float(o1[c]);
+        report.columnDepthVolume += double(f.extinction[c]) * dz;
+    }
+    f.lobes = PhaseLobes::rayleighSchlick(optics::schlickKFromG(0.85));
+
+    CloudVolume::Report volumeReport;
+    osg::ref_ptr<CloudVolume> volume = CloudVolume::create(std::move(f), CloudVolume::REPAIR, volumeReport);
+    if (!volume)
+    {
+        error = "WRF file " + path + ": " + volumeReport.error;
+        return nullptr;
+    }
+    volume->setName(path);
+    OSG_NOTICE << LC << report.summary() << std::endl;
+    return volume;
+}
+
+} // namespace osgClouds
