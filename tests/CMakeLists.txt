@@ -55,7 +55,8 @@ set_tests_properties(InstallAndFindPackage PROPERTIES TIMEOUT 300 PASS_REGULAR_E
 # The osgDB plugin from the build tree.
 osgclouds_add_test(test_plugin test_plugin.cpp)
 target_link_libraries(test_plugin PRIVATE ${OPENSCENEGRAPH_LIBRARIES})
-target_compile_definitions(test_plugin PRIVATE OSGCLOUDS_PLUGIN_PARENT_DIR="${PROJECT_BINARY_DIR}/lib")
+target_compile_definitions(test_plugin PRIVATE OSGCLOUDS_PLUGIN_PARENT_DIR="${PROJECT_BINARY_DIR}/lib"
+    OSGCLOUDS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
 add_dependencies(test_plugin osgdb_clouds)
 
 # The bench's command line: results of the documented commands, and clear errors for bad ones.
@@ -236,7 +237,8 @@ if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds_headless)
     add_executable(test_cloudnode test_cloudnode.cpp)
     target_link_libraries(test_cloudnode PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgClouds
         GTest::gtest GTest::gtest_main osgclouds_warnings)
-    target_compile_definitions(test_cloudnode PRIVATE OSGCLOUDS_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+    target_compile_definitions(test_cloudnode PRIVATE OSGCLOUDS_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+        OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
     target_include_directories(test_cloudnode PRIVATE ${OSGCLOUDS_OSMESA_INCLUDE_DIR})
     gtest_discover_tests(test_cloudnode DISCOVERY_TIMEOUT 60)
     osgclouds_check_osmesa_link(test_cloudnode)

@@ -14,6 +14,7 @@
 #include <osgClouds/CloudNode>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/ReferenceRenderer>
+#include <osgClouds/WrfReader>
 
 #include <osg/ColorMask>
 #include <osgViewer/CompositeViewer>
@@ -1006,4 +1007,38 @@ TEST(CloudNode, ASunMovingEveryFrameKeepsTheDisplayUpdatedAndCatchesUp)
     }
     EXPECT_TRUE(caughtUp) << "the light drawn is not the last sun's";
     expectParity(*harness, *node, camera, "CloudNode, after 80 sun changes");
+}
+
+TEST(CloudNode, DrawsTheRealWrfFileHeadless)
+{
+    // The WRF V3.3.1 sample (../shared/data) through the node: lit, drawn, written as PNG (in the
+    // build's test directory), no NaN pixel, no GL error, and cloud in the frame.
+    const std::string wrf = std::string(OSGCLOUDS_TEST_SOURCE_DIR) + "/../../shared/data/wrfout_salem_d01_cropped.nc";
+    WrfReport report;
+    std::string error;
+    osg::ref_ptr<CloudVolume> volume = readWrf(wrf, WrfOptions(), report, error);
+    ASSERT_TRUE(volume.valid()) << "the WRF sample (../shared/data): " << error;
+    const osg::BoundingBoxd box = volume->getGrid().bounds();
+    ReferenceCamera camera;
+    camera.width = 160;
+    camera.height = 120;
+    camera.fovyDeg = 50.0;
+    camera.center = box.center();
+    camera.eye = box.center() + osg::Vec3d(0.2 * (box.xMax() - box.xMin()), -1.1 * (box.yMax() - box.yMin()),
+                                           1.5 * (box.zMax() - box.zMin()));
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    CloudMode mode;
+    ASSERT_TRUE(CloudMode::preset("default", mode));
+    node->setMode(mode);
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    const Frame f = readFrame(*harness);
+    EXPECT_TRUE(f.finite);
+    int cloudy = 0;
+    for (float a : f.alpha)
+        cloudy += a > 0.05f ? 1 : 0;
+    EXPECT_GT(cloudy, 100) << "the WRF cloud should show";
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
+    EXPECT_TRUE(harness->writePNG(std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/cloudnode_wrf.png"));
+    expectParity(*harness, *node, camera, "CloudNode, the WRF sample");
 }

@@ -61,9 +61,29 @@ TEST_F(Plugin, BadOptionValuesAreErrorsNamingTheOption)
 
 TEST_F(Plugin, SourcesWithoutAReaderAreRefusedPlainly)
 {
-    osgDB::ReaderWriter::ReadResult nc = read("storm.nc.clouds", "");
-    EXPECT_EQ(nc.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
-    EXPECT_NE(nc.message().find(".nc"), std::string::npos) << nc.message();
+    osgDB::ReaderWriter::ReadResult vdb = read("cloud.vdb.clouds", "");
+    EXPECT_EQ(vdb.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+    EXPECT_NE(vdb.message().find(".vdb"), std::string::npos) << vdb.message();
     osgDB::ReaderWriter::ReadResult other = read("something.else.clouds", "");
     EXPECT_FALSE(other.success());
+}
+
+TEST_F(Plugin, ReadsWrfOutput)
+{
+    const std::string wrf = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
+    osgDB::ReaderWriter::ReadResult r = read(wrf + ".clouds", "time=1 levels=30");
+    ASSERT_TRUE(r.success()) << "the WRF sample (../shared/data): " << r.message();
+    osg::ref_ptr<osgClouds::CloudVolume> v = dynamic_cast<osgClouds::CloudVolume*>(r.getObject());
+    ASSERT_TRUE(v.valid());
+    EXPECT_EQ(v->getGrid().nz, 30);
+    EXPECT_EQ(v->getGrid().nx, 10);
+
+    // Not there: FILE_NOT_FOUND; a bad option: the option named; not WRF: the reader's error.
+    EXPECT_EQ(read("/nonexistent/storm.nc.clouds", "").status(), osgDB::ReaderWriter::ReadResult::FILE_NOT_FOUND);
+    osgDB::ReaderWriter::ReadResult bad = read(wrf + ".clouds", "time=soon");
+    EXPECT_EQ(bad.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+    EXPECT_NE(bad.message().find("time=soon"), std::string::npos) << bad.message();
+    osgDB::ReaderWriter::ReadResult late = read(wrf + ".clouds", "time=7");
+    EXPECT_EQ(late.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+    EXPECT_NE(late.message().find("time step 7"), std::string::npos) << late.message();
 }

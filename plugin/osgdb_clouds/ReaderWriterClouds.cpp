@@ -1,12 +1,16 @@
 // The .clouds pseudo-loader: "<source>.clouds" reads a cloud volume from <source>.
 //   procedural.clouds    the built-in procedural cumulus field, shaped by the options string
 //                        (e.g. "seed=7 coverage=0.5 nx=200 ny=200 nz=40").
-// Weather-model and OpenVDB sources are recognised and refused plainly until their readers land.
+//   <file>.nc.clouds     a WRF output file (osgClouds::readWrf), options "time=<step>
+//                        levels=<n>", found on the osgDB data path.
+// OpenVDB sources are recognised and refused plainly until their reader lands.
 
 #include <osgClouds/ProceduralCumulus>
+#include <osgClouds/WrfReader>
 
 #include <osg/Notify>
 #include <osgDB/FileNameUtils>
+#include <osgDB/FileUtils>
 #include <osgDB/Registry>
 
 #include <cerrno>
@@ -119,6 +123,39 @@ bool applyProceduralOptions(const std::string& options, osgClouds::ProceduralCum
     }
     return true;
 }
+// Applies "time=<n>" and "levels=<n>" to the WRF options; other keys are left to other readers.
+bool applyWrfOptions(const std::string& options, osgClouds::WrfOptions& o, std::string& error)
+{
+    std::istringstream in(options);
+    std::string token;
+    while (in >> token)
+    {
+        const std::size_t eq = token.find('=');
+        if (eq == std::string::npos)
+            continue;
+        const std::string key = token.substr(0, eq), text = token.substr(eq + 1);
+        long long v = 0;
+        if (key == "time")
+        {
+            if (!parseInt(text, 0, 1 << 20, v))
+            {
+                error = "option time=" + text + " is not a time step index (an integer >= 0)";
+                return false;
+            }
+            o.timeStep = int(v);
+        }
+        else if (key == "levels")
+        {
+            if (!parseInt(text, 0, 2048, v))
+            {
+                error = "option levels=" + text + " is not an integer in [0, 2048]";
+                return false;
+            }
+            o.levels = int(v);
+        }
+    }
+    return true;
+}
 } // namespace
 
 class ReaderWriterClouds : public osgDB::ReaderWriter
@@ -134,6 +171,8 @@ public:
         supportsOption("coverage=<0..1>", "procedural: fraction of the sky covered");
         supportsOption("peakExtinction=<1/m>", "procedural: extinction inside the clouds");
         supportsOption("albedo=<0..1> g=<-1..1> smallParticleShare=<0..1>", "procedural: optics");
+        supportsOption("time=<n>", "WRF (.nc.clouds): time step index (default 0)");
+        supportsOption("levels=<n>", "WRF (.nc.clouds): uniform levels of the volume (default twice the model's)");
     }
 
     const char* className() const override { return "osgClouds volume pseudo-loader"; }
@@ -150,7 +189,9 @@ public:
             return readProcedural(fileName, options);
 
         std::string sourceExt = osgDB::getLowerCaseFileExtension(source);
-        if (sourceExt == "nc" || sourceExt == "vdb")
+        if (sourceExt == "nc")
+            return readWrf(fileName, source, options);
+        if (sourceExt == "vdb")
         {
             OSG_WARN << LC << fileName << ": no reader for ." << sourceExt << " volumes in this build"
                      << std::endl;
@@ -160,6 +201,31 @@ public:
     }
 
 private:
+    ReadResult readWrf(const std::string& fileName, const std::string& source, const Options* options) const
+    {
+        const std::string path = osgDB::findDataFile(source, options);
+        if (path.empty())
+        {
+            OSG_WARN << LC << fileName << ": " << source << " not found" << std::endl;
+            return ReadResult::FILE_NOT_FOUND;
+        }
+        osgClouds::WrfOptions o;
+        std::string error;
+        if (options && !applyWrfOptions(options->getOptionString(), o, error))
+        {
+            OSG_WARN << LC << fileName << ": " << error << std::endl;
+            return ReadResult(fileName + ": " + error);
+        }
+        osgClouds::WrfReport report;
+        osg::ref_ptr<osgClouds::CloudVolume> volume = osgClouds::readWrf(path, o, report, error);
+        if (!volume)
+        {
+            OSG_WARN << LC << error << std::endl;
+            return ReadResult(error);
+        }
+        return volume.get();
+    }
+
     ReadResult readProcedural(const std::string& fileName, const Options* options) const
     {
         osgClouds::ProceduralCumulusParams params;
