@@ -13,7 +13,8 @@ add_executable(osgclouds_bench
     bench/AccuracyCommand.cpp
     bench/SlabCommand.cpp
     bench/PhysicsScene.cpp
-    bench/PhysicsCommand.cpp)
+    bench/PhysicsCommand.cpp
+    bench/InfoCommand.cpp)
 if(TARGET osgclouds_headless)
     # render draws through OSG on OSMesa: the harness and libOSMesa first (the link trap, see
     # headless/CMakeLists.txt), ahead of libosgClouds and the libGL its libosg brings in.

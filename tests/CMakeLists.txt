@@ -97,6 +97,13 @@ if(OSGCLOUDS_BUILD_DEMO)
     osgclouds_bench_test(RejectsUnknownCommand 2 ARGS render-everything ERR "unknown subcommand")
     osgclouds_bench_test(RejectsNegativeBeta 2 ARGS sampling --phase mix --beta-rayleigh -1 ERR ">= 0")
     osgclouds_bench_test(RejectsBadMinTime 2 ARGS phase --min-time 0 ERR "--min-time")
+    osgclouds_bench_test(InfoWrfJson 0 ARGS info ${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc --time 0 --json
+        JSON "source=wrf|nx=10|ny=8|time_steps=4|time=2005-09-21_00:00:00|variables_missing=|variables_used~QCLOUD,QICE,QSNOW,QRAIN,QGRAUP|cloudy_columns~^[1-9]|column_optical_depth.1~^[0-9]")
+    osgclouds_bench_test(InfoProcedural 0 ARGS info procedural.clouds --json JSON "source=plugin|nx=400|nz=50")
+    # The plugin is found where the build puts it (an installed one is found next to libosg).
+    set_tests_properties(Bench.InfoProcedural PROPERTIES ENVIRONMENT "OSG_LIBRARY_PATH=${PROJECT_BINARY_DIR}/lib")
+    osgclouds_bench_test(InfoRejectsNotWrf 1 ARGS info ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt.nc ERR "cannot open as netCDF")
+    osgclouds_bench_test(InfoRejectsLateTime 1 ARGS info ${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc --time 9 ERR "time step 9")
     if(TARGET osgclouds_headless)
         # render on a small field and a small frame: the JSON's shape, every mode drawn, the
         # sun run caught up, no GL error (the figures themselves come from the full run).

@@ -12,6 +12,7 @@ int runAccuracy(osg::ArgumentParser& args);
 int runSlab(osg::ArgumentParser& args);
 int runPhysics(osg::ArgumentParser& args);
 int runRender(osg::ArgumentParser& args);
+int runInfo(osg::ArgumentParser& args);
 } // namespace bench
 
 #endif

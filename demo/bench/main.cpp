@@ -20,7 +20,7 @@ void describe(osg::ApplicationUsage& usage)
 {
     usage.setApplicationName("osgclouds_bench");
     usage.setDescription("osgClouds bench: the paper's figures, and what accuracy costs in time.");
-    usage.setCommandLineUsage("osgclouds_bench <sampling|phase|accuracy|slab|physics|render> [options]");
+    usage.setCommandLineUsage("osgclouds_bench <sampling|phase|accuracy|slab|physics|render|info> [options]");
     usage.addCommandLineOption("sampling", "Figure 6: share of sampled scattering angles per bin");
     usage.addCommandLineOption("phase", "Figure 5: time per phase-function evaluation, normalisation integrals");
     usage.addCommandLineOption("accuracy", "the price list: relight time and error of every lighting setting");
@@ -39,6 +39,9 @@ void describe(osg::ApplicationUsage& usage)
                                          "--light-budget MS, --light-downsample F, --render-threads N (llvmpipe), "
                                          "--step-cells, --skip-block (0: off), --early-exit, --max-steps, "
                                          "--no-jitter, --no-tight-bounds, --scene-depth, --out DIR, --quiet)");
+    usage.addCommandLineOption("info FILE", "what a cloud source holds: a WRF file (.nc; --time N, --levels N) or "
+                                            "anything the .clouds plugin reads; grid, extent, extinction, column optical "
+                                            "depths, time steps, repairs, variables used and missing (--json)");
     usage.addCommandLineOption("--phase <name>", std::string("sampling: target phase function: ") +
                                                      bench::phaseNamesHelp() + " (default schlick)");
     usage.addCommandLineOption("--k <k>", "Schlick parameter in [-1, 1], k > 0 forward (default 0.87)");
@@ -103,12 +106,14 @@ int main(int argc, char** argv)
             return bench::runSlab(args);
         if (command == "physics")
             return bench::runPhysics(args);
+        if (command == "info")
+            return bench::runInfo(args);
 #ifdef OSGCLOUDS_BENCH_RENDER
         if (command == "render")
             return bench::runRender(args);
 #endif
         throw bench::UsageError("unknown subcommand '" + command +
-                                "' (known: sampling, phase, accuracy, slab, physics, render)");
+                                "' (known: sampling, phase, accuracy, slab, physics, render, info)");
     }
     catch (const bench::UsageError& e)
     {

@@ -1,0 +1,125 @@
+// osgclouds_bench info FILE [--time N] [--levels N] [--json]: what a cloud source holds, read
+// the way the node would get it: a WRF file (.nc) through osgClouds::readWrf, or anything the
+// .clouds plugin reads (procedural.clouds). Prints the grid, its extent in metres, the largest
+// extinction, the range of the cloudy columns' optical depths, the time steps, what was repaired,
+// and the variables used and missing.
+#include "BenchCommon.h"
+#include "Commands.h"
+
+#include <osgClouds/CloudVolume>
+#include <osgClouds/WrfReader>
+
+#include <osgDB/FileNameUtils>
+#include <osgDB/ReadFile>
+
+#include <algorithm>
+#include <cstdio>
+#include <iostream>
+#include <limits>
+
+namespace bench
+{
+using namespace osgClouds;
+
+int runInfo(osg::ArgumentParser& args)
+{
+    if (args.argc() < 2 || args[1][0] == '-')
+        throw UsageError("info needs a file: osgclouds_bench info FILE [--time N] [--levels N] [--json]");
+    const std::string path = args[1];
+    args.remove(1);
+    WrfOptions o;
+    o.timeStep = int(readInteger(args, "--time", 0, 0, 1 << 20));
+    o.levels = int(readInteger(args, "--levels", 0, 0, 2048));
+    const bool json = args.read("--json");
+    rejectLeftovers(args);
+
+    osg::ref_ptr<CloudVolume> volume;
+    WrfReport wrf;
+    bool isWrf = false;
+    std::string error;
+    if (osgDB::getLowerCaseFileExtension(path) == "nc")
+    {
+        isWrf = true;
+        volume = readWrf(path, o, wrf, error);
+    }
+    else
+    {
+        volume = osgDB::readRefFile<CloudVolume>(path);
+        if (!volume)
+            error = "cannot read " + path + " as a cloud volume";
+    }
+    if (!volume)
+        throw std::runtime_error(error);
+
+    const VolumeGrid& g = volume->getGrid();
+    const osg::BoundingBoxd box = g.bounds();
+    // Optical depth of each column with any extinction, bottom to top.
+    double tauMin = std::numeric_limits<double>::infinity(), tauMax = 0.0;
+    std::size_t cloudyColumns = 0;
+    for (int j = 0; j < g.ny; ++j)
+        for (int i = 0; i < g.nx; ++i)
+        {
+            double tau = 0.0;
+            for (int k = 0; k < g.nz; ++k)
+                tau += double(volume->extinction(i, j, k)) * g.dz(k);
+            if (tau > 0.0)
+            {
+                ++cloudyColumns;
+                tauMin = std::min(tauMin, tau);
+                tauMax = std::max(tauMax, tau);
+            }
+        }
+    if (cloudyColumns == 0)
+        tauMin = 0.0;
+    const CloudVolume::Report& repaired = volume->getReport();
+
+    if (json)
+    {
+        Json j;
+        j.field("command", "info")
+            .field("file", path)
+            .field("source", isWrf ? "wrf" : "plugin")
+            .field("nx", g.nx)
+            .field("ny", g.ny)
+            .field("nz", g.nz)
+            .field("extent_m", std::vector<double>{box.xMax() - box.xMin(), box.yMax() - box.yMin(), box.zMax() - box.zMin()})
+            .field("z_range_m", std::vector<double>{box.zMin(), box.zMax()})
+            .field("max_extinction", double(volume->getMaxExtinction()))
+            .field("cloudy_columns", (long long)cloudyColumns)
+            .field("column_optical_depth", std::vector<double>{tauMin, tauMax})
+            .field("repaired", (long long)repaired.repaired());
+        if (isWrf)
+        {
+            j.field("time_step", o.timeStep)
+                .field("time_steps", int(wrf.times.size()))
+                .field("time", wrf.times[std::size_t(o.timeStep)])
+                .field("negative_mixing_ratios", (long long)wrf.negativeMixingRatios)
+                .field("non_finite_values", (long long)wrf.nonFiniteValues)
+                .field("variables_used", [&] {
+                    std::string s;
+                    for (const std::string& u : wrf.used)
+                        s += (s.empty() ? "" : ",") + u;
+                    return s;
+                }())
+                .field("variables_missing", [&] {
+                    std::string s;
+                    for (const std::string& m : wrf.missing)
+                        s += (s.empty() ? "" : ",") + m;
+                    return s;
+                }())
+                .field("centre_lat_lon", std::vector<double>{wrf.centreLatitude, wrf.centreLongitude});
+        }
+        std::cout << j.str() << std::endl;
+        return 0;
+    }
+    std::printf("%s: %d x %d x %d cells, %.0f x %.0f x %.0f m (z %.0f..%.0f m)\n", path.c_str(), g.nx, g.ny, g.nz,
+                box.xMax() - box.xMin(), box.yMax() - box.yMin(), box.zMax() - box.zMin(), box.zMin(), box.zMax());
+    std::printf("max extinction %.4g 1/m; %zu cloudy columns, optical depth %.3g..%.3g; %zu values repaired\n",
+                double(volume->getMaxExtinction()), cloudyColumns, tauMin, tauMax, repaired.repaired());
+    if (isWrf)
+        std::printf("%s\ntime step %d of %zu: %s\n", wrf.summary().c_str(), o.timeStep, wrf.times.size(),
+                    wrf.times[std::size_t(o.timeStep)].c_str());
+    return 0;
+}
+
+} // namespace bench
