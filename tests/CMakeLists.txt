@@ -111,6 +111,12 @@ if(OSGCLOUDS_BUILD_DEMO)
             ARGS render --size 64x48 --frames 2 --warmup 1 --nx 40 --ny 40 --nz 10 --sun-changes 5 --pt-paths 8
                  --pt-size 16x10 --quiet --json
             JSON "modes.0.mode=naive|modes.1.mode=default|modes.2.mode=rtrc|modes.3.mode=cvvr|modes.4.mode=paper|modes.0.samples_per_pixel=128|modes.4.finite~ON|modes.4.pt_image_error~^[0-9]|paper_table1.2.fps~^25.8|gl_errors=0|sun_changes.caught_up~ON|sun_changes.changes=5")
+        # A real file: the WRF sample drawn in the default mode, written as PNG.
+        osgclouds_bench_test(RenderWrfVolume 0
+            ARGS render --volume ${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc --size 160x120
+                 --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet --json
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/render_wrf
+            JSON "modes.0.mode=default|modes.0.finite~ON|modes.0.coverage~^0[.][0-9]*[1-9]|modes.0.png~render_default.png|gl_errors=0")
         osgclouds_bench_test(RenderRejectsUnknownMode 2 ARGS render --modes fast ERR "unknown mode 'fast'")
         osgclouds_bench_test(RenderRejectsBadSize 2 ARGS render --size 0x10 ERR "--size")
         osgclouds_bench_test(RenderRejectsBadPriority 2 ARGS render --light-priority high ERR "--light-priority")

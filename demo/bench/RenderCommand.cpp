@@ -28,6 +28,10 @@
 #include <osgClouds/CloudEffects>
 #include <osgClouds/CloudNode>
 #include <osgClouds/ProceduralCumulus>
+#include <osgClouds/WrfReader>
+
+#include <osgDB/FileNameUtils>
+#include <osgDB/ReadFile>
 
 #include <osg/Image>
 #include <osg/Switch>
@@ -83,6 +87,8 @@ struct RenderOptions
     double earlyExit = std::numeric_limits<double>::quiet_NaN();
     int maxSteps = -1;
     bool noJitter = false;
+    /** A cloud file instead of the procedural field. */
+    std::string volumeFile;
     bool noTightBounds = false;
     /** llvmpipe's rasterizer threads (LP_NUM_THREADS; 0: llvmpipe's choice, one a core). */
     int renderThreads = 0;
@@ -473,6 +479,7 @@ int runRender(osg::ArgumentParser& args)
     o.earlyExit = readNumber(args, "--early-exit", o.earlyExit, 0.0, 1.0);
     o.maxSteps = int(readInteger(args, "--max-steps", o.maxSteps, 1, 65536));
     o.noJitter = args.read("--no-jitter");
+    readValue(args, "--volume", o.volumeFile);
     o.noTightBounds = args.read("--no-tight-bounds");
     o.lightBudgetMs = readNumber(args, "--light-budget", o.lightBudgetMs, 0.0, 1e6);
     o.renderThreads = int(readInteger(args, "--render-threads", o.renderThreads, 0, 64));
@@ -506,9 +513,29 @@ int runRender(osg::ArgumentParser& args)
     field.ny = o.ny;
     field.nz = o.nz;
     std::string error;
-    progress(o, "building the " + std::to_string(o.nx) + " x " + std::to_string(o.ny) + " x " +
-                    std::to_string(o.nz) + " field");
-    osg::ref_ptr<CloudVolume> volume = makeProceduralCumulus(field, &error);
+    osg::ref_ptr<CloudVolume> volume;
+    if (!o.volumeFile.empty())
+    {
+        // A file: WRF output (.nc) by the reader, anything else through the .clouds plugin.
+        progress(o, "reading " + o.volumeFile);
+        if (osgDB::getLowerCaseFileExtension(o.volumeFile) == "nc")
+        {
+            WrfReport report;
+            volume = readWrf(o.volumeFile, WrfOptions(), report, error);
+        }
+        else
+        {
+            volume = osgDB::readRefFile<CloudVolume>(o.volumeFile);
+            if (!volume)
+                error = "cannot read " + o.volumeFile + " as a cloud volume";
+        }
+    }
+    else
+    {
+        progress(o, "building the " + std::to_string(o.nx) + " x " + std::to_string(o.ny) + " x " +
+                        std::to_string(o.nz) + " field");
+        volume = makeProceduralCumulus(field, &error);
+    }
     if (!volume)
         throw std::runtime_error(error);
 
@@ -524,8 +551,17 @@ int runRender(osg::ArgumentParser& args)
         throw std::runtime_error("no headless context: " + harness->getError());
     osg::Camera* camera = harness->getCamera();
     camera->setClearColor(osg::Vec4(0.0f, 0.0f, 0.0f, 0.0f));
+    // The procedural field: 14 km up over the deck, looking 43 degrees down. A file: from the
+    // south, above and a little east of its box, looking at the box's centre.
     const double H = field.height;
-    const osg::Vec3d eye(0.0, -0.25 * field.sizeY, 1.4 * H), center(0.0, eye.y() + 1.5 * H, 0.0);
+    osg::Vec3d eye(0.0, -0.25 * field.sizeY, 1.4 * H), center(0.0, eye.y() + 1.5 * H, 0.0);
+    if (!o.volumeFile.empty())
+    {
+        const osg::BoundingBoxd box = volume->getGrid().bounds();
+        center = box.center();
+        eye = center + osg::Vec3d(0.2 * (box.xMax() - box.xMin()), -1.1 * (box.yMax() - box.yMin()),
+                                  1.5 * (box.zMax() - box.zMin()));
+    }
     const double fovy = 45.0;
     ReferenceCamera view;
     view.eye = eye;
@@ -676,7 +712,9 @@ int runRender(osg::ArgumentParser& args)
         Json out;
         out.field("command", "render")
             .field("size", std::to_string(o.width) + "x" + std::to_string(o.height))
-            .field("field", std::to_string(o.nx) + "x" + std::to_string(o.ny) + "x" + std::to_string(o.nz))
+            .field("field", o.volumeFile.empty() ? std::to_string(o.nx) + "x" + std::to_string(o.ny) + "x" +
+                                                       std::to_string(o.nz)
+                                                 : o.volumeFile)
             .field("frames", int(o.frames))
             .field("warmup", int(o.warmup))
             .field("reference_steps", o.referenceSteps)
