@@ -149,6 +149,13 @@ if(OSGCLOUDS_BUILD_DEMO)
 endif()
 osgclouds_add_test(test_reference_renderer test_reference_renderer.cpp)
 osgclouds_add_test(test_cloudeffects test_cloudeffects.cpp)
+# The serializers: a CloudNode through .osgt/.osgb, and the WRF sample read as a node through
+# the plugin, written and read back (what osgconv storm.nc.clouds storm.osgt does).
+osgclouds_add_test(test_serializers test_serializers.cpp)
+target_compile_definitions(test_serializers PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}"
+    OSGCLOUDS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    OSGCLOUDS_PLUGIN_PARENT_DIR="${PROJECT_BINARY_DIR}/lib")
+
 # The WRF reader on ../shared/data's sample, and on broken files it writes here.
 osgclouds_add_test(test_wrf test_wrf.cpp)
 target_include_directories(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})

@@ -1,4 +1,5 @@
 // The osgdb_clouds plugin: the .clouds pseudo-loader and its options, from the build tree.
+#include <osgClouds/CloudNode>
 #include <osgClouds/CloudVolume>
 
 #include <osgDB/ReadFile>
@@ -86,4 +87,16 @@ TEST_F(Plugin, ReadsWrfOutput)
     osgDB::ReaderWriter::ReadResult late = read(wrf + ".clouds", "time=7");
     EXPECT_EQ(late.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
     EXPECT_NE(late.message().find("time step 7"), std::string::npos) << late.message();
+}
+
+TEST_F(Plugin, ReadAsANodeItIsACloudNode)
+{
+    // osgviewer and osgconv read nodes: the plugin gives a CloudNode holding the volume.
+    osg::ref_ptr<osgDB::Options> o = new osgDB::Options("nx=20 ny=20 nz=8");
+    osgDB::ReaderWriter::ReadResult r = osgDB::Registry::instance()->readNode("procedural.clouds", o.get());
+    ASSERT_TRUE(r.success()) << r.message();
+    osgClouds::CloudNode* node = dynamic_cast<osgClouds::CloudNode*>(r.getNode());
+    ASSERT_NE(node, nullptr);
+    ASSERT_NE(node->getVolume(), nullptr);
+    EXPECT_EQ(node->getVolume()->getGrid().nx, 20);
 }

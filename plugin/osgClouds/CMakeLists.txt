@@ -28,6 +28,7 @@ add_library(osgClouds SHARED
     CloudNode.cpp
     CloudEffects.cpp
     WrfReader.cpp
+    Serializers.cpp
 )
 add_library(osgClouds::osgClouds ALIAS osgClouds)
 

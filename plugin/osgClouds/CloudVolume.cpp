@@ -306,6 +306,21 @@ std::string badValueError(const std::string& field, const std::string& where, fl
 }
 } // namespace
 
+bool CloudVolume::assignFields(Fields fields, RepairPolicy policy, Report& report)
+{
+    osg::ref_ptr<CloudVolume> made = create(std::move(fields), policy, report);
+    if (!made)
+        return false;
+    _grid = made->_grid;
+    _lobes = made->_lobes;
+    _extinction.swap(made->_extinction);
+    _albedo.swap(made->_albedo);
+    _phaseWeights.swap(made->_phaseWeights);
+    _report = made->_report;
+    _maxExtinction = made->_maxExtinction;
+    return true;
+}
+
 osg::ref_ptr<CloudVolume> CloudVolume::create(Fields fields, RepairPolicy policy, Report& report)
 {
     report = Report();

@@ -5,6 +5,7 @@
 //                        levels=<n>", found on the osgDB data path.
 // OpenVDB sources are recognised and refused plainly until their reader lands.
 
+#include <osgClouds/CloudNode>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/WrfReader>
 
@@ -198,6 +199,19 @@ public:
             return ReadResult("no reader for ." + sourceExt + " volumes in this build");
         }
         return ReadResult::FILE_NOT_HANDLED;
+    }
+
+    /** As a node (osgviewer, osgconv): a CloudNode holding the volume, with its defaults. */
+    ReadResult readNode(const std::string& fileName, const Options* options) const override
+    {
+        ReadResult r = readObject(fileName, options);
+        osgClouds::CloudVolume* volume = dynamic_cast<osgClouds::CloudVolume*>(r.getObject());
+        if (!volume)
+            return r;
+        osg::ref_ptr<osgClouds::CloudNode> node = new osgClouds::CloudNode;
+        node->setName(osgDB::getSimpleFileName(osgDB::getNameLessExtension(fileName)));
+        node->setVolume(volume);
+        return node.get();
     }
 
 private:

@@ -1,0 +1,301 @@
+/* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
+// osgDB serializers of the node kit, so that a CloudNode with its settings and its volume goes
+// through .osgt and .osgb (osgconv storm.nc.clouds storm.osgt, then osgviewer storm.osgt). They
+// live in libosgClouds: osgDB looks for the wrappers of "osgClouds::..." in the node kit's own
+// library first, which a program that reads such a file loads by name.
+//
+// CloudVolume: the grid (cells, origin, dx, dy, the level boundaries), the lobes, and the fields
+// (extinction, albedo, lobe weights), validated again on reading (CloudVolume::assignFields,
+// REJECT: a damaged file is refused, not repaired). CloudNode: the volume, the sun, the light
+// model, the view-pass settings and the effects, each a list of values in a fixed order.
+#include <osgClouds/CloudNode>
+#include <osgClouds/CloudVolume>
+
+#include <osg/Notify>
+#include <osgDB/InputStream>
+#include <osgDB/ObjectWrapper>
+#include <osgDB/OutputStream>
+
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+#include <vector>
+
+namespace
+{
+using namespace osgClouds;
+
+// Floating-point values go through text exactly: the text format writes numbers with 6 digits
+// unless told otherwise and parses them with its own (not correctly rounded) routine, so in text
+// each value is a string of 9 (float) or 17 (double) significant digits, read back by strtod; in
+// binary it is the value itself.
+template <class T> void writeReal(osgDB::OutputStream& os, T v)
+{
+    if (os.isBinary())
+    {
+        os << v;
+        return;
+    }
+    char text[40];
+    std::snprintf(text, sizeof(text), "%.*g", sizeof(T) == 4 ? 9 : 17, double(v));
+    os << std::string(text);
+}
+
+template <class T> void readReal(osgDB::InputStream& is, T& v)
+{
+    if (is.isBinary())
+    {
+        is >> v;
+        return;
+    }
+    std::string text;
+    is >> text;
+    char* end = nullptr;
+    const double d = std::strtod(text.c_str(), &end);
+    v = (end && *end == 0 && !text.empty()) ? T(d) : std::numeric_limits<T>::quiet_NaN();
+}
+
+template <class T> void writeValues(osgDB::OutputStream& os, const std::vector<T>& v)
+{
+    os << static_cast<unsigned int>(v.size()) << os.BEGIN_BRACKET << std::endl;
+    for (std::size_t i = 0; i < v.size(); ++i)
+    {
+        writeReal(os, v[i]);
+        if (i % 8 == 7)
+            os << std::endl;
+    }
+    os << os.END_BRACKET << std::endl;
+}
+
+template <class T> bool readValues(osgDB::InputStream& is, std::vector<T>& v, unsigned int limit)
+{
+    unsigned int n = 0;
+    is >> n >> is.BEGIN_BRACKET;
+    if (n > limit)
+    {
+        OSG_WARN << "[osgClouds serializers] an array of " << n << " values where at most " << limit
+                 << " fit the grid: not read" << std::endl;
+        return false;
+    }
+    v.resize(n);
+    for (unsigned int i = 0; i < n; ++i)
+        readReal(is, v[i]);
+    is >> is.END_BRACKET;
+    return !is.getException();
+}
+
+bool checkFields(const CloudVolume&)
+{
+    return true;
+}
+
+bool writeFields(osgDB::OutputStream& os, const CloudVolume& v)
+{
+    const VolumeGrid& g = v.getGrid();
+    os << g.nx << g.ny << g.nz << std::endl;
+    writeReal(os, g.origin.x());
+    writeReal(os, g.origin.y());
+    writeReal(os, g.origin.z());
+    writeReal(os, g.dx);
+    writeReal(os, g.dy);
+    os << std::endl;
+    writeValues(os, g.zLevels);
+    const PhaseLobes& l = v.getLobes();
+    os << l.count << l.kind[0] << l.kind[1] << l.kind[2] << l.kind[3] << std::endl;
+    for (int i = 0; i < 4; ++i)
+        writeReal(os, l.param[i]);
+    os << std::endl;
+    writeValues(os, v.getExtinction());
+    writeValues(os, v.getAlbedo());
+    writeValues(os, v.getPhaseWeights());
+    return true;
+}
+
+bool readFields(osgDB::InputStream& is, CloudVolume& v)
+{
+    CloudVolume::Fields f;
+    is >> f.grid.nx >> f.grid.ny >> f.grid.nz;
+    readReal(is, f.grid.origin.x());
+    readReal(is, f.grid.origin.y());
+    readReal(is, f.grid.origin.z());
+    readReal(is, f.grid.dx);
+    readReal(is, f.grid.dy);
+    if (is.getException() || f.grid.nx < 0 || f.grid.ny < 0 || f.grid.nz < 0 || f.grid.nx > 65536 ||
+        f.grid.ny > 65536 || f.grid.nz > 65536)
+        return false;
+    const unsigned long long cells = (unsigned long long)f.grid.nx * f.grid.ny * f.grid.nz;
+    const unsigned int limit = cells * 4 < 0xffffffffull ? unsigned(cells * 4) : 0xffffffffu;
+    if (!readValues(is, f.grid.zLevels, unsigned(f.grid.nz) + 1))
+        return false;
+    is >> f.lobes.count >> f.lobes.kind[0] >> f.lobes.kind[1] >> f.lobes.kind[2] >> f.lobes.kind[3];
+    for (int i = 0; i < 4; ++i)
+        readReal(is, f.lobes.param[i]);
+    if (!readValues(is, f.extinction, limit) || !readValues(is, f.albedo, limit) || !readValues(is, f.phaseWeights, limit))
+        return false;
+    CloudVolume::Report report;
+    if (!v.assignFields(std::move(f), CloudVolume::REJECT, report))
+    {
+        OSG_WARN << "[osgClouds serializers] CloudVolume refused: " << report.error << std::endl;
+        return false;
+    }
+    return true;
+}
+
+bool checkVolume(const CloudNode&)
+{
+    return true;
+}
+
+bool writeVolume(osgDB::OutputStream& os, const CloudNode& node)
+{
+    os << os.BEGIN_BRACKET << std::endl;
+    os.writeObject(node.getVolume());
+    os << os.END_BRACKET << std::endl;
+    return true;
+}
+
+bool readVolume(osgDB::InputStream& is, CloudNode& node)
+{
+    is >> is.BEGIN_BRACKET;
+    osg::ref_ptr<osg::Object> object = is.readObject();
+    is >> is.END_BRACKET;
+    CloudVolume* volume = dynamic_cast<CloudVolume*>(object.get());
+    // A volume whose fields were refused comes back empty: the node gets none rather than that.
+    if (volume && volume->getGrid().voxelCount() == 0)
+    {
+        OSG_WARN << "[osgClouds serializers] CloudNode " << node.getName() << ": its volume was not read" << std::endl;
+        volume = nullptr;
+    }
+    node.setVolume(volume);
+    return true;
+}
+
+bool checkSunDirection(const CloudNode&)
+{
+    return true;
+}
+
+bool writeSunDirection(osgDB::OutputStream& os, const CloudNode& node)
+{
+    for (int i = 0; i < 3; ++i)
+        writeReal(os, node.getSunDirection()[i]);
+    os << std::endl;
+    return true;
+}
+
+bool readSunDirection(osgDB::InputStream& is, CloudNode& node)
+{
+    osg::Vec3d sun;
+    for (int i = 0; i < 3; ++i)
+        readReal(is, sun[i]);
+    node.setSunDirection(sun); // refused (and logged) when not usable
+    return true;
+}
+
+bool checkLightModel(const CloudNode&)
+{
+    return true;
+}
+
+bool writeLightModel(osgDB::OutputStream& os, const CloudNode& node)
+{
+    const LightModel& m = node.getLightModel();
+    os << int(m.mode) << m.sampler << m.directions;
+    writeReal(os, m.coneHalfAngleDeg);
+    writeReal(os, m.forwardSolidAngle);
+    os << m.downsample << m.seed << m.threads << std::endl;
+    return true;
+}
+
+bool readLightModel(osgDB::InputStream& is, CloudNode& node)
+{
+    LightModel m;
+    int mode = 0;
+    is >> mode >> m.sampler >> m.directions;
+    readReal(is, m.coneHalfAngleDeg);
+    readReal(is, m.forwardSolidAngle);
+    is >> m.downsample >> m.seed >> m.threads;
+    if (mode < LightModel::SINGLE || mode > LightModel::CONE)
+        return false;
+    m.mode = LightModel::Mode(mode);
+    node.setLightModel(m); // refused (and logged) when invalid: the node keeps its default
+    return true;
+}
+
+bool checkRenderSettings(const CloudNode&)
+{
+    return true;
+}
+
+bool writeRenderSettings(osgDB::OutputStream& os, const CloudNode& node)
+{
+    const ReferenceRenderSettings& s = node.getRenderSettings();
+    os << s.steps;
+    writeReal(os, s.stepCells);
+    os << s.skipEmpty << s.skipBlock << s.skipZeroSamples << s.tightBounds << s.jitter << s.jitterSeed;
+    writeReal(os, s.earlyExitTransmittance);
+    writeReal(os, s.ambient);
+    os << s.threads << std::endl;
+    return true;
+}
+
+bool readRenderSettings(osgDB::InputStream& is, CloudNode& node)
+{
+    ReferenceRenderSettings s;
+    is >> s.steps;
+    readReal(is, s.stepCells);
+    is >> s.skipEmpty >> s.skipBlock >> s.skipZeroSamples >> s.tightBounds >> s.jitter >> s.jitterSeed;
+    readReal(is, s.earlyExitTransmittance);
+    readReal(is, s.ambient);
+    is >> s.threads;
+    node.setRenderSettings(s); // refused (and logged) when invalid
+    return true;
+}
+
+bool checkEffects(const CloudNode&)
+{
+    return true;
+}
+
+bool writeEffects(osgDB::OutputStream& os, const CloudNode& node)
+{
+    const CloudEffects& e = node.getEffects();
+    os << e.multipleScattering << int(e.phase) << e.ambientSky << e.jitter << e.inCloud << e.sceneDepth << std::endl;
+    return true;
+}
+
+bool readEffects(osgDB::InputStream& is, CloudNode& node)
+{
+    CloudEffects e;
+    int phase = 0;
+    is >> e.multipleScattering >> phase >> e.ambientSky >> e.jitter >> e.inCloud >> e.sceneDepth;
+    if (phase < CloudEffects::PHASE_VOLUME || phase > CloudEffects::PHASE_RAYLEIGH_SCHLICK)
+        return false;
+    e.phase = CloudEffects::Phase(phase);
+    node.setEffects(e);
+    return true;
+}
+} // namespace
+
+// One wrapper per namespace: the registration macro declares its class at the enclosing scope.
+namespace volumeWrapper
+{
+REGISTER_OBJECT_WRAPPER(osgClouds_CloudVolume, new osgClouds::CloudVolume, osgClouds::CloudVolume,
+                        "osg::Object osgClouds::CloudVolume")
+{
+    ADD_USER_SERIALIZER(Fields);
+}
+} // namespace volumeWrapper
+
+namespace nodeWrapper
+{
+REGISTER_OBJECT_WRAPPER(osgClouds_CloudNode, new osgClouds::CloudNode, osgClouds::CloudNode,
+                        "osg::Object osg::Node osg::Group osgClouds::CloudNode")
+{
+    ADD_USER_SERIALIZER(Volume);
+    ADD_USER_SERIALIZER(SunDirection);
+    ADD_USER_SERIALIZER(LightModel);
+    ADD_USER_SERIALIZER(RenderSettings);
+    ADD_USER_SERIALIZER(Effects);
+}
+} // namespace nodeWrapper

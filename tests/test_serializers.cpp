@@ -1,0 +1,151 @@
+// The node kit's osgDB serializers: a CloudNode with its volume and every setting through .osgt
+// and .osgb and back, equal; a damaged volume in a file is refused, not read.
+#include <osgClouds/CloudNode>
+
+#include "support/TestScenes.h"
+
+#include <osgClouds/WrfReader>
+
+#include <osgDB/ReadFile>
+#include <osgDB/Registry>
+#include <osgDB/WriteFile>
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <numeric>
+#include <sstream>
+#include <string>
+
+using namespace osgClouds;
+
+namespace
+{
+osg::ref_ptr<CloudNode> configuredNode()
+{
+    osg::ref_ptr<CloudNode> node = new CloudNode;
+    node->setName("storm");
+    // Non-uniform levels, so the level boundaries are part of what must come back.
+    osg::ref_ptr<CloudVolume> base = testscenes::smallCloudVolume();
+    node->setVolume(testscenes::withGrid(*base, testscenes::withNonUniformLevels(base->getGrid(), 2000.0)).get());
+    node->setSunDirection(osg::Vec3d(0.3, -0.2, 0.9));
+    CloudMode mode;
+    EXPECT_TRUE(CloudMode::preset("cvvr", mode));
+    mode.lightModel.downsample = 2;
+    mode.lightModel.seed = 7;
+    mode.renderSettings.steps = 300;
+    mode.renderSettings.stepCells = 0.75;
+    mode.renderSettings.ambient = 0.25;
+    mode.renderSettings.jitterSeed = 99;
+    mode.effects.sceneDepth = false;
+    mode.effects.inCloud = false;
+    node->setMode(mode);
+    return node;
+}
+
+void expectSame(const CloudNode& a, const CloudNode& b, const std::string& what)
+{
+    SCOPED_TRACE(what);
+    EXPECT_EQ(a.getName(), b.getName());
+    EXPECT_EQ(a.getSunDirection(), b.getSunDirection());
+    EXPECT_TRUE(a.getLightModel() == b.getLightModel());
+    const ReferenceRenderSettings &s = a.getRenderSettings(), &t = b.getRenderSettings();
+    EXPECT_EQ(s.steps, t.steps);
+    EXPECT_EQ(s.stepCells, t.stepCells);
+    EXPECT_EQ(s.skipEmpty, t.skipEmpty);
+    EXPECT_EQ(s.skipBlock, t.skipBlock);
+    EXPECT_EQ(s.tightBounds, t.tightBounds);
+    EXPECT_EQ(s.jitter, t.jitter);
+    EXPECT_EQ(s.jitterSeed, t.jitterSeed);
+    EXPECT_EQ(s.earlyExitTransmittance, t.earlyExitTransmittance);
+    EXPECT_EQ(s.ambient, t.ambient);
+    EXPECT_TRUE(a.getEffects() == b.getEffects());
+    ASSERT_NE(b.getVolume(), nullptr);
+    const CloudVolume &v = *a.getVolume(), &w = *b.getVolume();
+    EXPECT_EQ(v.getGrid().nx, w.getGrid().nx);
+    EXPECT_EQ(v.getGrid().nz, w.getGrid().nz);
+    EXPECT_EQ(v.getGrid().origin, w.getGrid().origin);
+    EXPECT_EQ(v.getGrid().zLevels, w.getGrid().zLevels);
+    EXPECT_EQ(v.getLobes().count, w.getLobes().count);
+    EXPECT_EQ(v.getLobes().param, w.getLobes().param);
+    EXPECT_EQ(v.getMaxExtinction(), w.getMaxExtinction());
+    EXPECT_EQ(v.getExtinction(), w.getExtinction());
+    EXPECT_EQ(v.getAlbedo(), w.getAlbedo());
+    EXPECT_EQ(v.getPhaseWeights(), w.getPhaseWeights());
+}
+} // namespace
+
+TEST(Serializers, ACloudNodeRoundTripsThroughOsgtAndOsgb)
+{
+    osg::ref_ptr<CloudNode> node = configuredNode();
+    for (const char* ext : {"osgt", "osgb"})
+    {
+        const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/cloudnode." + ext;
+        ASSERT_TRUE(osgDB::writeNodeFile(*node, path)) << path;
+        osg::ref_ptr<osg::Node> read = osgDB::readRefNodeFile(path);
+        ASSERT_TRUE(read.valid()) << path;
+        osg::ref_ptr<CloudNode> back = dynamic_cast<CloudNode*>(read.get());
+        ASSERT_TRUE(back.valid()) << "read back as " << read->className();
+        expectSame(*node, *back, ext);
+    }
+}
+
+TEST(Serializers, ADamagedVolumeIsRefused)
+{
+    // The text file with one extinction value made negative: REJECT refuses the volume, so the
+    // node comes back without one instead of with a repaired or a wrong one.
+    osg::ref_ptr<CloudNode> node = configuredNode();
+    const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/damaged.osgt";
+    ASSERT_TRUE(osgDB::writeNodeFile(*node, path));
+    std::ifstream in(path);
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string s = text.str();
+    // The first extinction array follows the lobes; put a minus sign on a value inside it.
+    const std::size_t fields = s.find("Fields");
+    ASSERT_NE(fields, std::string::npos);
+    std::size_t at = fields;
+    for (int brackets = 0; brackets < 2 && at != std::string::npos; ++brackets)
+        at = s.find('{', at + 1); // the zLevels array, then the extinction array
+    ASSERT_NE(at, std::string::npos);
+    const std::size_t value = s.find_first_of("0123456789", at);
+    s.insert(value, "-1");
+    std::ofstream(path) << s;
+    osg::ref_ptr<osg::Node> read = osgDB::readRefNodeFile(path);
+    osg::ref_ptr<CloudNode> back = dynamic_cast<CloudNode*>(read.get());
+    ASSERT_TRUE(back.valid());
+    EXPECT_EQ(back->getVolume(), nullptr);
+}
+
+TEST(Serializers, TheWrfSampleAsANodeRoundTripsThroughOsgt)
+{
+    // What osgconv wrfout.nc.clouds wrfout.osgt does, in this process: the plugin reads the file as
+    // a CloudNode, osgDB writes it with these serializers, and the file read back holds a volume
+    // equal to the reader's, value for value, and a default node's settings.
+    osgDB::Registry::instance()->getLibraryFilePathList().push_front(OSGCLOUDS_PLUGIN_PARENT_DIR);
+    const std::string wrf = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
+    osg::ref_ptr<osg::Node> loaded = osgDB::readRefNodeFile(wrf + ".clouds");
+    ASSERT_TRUE(loaded.valid()) << "the WRF sample through the plugin (../shared/data)";
+    const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/wrf_sample.osgt";
+    ASSERT_TRUE(osgDB::writeNodeFile(*loaded, path));
+    osg::ref_ptr<osg::Node> read = osgDB::readRefNodeFile(path);
+    ASSERT_TRUE(read.valid()) << path;
+    osg::ref_ptr<CloudNode> node = dynamic_cast<CloudNode*>(read.get());
+    ASSERT_TRUE(node.valid()) << read->className();
+    ASSERT_NE(node->getVolume(), nullptr);
+    WrfReport report;
+    std::string error;
+    osg::ref_ptr<CloudVolume> direct = readWrf(wrf, WrfOptions(), report, error);
+    ASSERT_TRUE(direct.valid()) << error;
+    const CloudVolume& v = *node->getVolume();
+    EXPECT_EQ(v.getGrid().nx, direct->getGrid().nx);
+    EXPECT_EQ(v.getGrid().nz, direct->getGrid().nz);
+    EXPECT_EQ(v.getGrid().origin, direct->getGrid().origin);
+    EXPECT_EQ(v.getGrid().zLevels, direct->getGrid().zLevels);
+    EXPECT_EQ(v.getMaxExtinction(), direct->getMaxExtinction());
+    EXPECT_EQ(v.getExtinction(), direct->getExtinction());
+    EXPECT_EQ(v.getPhaseWeights(), direct->getPhaseWeights());
+    osg::ref_ptr<CloudNode> fresh = new CloudNode;
+    EXPECT_TRUE(node->getLightModel() == fresh->getLightModel());
+    EXPECT_TRUE(node->getEffects() == fresh->getEffects());
+}
