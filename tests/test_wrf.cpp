@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -239,4 +240,88 @@ TEST(WrfReader, BadInputsGiveClearErrors)
     bad.timeStep = -1;
     EXPECT_FALSE(readWrf(kWrf, bad, report, error).valid());
     EXPECT_NE(error.find("timeStep"), std::string::npos) << error;
+}
+
+namespace
+{
+// A minimal WRF-like file: 2 time steps of a 3 x 2 column grid with 4 layers, uniform 500 m
+// layers from 1000 m, standard-ish state, QCLOUD with one NaN and one slightly negative value,
+// no QICE (and no other species), XLAT without a Time dimension.
+std::string makeSyntheticWrf(const std::string& name)
+{
+    const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/" + name;
+    int id = -1;
+    EXPECT_EQ(nc_create(path.c_str(), NC_CLOBBER, &id), NC_NOERR);
+    int t, z, zs, y, x;
+    nc_def_dim(id, "Time", 2, &t);
+    nc_def_dim(id, "bottom_top", 4, &z);
+    nc_def_dim(id, "bottom_top_stag", 5, &zs);
+    nc_def_dim(id, "south_north", 2, &y);
+    nc_def_dim(id, "west_east", 3, &x);
+    const double dx = 3000.0;
+    nc_put_att_double(id, NC_GLOBAL, "DX", NC_DOUBLE, 1, &dx);
+    nc_put_att_double(id, NC_GLOBAL, "DY", NC_DOUBLE, 1, &dx);
+    const int mass[4] = {t, z, y, x}, stag[4] = {t, zs, y, x}, plane[2] = {y, x};
+    int vP, vPB, vT, vPH, vPHB, vQC, vLat;
+    nc_def_var(id, "P", NC_FLOAT, 4, mass, &vP);
+    nc_def_var(id, "PB", NC_FLOAT, 4, mass, &vPB);
+    nc_def_var(id, "T", NC_FLOAT, 4, mass, &vT);
+    nc_def_var(id, "PH", NC_FLOAT, 4, stag, &vPH);
+    nc_def_var(id, "PHB", NC_FLOAT, 4, stag, &vPHB);
+    nc_def_var(id, "QCLOUD", NC_FLOAT, 4, mass, &vQC);
+    nc_def_var(id, "XLAT", NC_FLOAT, 2, plane, &vLat);
+    nc_enddef(id);
+    std::vector<float> P(2 * 4 * 6, 0.0f), PB(2 * 4 * 6), T(2 * 4 * 6, 0.0f), PH(2 * 5 * 6, 0.0f), PHB(2 * 5 * 6),
+        QC(2 * 4 * 6, 0.0f), lat(6, 45.0f);
+    for (int s = 0; s < 2; ++s)
+        for (int k = 0; k < 5; ++k)
+            for (int c = 0; c < 6; ++c)
+            {
+                PHB[(s * 5 + k) * 6 + c] = float(9.81 * (1000.0 + 500.0 * k));
+                if (k < 4)
+                    PB[(s * 4 + k) * 6 + c] = float(90000.0 - 5000.0 * k);
+            }
+    QC[(0 * 4 + 1) * 6 + 0] = 1e-3f;                                  // cloud, time 0, layer 1, column 0
+    QC[(0 * 4 + 2) * 6 + 1] = std::numeric_limits<float>::quiet_NaN(); // a NaN
+    QC[(0 * 4 + 2) * 6 + 2] = -1e-9f;                                 // slightly negative
+    nc_put_var_float(id, vP, P.data());
+    nc_put_var_float(id, vPB, PB.data());
+    nc_put_var_float(id, vT, T.data());
+    nc_put_var_float(id, vPH, PH.data());
+    nc_put_var_float(id, vPHB, PHB.data());
+    nc_put_var_float(id, vQC, QC.data());
+    nc_put_var_float(id, vLat, lat.data());
+    nc_close(id);
+    return path;
+}
+} // namespace
+
+TEST(WrfReader, RealFileQuirksAreHandledAndCounted)
+{
+    const std::string path = makeSyntheticWrf("synthetic_wrf.nc");
+    WrfReport report;
+    std::string error;
+    osg::ref_ptr<CloudVolume> v = readWrf(path, WrfOptions(), report, error);
+    ASSERT_TRUE(v.valid()) << error;
+    EXPECT_EQ(report.nonFiniteValues, 1u);
+    EXPECT_EQ(report.negativeMixingRatios, 1u);
+    for (const char* missing : {"QVAPOR", "QICE", "QSNOW", "QRAIN", "QGRAUP"})
+        EXPECT_NE(std::find(report.missing.begin(), report.missing.end(), missing), report.missing.end()) << missing;
+    EXPECT_EQ(report.times.size(), 2u); // no Times variable: indices
+    EXPECT_EQ(report.times[1], "1");
+    // The one cloudy cell: 1000 + 500..1000 m in column 0, beta = 3 rho q / (2 rho_w r) with
+    // rho = p / (Rd T), T = 300 K (p / 1e5)^0.2857 at p = 85 kPa.
+    const VolumeGrid& g = v->getGrid();
+    EXPECT_NEAR(g.origin.z() + g.zLevels.front(), 1000.0, 1e-3);
+    const double tAir = 300.0 * std::pow(0.85, 0.2857);
+    const double rho = 85000.0 / (287.05 * tAir);
+    const double beta = 3.0 * rho * 1e-3 / (2.0 * 1000.0 * 10e-6);
+    double column = 0.0;
+    for (int k = 0; k < g.nz; ++k)
+        column += double(v->extinction(0, 0, k)) * g.dz(k);
+    EXPECT_NEAR(column, beta * 500.0, 1e-4 * beta * 500.0);
+    // Columns 1 and 2 hold nothing (the NaN and the negative value were taken as 0).
+    for (int i = 1; i < 3; ++i)
+        for (int k = 0; k < g.nz; ++k)
+            EXPECT_EQ(v->extinction(i, 0, k), 0.0f);
 }
