@@ -255,7 +255,9 @@ bool cloudsEmptyMacroCell(vec3 p, vec3 dir, inout CloudsLevelWalk levels, out fl
 float cloudsSceneDistance(vec3 dir)
 {
     vec2 pixel = gl_FragCoord.xy - u_viewport.xy;
-    float depth = texelFetch(u_sceneDepth, ivec2(pixel), 0).r;
+    // Clamped: a texture smaller than the viewport (one far texel where the framebuffer has no
+    // depth buffer) is read at its edge, never outside.
+    float depth = texelFetch(u_sceneDepth, min(ivec2(pixel), textureSize(u_sceneDepth, 0) - 1), 0).r;
     if (depth >= 1.0)
         return 3.0e38;
     vec4 ndc = vec4(pixel / u_viewport.zw * 2.0 - 1.0, depth * 2.0 - 1.0, 1.0);

@@ -1042,3 +1042,30 @@ TEST(CloudNode, DrawsTheRealWrfFileHeadless)
     EXPECT_TRUE(harness->writePNG(std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/cloudnode_wrf.png"));
     expectParity(*harness, *node, camera, "CloudNode, the WRF sample");
 }
+
+TEST(CloudNode, AFramebufferWithoutDepthStillDrawsTheClouds)
+{
+    // No depth buffer: nothing to copy, so the scene depth is the far plane everywhere: no GL
+    // error, and the frame is the CPU reference's.
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    const ReferenceCamera camera = outsideCamera();
+    HeadlessViewer::Settings s;
+    s.width = camera.width;
+    s.height = camera.height;
+    s.colorType = GL_FLOAT;
+    s.depthBits = 0;
+    osg::ref_ptr<HeadlessViewer> harness = new HeadlessViewer(s);
+    ASSERT_TRUE(harness->valid()) << harness->getError();
+    osg::Camera* c = harness->getCamera();
+    c->setClearColor(osg::Vec4(0.0f, 0.0f, 0.0f, 0.0f));
+    c->setComputeNearFarMode(osg::CullSettings::DO_NOT_COMPUTE_NEAR_FAR);
+    c->setProjectionMatrix(
+        osg::Matrixd::perspective(camera.fovyDeg, double(camera.width) / double(camera.height), 1.0, 1e5));
+    c->setViewMatrix(osg::Matrixd::lookAt(camera.eye, camera.center, camera.up));
+    harness->setSceneData(node.get());
+    ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
+    const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
+    EXPECT_EQ(defines.count("CLOUDS_SCENE_DEPTH"), 1u);
+    expectParity(*harness, *node, camera, "CloudNode, no depth buffer");
+}

@@ -161,12 +161,38 @@ public:
         if (!viewport || !_texture.valid())
             return;
         state.setActiveTextureUnit(UNIT_SCENE_DEPTH);
+        if (_depthBits < 0)
+        {
+            GLint bits = 0;
+            glGetIntegerv(GL_DEPTH_BITS, &bits);
+            _depthBits = bits;
+            if (bits == 0)
+            {
+                // Nothing to copy: the texture becomes one texel at the far plane, which the
+                // shader's clamped fetch reads for every pixel, so no ray is cut.
+                OSG_NOTICE << "[osgClouds::CloudTechnique] this view's framebuffer has no depth buffer: the clouds "
+                              "are not depth-tested against the scene"
+                           << std::endl;
+                osg::ref_ptr<osg::Image> far = new osg::Image;
+                far->allocateImage(1, 1, 1, GL_DEPTH_COMPONENT, GL_FLOAT);
+                *reinterpret_cast<float*>(far->data()) = 1.0f;
+                _texture->setImage(far.get());
+            }
+        }
+        if (_depthBits == 0)
+        {
+            _texture->apply(state);
+            state.haveAppliedTextureAttribute(UNIT_SCENE_DEPTH, _texture.get());
+            return;
+        }
         _texture->copyTexImage2D(state, int(viewport->x()), int(viewport->y()), int(viewport->width()),
                                  int(viewport->height()));
     }
 
 private:
     osg::ref_ptr<osg::Texture2D> _texture;
+    // GL_DEPTH_BITS of the framebuffer this view draws into (-1: not asked yet).
+    mutable int _depthBits = -1;
 };
 
 } // namespace
