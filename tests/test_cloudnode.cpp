@@ -103,12 +103,13 @@ osg::ref_ptr<CloudNode> makeNode(const CloudVolume* volume, const osg::Vec3d& su
 
 // A float harness whose master camera is the ReferenceCamera: the same look-at and a symmetric
 // perspective; black with alpha 0 behind, so the frame is the premultiplied cloud itself.
-osg::ref_ptr<HeadlessViewer> makeHarness(const ReferenceCamera& camera)
+osg::ref_ptr<HeadlessViewer> makeHarness(const ReferenceCamera& camera, int depthBits = 24)
 {
     HeadlessViewer::Settings s;
     s.width = camera.width;
     s.height = camera.height;
     s.colorType = GL_FLOAT;
+    s.depthBits = depthBits;
     osg::ref_ptr<HeadlessViewer> harness = new HeadlessViewer(s);
     if (!harness->valid())
         return harness;
@@ -1050,19 +1051,8 @@ TEST(CloudNode, AFramebufferWithoutDepthStillDrawsTheClouds)
     osg::ref_ptr<CloudVolume> volume = smallCloud();
     osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
     const ReferenceCamera camera = outsideCamera();
-    HeadlessViewer::Settings s;
-    s.width = camera.width;
-    s.height = camera.height;
-    s.colorType = GL_FLOAT;
-    s.depthBits = 0;
-    osg::ref_ptr<HeadlessViewer> harness = new HeadlessViewer(s);
+    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera, 0);
     ASSERT_TRUE(harness->valid()) << harness->getError();
-    osg::Camera* c = harness->getCamera();
-    c->setClearColor(osg::Vec4(0.0f, 0.0f, 0.0f, 0.0f));
-    c->setComputeNearFarMode(osg::CullSettings::DO_NOT_COMPUTE_NEAR_FAR);
-    c->setProjectionMatrix(
-        osg::Matrixd::perspective(camera.fovyDeg, double(camera.width) / double(camera.height), 1.0, 1e5));
-    c->setViewMatrix(osg::Matrixd::lookAt(camera.eye, camera.center, camera.up));
     harness->setSceneData(node.get());
     ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
     const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
