@@ -195,8 +195,7 @@ int runAccuracy(osg::ArgumentParser& args)
     if (!volume)
         throw UsageError(error);
     const osgClouds::VolumeGrid& grid = volume->getGrid();
-    const double e = elevation * M_PI / 180.0, a = azimuth * M_PI / 180.0;
-    const osg::Vec3d sun(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
+    const osg::Vec3d sun = sunDirection(elevation, azimuth);
     auto log = [&](const std::string& line)
     {
         if (!quiet)

@@ -1,5 +1,8 @@
 #include "BenchCommon.h"
 
+#include <osgDB/FileNameUtils>
+#include <osgDB/ReadFile>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -209,6 +212,27 @@ Json& Json::field(const std::string& key, const std::vector<Json>& objects)
 Json& Json::null(const std::string& key)
 {
     return raw(key, "null");
+}
+
+osg::Vec3d sunDirection(double elevationDeg, double azimuthDeg)
+{
+    const double e = elevationDeg * M_PI / 180.0, a = azimuthDeg * M_PI / 180.0;
+    return osg::Vec3d(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
+}
+
+osg::ref_ptr<osgClouds::CloudVolume> loadVolume(const std::string& path, const osgClouds::WrfOptions& options,
+                                                osgClouds::WrfReport* wrf, std::string& error)
+{
+    if (osgDB::getLowerCaseFileExtension(path) == "nc")
+    {
+        osgClouds::WrfReport report;
+        osg::ref_ptr<osgClouds::CloudVolume> volume = osgClouds::readWrf(path, options, wrf ? *wrf : report, error);
+        return volume;
+    }
+    osg::ref_ptr<osgClouds::CloudVolume> volume = osgDB::readRefFile<osgClouds::CloudVolume>(path);
+    if (!volume)
+        error = "cannot read " + path + " as a cloud volume";
+    return volume;
 }
 
 } // namespace bench

@@ -2,7 +2,12 @@
 #ifndef OSGCLOUDS_BENCH_COMMON_H
 #define OSGCLOUDS_BENCH_COMMON_H
 
+#include <osgClouds/CloudVolume>
+#include <osgClouds/WrfReader>
+
 #include <osg/ArgumentParser>
+#include <osg/Vec3d>
+#include <osg/ref_ptr>
 
 #include <stdexcept>
 #include <string>
@@ -47,6 +52,15 @@ long long readInteger(osg::ArgumentParser& args, const std::string& flag, long l
  *  fallback when flag is absent. */
 std::vector<int> readIntegerList(osg::ArgumentParser& args, const std::string& flag,
                                  std::vector<int> fallback, int lo, int hi);
+
+/** Unit direction toward a sun elevationDeg above the horizon at azimuthDeg (0 = +x, 90 = +y). */
+osg::Vec3d sunDirection(double elevationDeg, double azimuthDeg);
+
+/** A cloud volume from a file: WRF output (.nc) through osgClouds::readWrf with options (its
+ *  report filled when wrf is not null), anything else through the .clouds plugin. Null with error
+ *  set when it cannot be read. */
+osg::ref_ptr<osgClouds::CloudVolume> loadVolume(const std::string& path, const osgClouds::WrfOptions& options,
+                                                osgClouds::WrfReport* wrf, std::string& error);
 
 /** Throws UsageError for anything left on the command line after the known options. */
 void rejectLeftovers(osg::ArgumentParser& args);

@@ -10,7 +10,6 @@
 #include <osgClouds/WrfReader>
 
 #include <osgDB/FileNameUtils>
-#include <osgDB/ReadFile>
 
 #include <algorithm>
 #include <cstdio>
@@ -37,17 +36,8 @@ int runInfo(osg::ArgumentParser& args)
     WrfReport wrf;
     bool isWrf = false;
     std::string error;
-    if (osgDB::getLowerCaseFileExtension(path) == "nc")
-    {
-        isWrf = true;
-        volume = readWrf(path, o, wrf, error);
-    }
-    else
-    {
-        volume = osgDB::readRefFile<CloudVolume>(path);
-        if (!volume)
-            error = "cannot read " + path + " as a cloud volume";
-    }
+    isWrf = osgDB::getLowerCaseFileExtension(path) == "nc";
+    volume = loadVolume(path, o, &wrf, error);
     if (!volume)
         throw std::runtime_error(error);
 

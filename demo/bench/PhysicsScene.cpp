@@ -1,5 +1,7 @@
 #include "PhysicsScene.h"
 
+#include "BenchCommon.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -190,8 +192,7 @@ PhysicsScene makePhysicsScene(const PhysicsSceneSettings& settings)
     scene.volume = makeProceduralCumulus(scene.field, &error);
     if (!scene.volume)
         throw std::runtime_error(error);
-    const double e = PhysicsScene::sunElevationDeg * kDeg, a = PhysicsScene::sunAzimuthDeg * kDeg;
-    scene.sun = osg::Vec3d(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
+    scene.sun = sunDirection(PhysicsScene::sunElevationDeg, PhysicsScene::sunAzimuthDeg);
     scene.camera = sceneCamera(settings.width, settings.height, settings.cameraAzimuthDeg);
     const ReferenceCamera& camera = scene.camera;
 

@@ -30,9 +30,6 @@
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/WrfReader>
 
-#include <osgDB/FileNameUtils>
-#include <osgDB/ReadFile>
-
 #include <osg/Image>
 #include <osg/Switch>
 
@@ -53,8 +50,6 @@ using namespace osgClouds;
 
 namespace
 {
-const double kDeg = 3.14159265358979323846 / 180.0;
-
 // The paper's Table 1 (Intel HD Graphics, 2016; 400 x 400 x 50 WRF volume).
 struct PaperFps
 {
@@ -102,12 +97,6 @@ struct RenderOptions
     bool json = false;
     bool quiet = false;
 };
-
-osg::Vec3d sunDirection(double elevationDeg, double azimuthDeg)
-{
-    const double e = elevationDeg * kDeg, a = azimuthDeg * kDeg;
-    return osg::Vec3d(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
-}
 
 // A frame as premultiplied radiance and alpha, row 0 at the top.
 struct FloatFrame
@@ -518,17 +507,7 @@ int runRender(osg::ArgumentParser& args)
     {
         // A file: WRF output (.nc) by the reader, anything else through the .clouds plugin.
         progress(o, "reading " + o.volumeFile);
-        if (osgDB::getLowerCaseFileExtension(o.volumeFile) == "nc")
-        {
-            WrfReport report;
-            volume = readWrf(o.volumeFile, WrfOptions(), report, error);
-        }
-        else
-        {
-            volume = osgDB::readRefFile<CloudVolume>(o.volumeFile);
-            if (!volume)
-                error = "cannot read " + o.volumeFile + " as a cloud volume";
-        }
+        volume = loadVolume(o.volumeFile, WrfOptions(), nullptr, error);
     }
     else
     {
