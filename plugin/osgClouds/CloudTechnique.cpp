@@ -47,21 +47,26 @@ enum TextureUnit
 // The render bin of the depth copy: after the opaque bins, before the clouds' transparent bin 10.
 const int kDepthCopyBin = 9;
 
-// GL_LINEAR without mipmaps, CLAMP_TO_EDGE on every axis, sized as the image (no power-of-two
-// resize: the shader's coordinates (f + 0.5) / n assume the texel count is the cell count).
+// GL_LINEAR without mipmaps, CLAMP_TO_EDGE on every axis, float source data, no power-of-two
+// resize (the shader's coordinates (f + 0.5) / n assume the texel count is the cell count).
+void configureTexture3D(osg::Texture3D& texture, GLint internalFormat, GLenum sourceFormat)
+{
+    texture.setInternalFormat(internalFormat);
+    texture.setSourceFormat(sourceFormat);
+    texture.setSourceType(GL_FLOAT);
+    texture.setFilter(osg::Texture::MIN_FILTER, osg::Texture::LINEAR);
+    texture.setFilter(osg::Texture::MAG_FILTER, osg::Texture::LINEAR);
+    texture.setWrap(osg::Texture::WRAP_S, osg::Texture::CLAMP_TO_EDGE);
+    texture.setWrap(osg::Texture::WRAP_T, osg::Texture::CLAMP_TO_EDGE);
+    texture.setWrap(osg::Texture::WRAP_R, osg::Texture::CLAMP_TO_EDGE);
+    texture.setResizeNonPowerOfTwoHint(false);
+    texture.setUseHardwareMipMapGeneration(false);
+}
+
 osg::ref_ptr<osg::Texture3D> makeTexture3D(osg::Image* image, GLint internalFormat)
 {
     osg::ref_ptr<osg::Texture3D> texture = new osg::Texture3D(image);
-    texture->setInternalFormat(internalFormat);
-    texture->setSourceFormat(image->getPixelFormat());
-    texture->setSourceType(GL_FLOAT);
-    texture->setFilter(osg::Texture::MIN_FILTER, osg::Texture::LINEAR);
-    texture->setFilter(osg::Texture::MAG_FILTER, osg::Texture::LINEAR);
-    texture->setWrap(osg::Texture::WRAP_S, osg::Texture::CLAMP_TO_EDGE);
-    texture->setWrap(osg::Texture::WRAP_T, osg::Texture::CLAMP_TO_EDGE);
-    texture->setWrap(osg::Texture::WRAP_R, osg::Texture::CLAMP_TO_EDGE);
-    texture->setResizeNonPowerOfTwoHint(false);
-    texture->setUseHardwareMipMapGeneration(false);
+    configureTexture3D(*texture, internalFormat, image->getPixelFormat());
     texture->setUnRefImageDataAfterApply(false);
     return texture;
 }
@@ -311,16 +316,7 @@ public:
             _subload[i] = new detail::LightSubload(nx, ny, nz);
             _texture[i] = new osg::Texture3D;
             _texture[i]->setTextureSize(nx, ny, nz);
-            _texture[i]->setInternalFormat(GL_R32F);
-            _texture[i]->setSourceFormat(GL_RED);
-            _texture[i]->setSourceType(GL_FLOAT);
-            _texture[i]->setFilter(osg::Texture::MIN_FILTER, osg::Texture::LINEAR);
-            _texture[i]->setFilter(osg::Texture::MAG_FILTER, osg::Texture::LINEAR);
-            _texture[i]->setWrap(osg::Texture::WRAP_S, osg::Texture::CLAMP_TO_EDGE);
-            _texture[i]->setWrap(osg::Texture::WRAP_T, osg::Texture::CLAMP_TO_EDGE);
-            _texture[i]->setWrap(osg::Texture::WRAP_R, osg::Texture::CLAMP_TO_EDGE);
-            _texture[i]->setResizeNonPowerOfTwoHint(false);
-            _texture[i]->setUseHardwareMipMapGeneration(false);
+            configureTexture3D(*_texture[i], GL_R32F, GL_RED);
             _texture[i]->setSubloadCallback(_subload[i].get());
         }
     }
