@@ -117,6 +117,32 @@ if(OSGCLOUDS_BUILD_DEMO)
                  --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet --json
                  --out ${CMAKE_CURRENT_BINARY_DIR}/render_wrf
             JSON "modes.0.mode=default|modes.0.finite~ON|modes.0.coverage~^0[.][0-9]*[1-9]|modes.0.png~render_default.png|gl_errors=0")
+        osgclouds_bench_test(RenderVdbVolume 0
+            ARGS render --volume ${PROJECT_SOURCE_DIR}/../shared/data/wdas_cloud_sixteenth.vdb --size 160x120
+                 --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet --json
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/render_vdb
+            JSON "modes.0.mode=default|modes.0.finite~ON|modes.0.coverage~^0[.][0-9]*[1-9]|modes.0.png~render_default.png|gl_errors=0")
+        osgclouds_bench_test(InfoVdbJson 0
+            ARGS info ${PROJECT_SOURCE_DIR}/../shared/data/wdas_cloud_sixteenth.vdb --json
+            JSON "source=openvdb|grid=density|active_voxels=415642|nx=126|ny=154|nz=86|max_extinction~^0.05|negative_densities=0")
+        osgclouds_bench_test(InfoMissingVdb 1
+            ARGS info ${PROJECT_SOURCE_DIR}/../shared/data/missing.vdb ERR "missing.vdb: cannot open")
+        # osgconv itself (Debian's openscenegraph package), both formats.
+        find_program(OSGCLOUDS_OSGCONV osgconv)
+        if(OSGCLOUDS_OSGCONV)
+            foreach(format osgt osgb)
+                add_test(NAME Osgconv.RoundTripWrf_${format} COMMAND ${CMAKE_COMMAND}
+                    -DOSGCONV=${OSGCLOUDS_OSGCONV} -DBENCH=$<TARGET_FILE:osgclouds_bench>
+                    -DPLUGIN_DIR=${PROJECT_BINARY_DIR}/lib -DLIB_DIR=$<TARGET_FILE_DIR:osgClouds>
+                    -DSOURCE=${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc.clouds
+                    -DPLAIN=${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc
+                    -DOUT=${CMAKE_CURRENT_BINARY_DIR}/osgconv_wrf.${format}
+                    -P ${CMAKE_CURRENT_SOURCE_DIR}/osgconv_roundtrip.cmake)
+            endforeach()
+        else()
+            add_test(NAME Osgconv.RoundTripWrf COMMAND ${CMAKE_COMMAND} -E false)
+            message(WARNING "osgconv not found (Debian package openscenegraph): Osgconv.RoundTripWrf fails")
+        endif()
         osgclouds_bench_test(RenderRejectsUnknownMode 2 ARGS render --modes fast ERR "unknown mode 'fast'")
         osgclouds_bench_test(RenderRejectsBadSize 2 ARGS render --size 0x10 ERR "--size")
         osgclouds_bench_test(RenderRejectsBadPriority 2 ARGS render --light-priority high ERR "--light-priority")
@@ -157,6 +183,9 @@ target_compile_definitions(test_serializers PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="$
     OSGCLOUDS_PLUGIN_PARENT_DIR="${PROJECT_BINARY_DIR}/lib")
 
 # The WRF reader on ../shared/data's sample, and on broken files it writes here.
+osgclouds_add_test(test_vdb test_vdb.cpp)
+target_compile_definitions(test_vdb PRIVATE OSGCLOUDS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 osgclouds_add_test(test_wrf test_wrf.cpp)
 target_include_directories(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
 target_link_libraries(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY})

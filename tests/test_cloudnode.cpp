@@ -12,6 +12,7 @@
 #include "support/TestScenes.h"
 
 #include <osgClouds/CloudNode>
+#include <osgClouds/CloudVolumeSequence>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/ReferenceRenderer>
 #include <osgClouds/WrfReader>
@@ -1058,4 +1059,85 @@ TEST(CloudNode, AFramebufferWithoutDepthStillDrawsTheClouds)
     const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
     EXPECT_EQ(defines.count("CLOUDS_SCENE_DEPTH"), 1u);
     expectParity(*harness, *node, camera, "CloudNode, no depth buffer");
+}
+
+namespace
+{
+// The cloud blown shift cells along x (clear air coming in): the next step of the weather.
+osg::ref_ptr<CloudVolume> shifted(const CloudVolume& a, int shift)
+{
+    CloudVolume::Fields f;
+    f.grid = a.getGrid();
+    f.lobes = a.getLobes();
+    const VolumeGrid& g = f.grid;
+    const std::size_t lobes = std::size_t(f.lobes.count);
+    f.extinction.assign(g.voxelCount(), 0.0f);
+    f.albedo = a.getAlbedo();
+    f.phaseWeights.assign(g.voxelCount() * lobes, 1.0f);
+    for (int k = 0; k < g.nz; ++k)
+        for (int j = 0; j < g.ny; ++j)
+            for (int i = shift; i < g.nx; ++i)
+            {
+                const std::size_t to = g.index(i, j, k), from = g.index(i - shift, j, k);
+                f.extinction[to] = a.getExtinction()[from];
+                for (std::size_t l = 0; l < lobes; ++l)
+                    f.phaseWeights[to * lobes + l] = a.getPhaseWeights()[from * lobes + l];
+            }
+    CloudVolume::Report report;
+    return CloudVolume::create(std::move(f), CloudVolume::REJECT, report);
+}
+} // namespace
+
+TEST(CloudNode, EvolvingWeatherKeepsTheLightDrawnUntilTheNextAndEndsAtParity)
+{
+    // A sequence of two steps an hour apart, played by a CloudWeatherCallback whose time the host
+    // sets (speed 0). Moving the weather replaces the volume in place: the same textures, the old
+    // light drawn (no blank frame) until the new volume's light is uploaded, then CPU parity.
+    osg::ref_ptr<CloudVolume> a = smallCloud();
+    osg::ref_ptr<CloudVolume> b = shifted(*a, 3);
+    ASSERT_TRUE(b.valid());
+    osg::ref_ptr<CloudVolumeSequence> sequence = new CloudVolumeSequence;
+    std::string error;
+    ASSERT_TRUE(sequence->addStep(0.0, a.get(), error)) << error;
+    ASSERT_TRUE(sequence->addStep(3600.0, b.get(), error)) << error;
+
+    osg::ref_ptr<CloudNode> node = makeNode(a.get(), kSun);
+    osg::ref_ptr<CloudWeatherCallback> weather = new CloudWeatherCallback(sequence.get());
+    weather->setSpeed(0.0);
+    weather->setUpdateInterval(60.0);
+    node->addUpdateCallback(weather.get());
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    EXPECT_EQ(node->getVolume(), a.get()) << "the first step, shared";
+    const std::uint64_t first = node->getUploadedGeneration();
+    const Frame before = readFrame(*harness);
+
+    weather->setWeatherTime(1800.0);
+    ASSERT_TRUE(harness->renderFrame());
+    EXPECT_DOUBLE_EQ(weather->getShownTime(), 1800.0);
+    EXPECT_NE(node->getVolume(), a.get());
+    EXPECT_TRUE(node->getTechnique()->isReplacedInPlace());
+    EXPECT_TRUE(node->getTechnique()->hasLight()) << "the old light stays drawn";
+    EXPECT_FALSE(allZero(readFrame(*harness))) << "a blank frame while the new volume is lit";
+
+    ASSERT_TRUE(renderUntilLit(*harness, *node, first + 1)) << "no light of the new volume in time";
+    EXPECT_EQ(node->getTechnique()->getLightAllocations(), 1u) << "the light storage is reused";
+    // Half way: the optical depth is the mean of the two steps' along any ray.
+    const osg::BoundingBoxd box = a->getGrid().bounds();
+    const osg::Vec3d p0(box.xMin(), box.center().y(), box.center().z()), p1(box.xMax(), box.center().y(), box.center().z());
+    EXPECT_NEAR(node->getVolume()->opticalDepth(p0, p1), 0.5 * (a->opticalDepth(p0, p1) + b->opticalDepth(p0, p1)),
+                1e-5 * a->opticalDepth(p0, p1));
+    expectParity(*harness, *node, camera, "CloudNode half way between two weather steps");
+    const Frame after = readFrame(*harness);
+    double change = 0.0;
+    for (std::size_t i = 0; i < before.radiance.size(); ++i)
+        change += std::abs(double(after.radiance[i]) - double(before.radiance[i]));
+    EXPECT_GT(change / double(before.radiance.size()), 1e-4) << "the weather moved but the image did not";
+
+    // The end of the sequence: the last step itself.
+    weather->setWeatherTime(1e9);
+    ASSERT_TRUE(harness->renderFrame());
+    EXPECT_EQ(node->getVolume(), b.get());
+    EXPECT_EQ(weather->getVolumesShown(), 3u);
 }

@@ -1,6 +1,7 @@
 // The osgdb_clouds plugin: the .clouds pseudo-loader and its options, from the build tree.
 #include <osgClouds/CloudNode>
 #include <osgClouds/CloudVolume>
+#include <osgClouds/CloudVolumeSequence>
 
 #include <osgDB/ReadFile>
 #include <osgDB/Registry>
@@ -19,7 +20,8 @@ protected:
 
     osgDB::ReaderWriter::ReadResult read(const std::string& file, const std::string& options)
     {
-        osg::ref_ptr<osgDB::Options> o = new osgDB::Options(options);
+        // "volume": readObject gives the bare volume (it gives a CloudNode otherwise).
+        osg::ref_ptr<osgDB::Options> o = new osgDB::Options("volume " + options);
         return osgDB::Registry::instance()->readObject(file, o.get());
     }
 };
@@ -60,13 +62,80 @@ TEST_F(Plugin, BadOptionValuesAreErrorsNamingTheOption)
     }
 }
 
-TEST_F(Plugin, SourcesWithoutAReaderAreRefusedPlainly)
+TEST_F(Plugin, UnknownSourcesAreNotHandledAndMissingFilesNotFound)
 {
-    osgDB::ReaderWriter::ReadResult vdb = read("cloud.vdb.clouds", "");
-    EXPECT_EQ(vdb.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
-    EXPECT_NE(vdb.message().find(".vdb"), std::string::npos) << vdb.message();
     osgDB::ReaderWriter::ReadResult other = read("something.else.clouds", "");
     EXPECT_FALSE(other.success());
+    EXPECT_EQ(read("/nonexistent/cloud.vdb.clouds", "").status(), osgDB::ReaderWriter::ReadResult::FILE_NOT_FOUND);
+}
+
+TEST_F(Plugin, ReadsOpenVdbWithOptions)
+{
+    const std::string vdb = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wdas_cloud_sixteenth.vdb";
+    osgDB::ReaderWriter::ReadResult r =
+        read(vdb + ".clouds", "downsample=2 extinctionScale=0.02 metresPerUnit=5 baseAltitude=1500 up=z");
+    ASSERT_TRUE(r.success()) << "Disney's cloud (../shared/data): " << r.message();
+    osg::ref_ptr<osgClouds::CloudVolume> v = dynamic_cast<osgClouds::CloudVolume*>(r.getObject());
+    ASSERT_TRUE(v.valid());
+    EXPECT_EQ(v->getGrid().nx, 63);
+    EXPECT_EQ(v->getGrid().ny, 43);
+    EXPECT_EQ(v->getGrid().nz, 77);
+    EXPECT_NEAR(v->getGrid().dx, 2.0 * 5.0 * 10.0 / 3.0, 1e-6);
+    EXPECT_DOUBLE_EQ(v->getGrid().origin.z(), 1500.0);
+    EXPECT_LE(v->getMaxExtinction(), 0.02f);
+    for (const char* bad : {"downsample=0", "up=x", "extinctionScale=-1", "grid=temperature"})
+    {
+        osgDB::ReaderWriter::ReadResult e = read(vdb + ".clouds", bad);
+        EXPECT_EQ(e.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE) << bad;
+        EXPECT_NE(e.message().find(std::string(bad) == "grid=temperature" ? "temperature" : bad), std::string::npos)
+            << bad << ": " << e.message();
+    }
+}
+
+TEST_F(Plugin, WrfTimeStepsInterpolatedOrPlayed)
+{
+    const std::string wrf = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
+    // A fractional step: the interpolated volume, on the grid of all steps.
+    osgDB::ReaderWriter::ReadResult r = read(wrf + ".clouds", "time=1.5");
+    ASSERT_TRUE(r.success()) << r.message();
+    osg::ref_ptr<osgClouds::CloudVolume> mid = dynamic_cast<osgClouds::CloudVolume*>(r.getObject());
+    ASSERT_TRUE(mid.valid());
+    osgDB::ReaderWriter::ReadResult all = read(wrf + ".clouds", "time=all");
+    ASSERT_TRUE(all.success()) << all.message();
+    osg::ref_ptr<osgClouds::CloudVolumeSequence> seq = dynamic_cast<osgClouds::CloudVolumeSequence*>(all.getObject());
+    ASSERT_TRUE(seq.valid()) << "time=all read as an object is the sequence";
+    ASSERT_EQ(seq->getNumSteps(), 4u);
+    osg::ref_ptr<const osgClouds::CloudVolume> expected = seq->atStep(1.5);
+    EXPECT_EQ(mid->getExtinction(), expected->getExtinction());
+    EXPECT_EQ(read(wrf + ".clouds", "time=3.5").status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+
+    // As a node, time=all plays the weather: a CloudNode with a CloudWeatherCallback.
+    osg::ref_ptr<osgDB::Options> o = new osgDB::Options("time=all weatherSpeed=600");
+    osg::ref_ptr<osg::Node> node = osgDB::readRefNodeFile(wrf + ".clouds", o.get());
+    osgClouds::CloudNode* clouds = dynamic_cast<osgClouds::CloudNode*>(node.get());
+    ASSERT_NE(clouds, nullptr);
+    osgClouds::CloudWeatherCallback* weather =
+        dynamic_cast<osgClouds::CloudWeatherCallback*>(clouds->getUpdateCallback());
+    ASSERT_NE(weather, nullptr);
+    EXPECT_DOUBLE_EQ(weather->getSpeed(), 600.0);
+    EXPECT_EQ(weather->getSequence()->getNumSteps(), 4u);
+    EXPECT_EQ(clouds->getVolume(), weather->getSequence()->getStep(0));
+}
+
+TEST_F(Plugin, ReadAsAnObjectItIsACloudNodeAsOsgconvNeeds)
+{
+    // osgconv 3.6.5 reads with readObjectFile and writes only nodes and images: without the
+    // option "volume" the object is the CloudNode, which it converts and writes.
+    osg::ref_ptr<osgDB::Options> o = new osgDB::Options("nx=16 ny=12 nz=6 seed=4");
+    osg::ref_ptr<osg::Object> object = osgDB::readRefObjectFile("procedural.clouds", o.get());
+    ASSERT_TRUE(object.valid());
+    osg::Node* node = object->asNode();
+    ASSERT_NE(node, nullptr);
+    osgClouds::CloudNode* clouds = dynamic_cast<osgClouds::CloudNode*>(node);
+    ASSERT_NE(clouds, nullptr);
+    ASSERT_NE(clouds->getVolume(), nullptr);
+    EXPECT_EQ(clouds->getVolume()->getGrid().nx, 16);
+    EXPECT_EQ(clouds->getName(), "procedural");
 }
 
 TEST_F(Plugin, ReadsWrfOutput)

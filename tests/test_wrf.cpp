@@ -325,3 +325,145 @@ TEST(WrfReader, RealFileQuirksAreHandledAndCounted)
         for (int k = 0; k < g.nz; ++k)
             EXPECT_EQ(v->extinction(i, 0, k), 0.0f);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Time steps: all of them on one grid, and the weather between them.
+
+namespace
+{
+double totalDepth(const CloudVolume& v)
+{
+    double tau = 0.0;
+    const VolumeGrid& g = v.getGrid();
+    for (int k = 0; k < g.nz; ++k)
+        for (int j = 0; j < g.ny; ++j)
+            for (int i = 0; i < g.nx; ++i)
+                tau += double(v.extinction(i, j, k)) * g.dz(k);
+    return tau;
+}
+} // namespace
+
+TEST(WrfSequence, EveryTimeStepOnOneGridAtItsTime)
+{
+    ASSERT_TRUE(haveFile(kWrf)) << "the WRF sample is missing: " << kWrf << " (../shared/data)";
+    WrfReport report;
+    std::string error;
+    osg::ref_ptr<CloudVolumeSequence> seq = readWrfSequence(kWrf, WrfOptions(), report, error);
+    ASSERT_TRUE(seq.valid()) << error;
+    ASSERT_EQ(seq->getNumSteps(), 4u);
+    // 2005-09-21 00, 03, 06, 09 UTC.
+    ASSERT_EQ(report.stepSeconds.size(), 4u);
+    for (unsigned t = 0; t < 4; ++t)
+    {
+        EXPECT_DOUBLE_EQ(seq->getTime(t), 10800.0 * t);
+        EXPECT_DOUBLE_EQ(report.stepSeconds[t], 10800.0 * t);
+    }
+    // One grid for all; each step keeps the optical depth its own read has (the remap is
+    // conservative whatever the span), and the steps differ (the weather moves).
+    double previous = -1.0;
+    for (unsigned t = 0; t < 4; ++t)
+    {
+        const VolumeGrid& g = seq->getStep(t)->getGrid();
+        EXPECT_EQ(g.zLevels, seq->getStep(0)->getGrid().zLevels);
+        WrfOptions one;
+        one.timeStep = int(t);
+        WrfReport r1;
+        osg::ref_ptr<CloudVolume> single = readWrf(kWrf, one, r1, error);
+        ASSERT_TRUE(single.valid()) << error;
+        const double a = totalDepth(*seq->getStep(t)), b = totalDepth(*single);
+        EXPECT_NEAR(a, b, 1e-5 * b) << "step " << t;
+        EXPECT_NE(a, previous);
+        previous = a;
+    }
+}
+
+TEST(WrfSequence, BetweenStepsTheOpticalDepthMovesLinearly)
+{
+    ASSERT_TRUE(haveFile(kWrf)) << "the WRF sample is missing: " << kWrf;
+    WrfReport report;
+    std::string error;
+    osg::ref_ptr<CloudVolumeSequence> seq = readWrfSequence(kWrf, WrfOptions(), report, error);
+    ASSERT_TRUE(seq.valid()) << error;
+    const CloudVolume &a = *seq->getStep(0), &b = *seq->getStep(1);
+    const osg::BoundingBoxd box = a.getGrid().bounds();
+    // A slant path through the domain.
+    const osg::Vec3d p0(box.xMin() + 1.0, box.yMin() + 1.0, box.zMin() + 1.0),
+        p1(box.xMax() - 1.0, box.yMax() - 1.0, box.zMin() + 0.6 * (box.zMax() - box.zMin()));
+    const double ta = a.opticalDepth(p0, p1), tb = b.opticalDepth(p0, p1);
+    ASSERT_GT(ta + tb, 0.0);
+    for (double s : {0.25, 0.5, 0.75})
+    {
+        osg::ref_ptr<const CloudVolume> mid = seq->atTime(s * 10800.0);
+        ASSERT_TRUE(mid.valid());
+        EXPECT_NEAR(mid->opticalDepth(p0, p1), (1.0 - s) * ta + s * tb, 1e-5 * (ta + tb)) << s;
+        EXPECT_NEAR(seq->stepAt(s * 10800.0), s, 1e-12);
+    }
+    // A cell with scattering in both steps: albedo and lobe shares are scattering-weighted.
+    const std::vector<float>&ea = a.getExtinction(), &eb = b.getExtinction();
+    std::size_t c = 0;
+    while (c < ea.size() && !(ea[c] > 0.0f && eb[c] > 0.0f))
+        ++c;
+    ASSERT_LT(c, ea.size());
+    osg::ref_ptr<const CloudVolume> half = seq->atStep(0.5);
+    const double sa = double(ea[c]) * a.getAlbedo()[c], sb = double(eb[c]) * b.getAlbedo()[c];
+    EXPECT_NEAR(half->getExtinction()[c], 0.5 * (ea[c] + eb[c]), 1e-6 * ea[c]);
+    EXPECT_NEAR(half->getAlbedo()[c], 0.5 * (sa + sb) / (0.5 * (ea[c] + eb[c])), 1e-6);
+    auto share = [](const CloudVolume& v, std::size_t cell) {
+        const std::vector<float>& w = v.getPhaseWeights();
+        return double(w[2 * cell]) / (double(w[2 * cell]) + double(w[2 * cell + 1]));
+    };
+    EXPECT_NEAR(share(*half, c), (sa * share(a, c) + sb * share(b, c)) / (sa + sb), 1e-6);
+    // The ends and beyond are the steps themselves, shared.
+    EXPECT_EQ(seq->atTime(-5.0).get(), seq->getStep(0));
+    EXPECT_EQ(seq->atTime(1e9).get(), seq->getStep(3));
+    EXPECT_EQ(seq->atStep(2.0).get(), seq->getStep(2));
+}
+
+TEST(WrfSequence, MismatchedStepsAndBadTimesAreRefused)
+{
+    ASSERT_TRUE(haveFile(kWrf)) << "the WRF sample is missing: " << kWrf;
+    WrfReport report;
+    std::string error;
+    osg::ref_ptr<CloudVolume> a = readWrf(kWrf, WrfOptions(), report, error);
+    WrfOptions other;
+    other.levels = 20;
+    osg::ref_ptr<CloudVolume> b = readWrf(kWrf, other, report, error);
+    ASSERT_TRUE(a.valid() && b.valid()) << error;
+    osg::ref_ptr<CloudVolumeSequence> seq = new CloudVolumeSequence;
+    ASSERT_TRUE(seq->addStep(0.0, a.get(), error)) << error;
+    EXPECT_FALSE(seq->addStep(10.0, b.get(), error));
+    EXPECT_NE(error.find("grids differ"), std::string::npos) << error;
+    EXPECT_FALSE(seq->addStep(0.0, a.get(), error));
+    EXPECT_NE(error.find("does not come after"), std::string::npos) << error;
+    EXPECT_FALSE(seq->addStep(std::numeric_limits<double>::quiet_NaN(), a.get(), error));
+    EXPECT_FALSE(seq->addStep(20.0, nullptr, error));
+    EXPECT_EQ(seq->getNumSteps(), 1u);
+    EXPECT_FALSE(interpolateVolumes(*a, *b, 0.5, error).valid());
+    EXPECT_FALSE(interpolateVolumes(*a, *a, 1.5, error).valid());
+    EXPECT_NE(error.find("1.5"), std::string::npos) << error;
+}
+
+TEST(WrfReader, AGridBeyondTheMemoryBudgetIsRefusedBeforeReading)
+{
+    ASSERT_TRUE(haveFile(kWrf)) << "the WRF sample is missing: " << kWrf;
+    WrfOptions o;
+    o.memoryBudget = 64 * 1024; // 64 KB: the 10 x 8 x 28 model grid needs about 220 KB
+    WrfReport report;
+    std::string error;
+    EXPECT_FALSE(readWrf(kWrf, o, report, error).valid());
+    EXPECT_NE(error.find("memory budget"), std::string::npos) << error;
+    EXPECT_NE(error.find(kWrf), std::string::npos) << error;
+    EXPECT_TRUE(report.used.empty()) << "nothing is read before the check";
+    // Levels beyond the budget too (the model grid fits).
+    o.memoryBudget = 1 << 20;
+    o.levels = 2048;
+    EXPECT_FALSE(readWrfSequence(kWrf, o, report, error).valid());
+    EXPECT_NE(error.find("volume"), std::string::npos) << error;
+    EXPECT_NE(error.find("2048"), std::string::npos) << error;
+    // The budget helper: overflow-safe, names the sizes.
+    EXPECT_TRUE(checkVolumeBudget("x", 10, 10, 10, 4.0, 4000).empty());
+    EXPECT_FALSE(checkVolumeBudget("x", 10, 10, 10, 4.0, 3999).empty());
+    const std::string huge = checkVolumeBudget("grid", 1u << 31, 1u << 31, 1u << 31, 20.0, 1u << 30);
+    EXPECT_NE(huge.find("2147483648 x 2147483648 x 2147483648"), std::string::npos) << huge;
+    EXPECT_GT(defaultVolumeBudget(), std::uint64_t(1) << 24);
+}

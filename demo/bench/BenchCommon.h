@@ -3,6 +3,7 @@
 #define OSGCLOUDS_BENCH_COMMON_H
 
 #include <osgClouds/CloudVolume>
+#include <osgClouds/VdbReader>
 #include <osgClouds/WrfReader>
 
 #include <osg/ArgumentParser>
@@ -59,8 +60,9 @@ osg::Vec3d sunDirection(double elevationDeg, double azimuthDeg);
 /** A cloud volume from a file: WRF output (.nc) through osgClouds::readWrf with options (its
  *  report filled when wrf is not null), anything else through the .clouds plugin. Null with error
  *  set when it cannot be read. */
-osg::ref_ptr<osgClouds::CloudVolume> loadVolume(const std::string& path, const osgClouds::WrfOptions& options,
-                                                osgClouds::WrfReport* wrf, std::string& error);
+osg::ref_ptr<const osgClouds::CloudVolume> loadVolume(const std::string& path, const osgClouds::WrfOptions& options,
+                                                osgClouds::WrfReport* wrf, std::string& error,
+                                                osgClouds::VdbReport* vdb = nullptr);
 
 /** Throws UsageError for anything left on the command line after the known options. */
 void rejectLeftovers(osg::ArgumentParser& args);

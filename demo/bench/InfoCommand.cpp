@@ -1,12 +1,13 @@
 // osgclouds_bench info FILE [--time N] [--levels N] [--json]: what a cloud source holds, read
-// the way the node would get it: a WRF file (.nc) through osgClouds::readWrf, or anything the
-// .clouds plugin reads (procedural.clouds). Prints the grid, its extent in metres, the largest
+// the way the node would get it: a WRF file (.nc) through osgClouds::readWrf, an OpenVDB file
+// (.vdb) through osgClouds::readVdb at its default scale, or anything the .clouds plugin reads. Prints the grid, its extent in metres, the largest
 // extinction, the range of the cloudy columns' optical depths, the time steps, what was repaired,
 // and the variables used and missing.
 #include "BenchCommon.h"
 #include "Commands.h"
 
 #include <osgClouds/CloudVolume>
+#include <osgClouds/VdbReader>
 #include <osgClouds/WrfReader>
 
 #include <osgDB/FileNameUtils>
@@ -32,12 +33,13 @@ int runInfo(osg::ArgumentParser& args)
     const bool json = args.read("--json");
     rejectLeftovers(args);
 
-    osg::ref_ptr<CloudVolume> volume;
+    osg::ref_ptr<const CloudVolume> volume;
     WrfReport wrf;
-    bool isWrf = false;
+    VdbReport vdb;
     std::string error;
-    isWrf = osgDB::getLowerCaseFileExtension(path) == "nc";
-    volume = loadVolume(path, o, &wrf, error);
+    const bool isWrf = osgDB::getLowerCaseFileExtension(path) == "nc";
+    const bool isVdb = osgDB::getLowerCaseFileExtension(path) == "vdb";
+    volume = loadVolume(path, o, &wrf, error, &vdb);
     if (!volume)
         throw std::runtime_error(error);
 
@@ -68,7 +70,7 @@ int runInfo(osg::ArgumentParser& args)
         Json j;
         j.field("command", "info")
             .field("file", path)
-            .field("source", isWrf ? "wrf" : "plugin")
+            .field("source", isWrf ? "wrf" : isVdb ? "openvdb" : "plugin")
             .field("nx", g.nx)
             .field("ny", g.ny)
             .field("nz", g.nz)
@@ -99,6 +101,13 @@ int runInfo(osg::ArgumentParser& args)
                 }())
                 .field("centre_lat_lon", std::vector<double>{wrf.centreLatitude, wrf.centreLongitude});
         }
+        if (isVdb)
+            j.field("grid", vdb.gridName)
+                .field("active_voxels", (long long)vdb.activeVoxels)
+                .field("voxel_size", vdb.voxelSize)
+                .field("max_density", vdb.maxDensity)
+                .field("negative_densities", (long long)vdb.negativeValues)
+                .field("non_finite_values", (long long)vdb.nonFiniteValues);
         std::cout << j.str() << std::endl;
         return 0;
     }
@@ -109,6 +118,8 @@ int runInfo(osg::ArgumentParser& args)
     if (isWrf)
         std::printf("%s\ntime step %d of %zu: %s\n", wrf.summary().c_str(), o.timeStep, wrf.times.size(),
                     wrf.times[std::size_t(o.timeStep)].c_str());
+    if (isVdb)
+        std::printf("%s\n", vdb.summary().c_str());
     return 0;
 }
 

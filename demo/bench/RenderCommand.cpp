@@ -502,10 +502,10 @@ int runRender(osg::ArgumentParser& args)
     field.ny = o.ny;
     field.nz = o.nz;
     std::string error;
-    osg::ref_ptr<CloudVolume> volume;
+    osg::ref_ptr<const CloudVolume> volume;
     if (!o.volumeFile.empty())
     {
-        // A file: WRF output (.nc) by the reader, anything else through the .clouds plugin.
+        // A file: WRF output (.nc), OpenVDB (.vdb), or anything osgDB reads holding clouds.
         progress(o, "reading " + o.volumeFile);
         volume = loadVolume(o.volumeFile, WrfOptions(), nullptr, error);
     }

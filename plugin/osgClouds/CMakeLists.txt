@@ -28,6 +28,8 @@ add_library(osgClouds SHARED
     CloudNode.cpp
     CloudEffects.cpp
     WrfReader.cpp
+    VdbReader.cpp
+    CloudVolumeSequence.cpp
     Serializers.cpp
 )
 add_library(osgClouds::osgClouds ALIAS osgClouds)
@@ -48,9 +50,17 @@ target_include_directories(osgClouds PUBLIC
 find_library(OSGCLOUDS_NETCDF_LIBRARY NAMES netcdf REQUIRED)
 find_path(OSGCLOUDS_NETCDF_INCLUDE_DIR netcdf.h REQUIRED)
 target_include_directories(osgClouds PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
+# OpenVDB (Debian: libopenvdb-dev, whose headers also need libboost-dev) for the OpenVDB reader;
+# private too. Its headers use Imath's half and TBB, whose libraries must be named at link time.
+find_path(OSGCLOUDS_OPENVDB_INCLUDE_DIR openvdb/openvdb.h REQUIRED)
+find_library(OSGCLOUDS_OPENVDB_LIBRARY NAMES openvdb REQUIRED)
+find_library(OSGCLOUDS_TBB_LIBRARY NAMES tbb REQUIRED)
+find_library(OSGCLOUDS_IMATH_LIBRARY NAMES Imath Imath-3_1 REQUIRED)
+target_include_directories(osgClouds PRIVATE ${OSGCLOUDS_OPENVDB_INCLUDE_DIR})
 target_link_libraries(osgClouds
     PUBLIC ${OPENSCENEGRAPH_LIBRARIES} glm::glm Threads::Threads
-    PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY} $<BUILD_INTERFACE:osgclouds_warnings>)
+    PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY} ${OSGCLOUDS_OPENVDB_LIBRARY} ${OSGCLOUDS_TBB_LIBRARY}
+        ${OSGCLOUDS_IMATH_LIBRARY} $<BUILD_INTERFACE:osgclouds_warnings>)
 set_target_properties(osgClouds PROPERTIES
     VERSION ${PROJECT_VERSION}
     SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}

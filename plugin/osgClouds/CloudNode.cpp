@@ -148,8 +148,13 @@ void CloudNode::update()
         _technique->setVolume(_drawnVolume.get());
         _engine->setVolume(_technique->getError().empty() ? _drawnVolume.get() : nullptr);
         _generationAtVolume = _engine->getGeneration();
-        _uploadedGeneration = 0;
-        _queuedGeneration = 0;
+        // Replaced in place (the same grid: weather moving on), the light drawn stays until the
+        // new volume's replaces it; otherwise nothing is drawn until then.
+        if (!_technique->isReplacedInPlace())
+        {
+            _uploadedGeneration = 0;
+            _queuedGeneration = 0;
+        }
         _volumeDirty = false;
         _sunDirty = true;
     }

@@ -596,8 +596,73 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_LIGHT_BLEND", _blendFrame > 0);
 }
 
+void CloudTechnique::buildMedium()
+{
+    const VolumeGrid& g = _volume->getGrid();
+    const std::size_t n = g.voxelCount();
+    // Up to two lobes ride in the medium texture's B and A, so a step fetches the density grid
+    // once; 3 or 4 lobes get their own texture (CLOUDS_SEPARATE_WEIGHTS), RG for the medium.
+    const PhaseLobes& lobes = _volume->getLobes();
+    const std::vector<float>& w = _volume->getPhaseWeights();
+    const int count = lobes.count;
+    _separateWeights = count > 2;
+    osg::ref_ptr<osg::Image> medium = makeFloatImage(g.nx, g.ny, g.nz, _separateWeights ? GL_RG : GL_RGBA);
+    float* m = reinterpret_cast<float*>(medium->data());
+    const std::size_t stride = _separateWeights ? 2 : 4;
+    for (std::size_t c = 0; c < n; ++c)
+    {
+        float* texel = m + stride * c;
+        texel[0] = _volume->getExtinction()[c];
+        texel[1] = _volume->getAlbedo()[c];
+        if (!_separateWeights)
+        {
+            texel[2] = count > 0 ? w[std::size_t(count) * c] : 0.0f;
+            texel[3] = count > 1 ? w[std::size_t(count) * c + 1] : 0.0f;
+        }
+    }
+    // Same layout as the texture's: new contents in the same texture object.
+    if (_medium.valid())
+        _medium->setImage(medium.get());
+    else
+        _medium = makeTexture3D(medium.get(), _separateWeights ? GL_RG32F : GL_RGBA32F_ARB);
+    _stateSet->setTextureAttribute(UNIT_MEDIUM, _medium.get());
+    if (_separateWeights)
+    {
+        osg::ref_ptr<osg::Image> weights = makeFloatImage(g.nx, g.ny, g.nz, count == 3 ? GL_RGB : GL_RGBA);
+        std::memcpy(weights->data(), w.data(), n * std::size_t(count) * sizeof(float));
+        if (_lobeWeights.valid())
+            _lobeWeights->setImage(weights.get());
+        else
+            _lobeWeights = makeTexture3D(weights.get(), count == 3 ? GL_RGB32F_ARB : GL_RGBA32F_ARB);
+        _stateSet->setTextureAttribute(UNIT_LOBE_WEIGHTS, _lobeWeights.get());
+    }
+}
+
+bool CloudTechnique::replaceVolume(const CloudVolume* volume)
+{
+    // The same grid and lobes: only the medium's contents change. The textures are refilled, the
+    // occupied box and the empty-space grid rebuilt, and the light drawn stays until the next.
+    if (!volume || !_volume.valid() || !_error.empty() || !_medium.valid())
+        return false;
+    const VolumeGrid &a = _volume->getGrid(), &b = volume->getGrid();
+    const PhaseLobes &la = _volume->getLobes(), &lb = volume->getLobes();
+    if (a.nx != b.nx || a.ny != b.ny || a.nz != b.nz || a.origin != b.origin || a.dx != b.dx || a.dy != b.dy ||
+        a.zLevels != b.zLevels || la.count != lb.count || la.kind != lb.kind || la.param != lb.param)
+        return false;
+    _volume = volume;
+    buildMedium();
+    _occupied = occupiedBox(*_volume);
+    updateEmptySpace();
+    updateBounds();
+    updateDefines();
+    return true;
+}
+
 void CloudTechnique::setVolume(const CloudVolume* volume)
 {
+    _replacedInPlace = volume && volume != _volume.get() && replaceVolume(volume);
+    if (_replacedInPlace)
+        return;
     _volume = volume;
     _light = nullptr;
     _pendingLight = nullptr;
@@ -641,36 +706,8 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
         return;
     }
 
-    // Up to two lobes ride in the medium texture's B and A, so a step fetches the density grid
-    // once; 3 or 4 lobes get their own texture (CLOUDS_SEPARATE_WEIGHTS), RG for the medium.
+    buildMedium();
     const PhaseLobes& lobes = _volume->getLobes();
-    const std::vector<float>& w = _volume->getPhaseWeights();
-    const int count = lobes.count;
-    _separateWeights = count > 2;
-    osg::ref_ptr<osg::Image> medium = makeFloatImage(g.nx, g.ny, g.nz, _separateWeights ? GL_RG : GL_RGBA);
-    float* m = reinterpret_cast<float*>(medium->data());
-    const std::size_t stride = _separateWeights ? 2 : 4;
-    for (std::size_t c = 0; c < n; ++c)
-    {
-        float* texel = m + stride * c;
-        texel[0] = _volume->getExtinction()[c];
-        texel[1] = _volume->getAlbedo()[c];
-        if (!_separateWeights)
-        {
-            texel[2] = count > 0 ? w[std::size_t(count) * c] : 0.0f;
-            texel[3] = count > 1 ? w[std::size_t(count) * c + 1] : 0.0f;
-        }
-    }
-    _medium = makeTexture3D(medium.get(), _separateWeights ? GL_RG32F : GL_RGBA32F_ARB);
-    _stateSet->setTextureAttribute(UNIT_MEDIUM, _medium.get());
-    if (_separateWeights)
-    {
-        osg::ref_ptr<osg::Image> weights = makeFloatImage(g.nx, g.ny, g.nz, count == 3 ? GL_RGB : GL_RGBA);
-        std::memcpy(weights->data(), w.data(), n * std::size_t(count) * sizeof(float));
-        _lobeWeights = makeTexture3D(weights.get(), count == 3 ? GL_RGB32F_ARB : GL_RGBA32F_ARB);
-        _stateSet->setTextureAttribute(UNIT_LOBE_WEIGHTS, _lobeWeights.get());
-    }
-
     _stateSet->addUniform(new osg::Uniform(
         "u_lobeMask", osg::Vec4(lobes.count > 0 ? 1.0f : 0.0f, lobes.count > 1 ? 1.0f : 0.0f,
                                 lobes.count > 2 ? 1.0f : 0.0f, lobes.count > 3 ? 1.0f : 0.0f)));

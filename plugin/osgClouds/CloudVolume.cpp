@@ -8,10 +8,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <limits>
 #include <locale>
 #include <new>
 #include <sstream>
+
+#include <unistd.h>
 
 #define LC "[osgClouds::CloudVolume] "
 
@@ -99,6 +102,41 @@ std::string cellText(const VolumeGrid& grid, std::size_t index)
     return out.str();
 }
 } // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Memory budget of readers
+
+std::uint64_t defaultVolumeBudget()
+{
+    if (const char* text = std::getenv("OSGCLOUDS_VOLUME_BUDGET_MB"))
+    {
+        char* end = nullptr;
+        const double mb = std::strtod(text, &end);
+        if (end != text && *end == 0 && std::isfinite(mb) && mb > 0.0 && mb < 1e12)
+            return std::uint64_t(mb * 1024.0 * 1024.0);
+        OSG_WARN << "[osgClouds] OSGCLOUDS_VOLUME_BUDGET_MB=" << text
+                 << " is not a positive number of MB; using half the physical memory" << std::endl;
+    }
+    const long pages = sysconf(_SC_PHYS_PAGES), pageSize = sysconf(_SC_PAGESIZE);
+    if (pages <= 0 || pageSize <= 0)
+        return std::uint64_t(4) << 30; // unknown: 4 GiB
+    return std::uint64_t(pages) * std::uint64_t(pageSize) / 2u;
+}
+
+std::string checkVolumeBudget(const std::string& what, std::uint64_t nx, std::uint64_t ny, std::uint64_t nz,
+                              double bytesPerCell, std::uint64_t budget)
+{
+    // In double: 2^64 cells of any size are far beyond every budget, and no product wraps.
+    const double cells = double(nx) * double(ny) * double(nz);
+    const double bytes = cells * bytesPerCell;
+    if (bytes <= double(budget))
+        return std::string();
+    std::ostringstream out;
+    out << what << ": " << nx << " x " << ny << " x " << nz << " cells need " << formatNumber(bytes / 1048576.0)
+        << " MB, over the memory budget of " << formatNumber(double(budget) / 1048576.0)
+        << " MB (OSGCLOUDS_VOLUME_BUDGET_MB, or coarsen the grid)";
+    return out.str();
+}
 
 // ---------------------------------------------------------------------------------------------
 // VolumeGrid

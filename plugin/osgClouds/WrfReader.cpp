@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <sstream>
@@ -166,33 +167,37 @@ struct Reader
     }
 };
 
-} // namespace
-
-osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& options, WrfReport& report,
-                                  std::string& error)
+// An open wrfout file: its dimensions and grid spacing, read and checked once.
+struct WrfFile
 {
-    report = WrfReport();
-    report.file = path;
+    NcFile file;
+    std::size_t nt = 0, nz = 0, nzs = 0, ny = 0, nx = 0;
+    double dx = 0.0, dy = 0.0;
+};
+
+bool openWrf(const std::string& path, const WrfOptions& options, WrfFile& w, WrfReport& report, std::string& error)
+{
+    NcFile& file = w.file;
+    std::size_t &nt = w.nt, &nz = w.nz, &nzs = w.nzs, &ny = w.ny, &nx = w.nx;
+    double &dx = w.dx, &dy = w.dy;
     error = options.validate();
     if (!error.empty())
-        return nullptr;
+        return false;
 
-    NcFile file;
     const int status = nc_open(path.c_str(), NC_NOWRITE, &file.id);
     if (status != NC_NOERR)
     {
         file.id = -1;
         error = "WRF file " + path + ": cannot open as netCDF: " + nc_strerror(status);
-        return nullptr;
+        return false;
     }
     Reader r{path, file.id, std::string()};
 
-    std::size_t nt = 0, nz = 0, nzs = 0, ny = 0, nx = 0;
     if (!r.dim("Time", nt) || !r.dim("bottom_top", nz) || !r.dim("bottom_top_stag", nzs) ||
         !r.dim("south_north", ny) || !r.dim("west_east", nx))
     {
         error = r.error;
-        return nullptr;
+        return false;
     }
     report.westEast = int(nx);
     report.southNorth = int(ny);
@@ -201,7 +206,7 @@ osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& opt
     {
         error = "WRF file " + path + ": bottom_top_stag is " + std::to_string(nzs) +
                 ", expected bottom_top + 1 = " + std::to_string(nz + 1);
-        return nullptr;
+        return false;
     }
     // Times: char [Time, DateStrLen] (the string dimension's name varies between files).
     {
@@ -226,23 +231,37 @@ osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& opt
                 report.times.push_back(std::to_string(t));
         }
     }
-    if (std::size_t(options.timeStep) >= nt)
-    {
-        error = "WRF file " + path + ": time step " + std::to_string(options.timeStep) +
-                " asked for, the file has " + std::to_string(nt);
-        return nullptr;
-    }
-    double dx = 0.0, dy = 0.0;
     if (nc_get_att_double(file.id, NC_GLOBAL, "DX", &dx) != NC_NOERR ||
         nc_get_att_double(file.id, NC_GLOBAL, "DY", &dy) != NC_NOERR || !(dx > 0.0) || !(dy > 0.0) ||
         !std::isfinite(dx) || !std::isfinite(dy))
     {
         error =
             "WRF file " + path + ": global attributes DX and DY (grid spacing, m) missing or not positive";
-        return nullptr;
+        return false;
     }
+    // The model's cells are read into about 100 bytes each (the state and species fields, the
+    // extinction and weights in double), the volume's cells into 52 (remap sums and the volume).
+    const std::uint64_t budget = options.memoryBudget ? options.memoryBudget : defaultVolumeBudget();
+    const std::uint64_t levels = options.levels > 0 ? std::uint64_t(options.levels) : 2u * nz;
+    error = checkVolumeBudget("WRF file " + path + ": model grid", nx, ny, nzs, 100.0, budget);
+    if (error.empty())
+        error = checkVolumeBudget("WRF file " + path + ": volume", nx, ny, levels, 52.0, budget);
+    return error.empty();
+}
 
-    const std::size_t t = std::size_t(options.timeStep);
+// One time step on the model's levels: extinction, scattering, the two lobes' weights, and the
+// heights of the w levels.
+struct ModelStep
+{
+    std::vector<double> beta, scatter, wRayleigh, wSchlick, zw;
+    double zBottom = 0.0, zTop = 0.0, modelTop = 0.0;
+};
+
+bool readStep(const std::string& path, WrfFile& w, std::size_t t, const WrfOptions& options, ModelStep& step,
+              WrfReport& report, std::string& error)
+{
+    const std::size_t nz = w.nz, nzs = w.nzs, ny = w.ny, nx = w.nx;
+    Reader r{path, w.file.id, std::string()};
     const std::vector<std::string> mass = {"bottom_top", "south_north", "west_east"};
     const std::vector<std::string> stag = {"bottom_top_stag", "south_north", "west_east"};
     const std::vector<std::string> plane = {"south_north", "west_east"};
@@ -252,39 +271,53 @@ osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& opt
         !r.field("PHB", t, stag, PHB, true))
     {
         error = r.error;
-        return nullptr;
+        return false;
     }
-    report.used = {"P", "PB", "T", "PH", "PHB"};
+    auto use = [&report](const std::string& v) {
+        if (std::find(report.used.begin(), report.used.end(), v) == report.used.end())
+            report.used.push_back(v);
+    };
+    auto lack = [&report](const std::string& v) {
+        if (std::find(report.missing.begin(), report.missing.end(), v) == report.missing.end())
+            report.missing.push_back(v);
+    };
+    for (const char* v : {"P", "PB", "T", "PH", "PHB"})
+        use(v);
     bool hasQv = false;
     if (!r.field("QVAPOR", t, mass, QV, false, &hasQv))
     {
         error = r.error;
-        return nullptr;
+        return false;
     }
     if (hasQv)
-        report.used.push_back("QVAPOR");
+        use("QVAPOR");
     else
-        report.missing.push_back("QVAPOR");
+        lack("QVAPOR");
     bool hasLat = false, hasLon = false;
     r.field("XLAT", t, plane, lat, false, &hasLat);
     r.field("XLONG", t, plane, lon, false, &hasLon);
     if (!r.error.empty())
     {
         error = r.error;
-        return nullptr;
+        return false;
     }
     if (hasLat && hasLon)
     {
         const std::size_t c = (ny / 2) * nx + nx / 2;
         report.centreLatitude = lat[c];
         report.centreLongitude = lon[c];
-        report.used.push_back("XLAT");
-        report.used.push_back("XLONG");
+        use("XLAT");
+        use("XLONG");
     }
 
     // Per model cell: extinction, scattering-weighted albedo, and the two lobes' weights.
     const std::size_t cells = nz * ny * nx;
-    std::vector<double> beta(cells, 0.0), scatter(cells, 0.0), wRayleigh(cells, 0.0), wSchlick(cells, 0.0);
+    std::vector<double>&beta = step.beta, &scatter = step.scatter, &wRayleigh = step.wRayleigh,
+                        &wSchlick = step.wSchlick;
+    beta.assign(cells, 0.0);
+    scatter.assign(cells, 0.0);
+    wRayleigh.assign(cells, 0.0);
+    wSchlick.assign(cells, 0.0);
     std::vector<double> rhoAir(cells, 0.0);
     for (std::size_t c = 0; c < cells; ++c)
     {
@@ -303,14 +336,14 @@ osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& opt
         if (!r.field(s.variable.c_str(), t, mass, q, false, &present))
         {
             error = r.error;
-            return nullptr;
+            return false;
         }
         if (!present)
         {
-            report.missing.push_back(s.variable);
+            lack(s.variable);
             continue;
         }
-        report.used.push_back(s.variable);
+        use(s.variable);
         ++speciesRead;
         const double factor = 3.0 / (2.0 * s.density * s.effectiveRadius);
         for (std::size_t c = 0; c < cells; ++c)
@@ -336,11 +369,12 @@ osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& opt
     if (speciesRead == 0)
     {
         error = "WRF file " + path + ": none of the hydrometeor species asked for is in the file";
-        return nullptr;
+        return false;
     }
 
     // Heights of the w levels per column, and the grid's vertical span.
-    std::vector<double> zw(nzs * ny * nx);
+    std::vector<double>& zw = step.zw;
+    zw.resize(nzs * ny * nx);
     double zBottom = std::numeric_limits<double>::infinity(), zTop = -std::numeric_limits<double>::infinity(),
            modelTop = -std::numeric_limits<double>::infinity();
     for (std::size_t k = 0; k < nzs; ++k)
@@ -350,7 +384,7 @@ osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& opt
             if (!std::isfinite(z))
             {
                 error = "WRF file " + path + ": PH + PHB is not finite at level " + std::to_string(k);
-                return nullptr;
+                return false;
             }
             zw[k * ny * nx + c] = z;
             if (k == 0)
@@ -364,14 +398,25 @@ osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& opt
             {
                 error = "WRF file " + path + ": the heights (PH + PHB) / g do not increase at level " +
                         std::to_string(k);
-                return nullptr;
+                return false;
             }
             if (beta[k * ny * nx + c] > 0.0)
                 zTop = std::max(zTop, zw[(k + 1) * ny * nx + c]);
         }
-    if (!std::isfinite(zTop))
-        zTop = modelTop; // clear sky: the whole model column
-    const int levels = options.levels > 0 ? options.levels : int(2 * nz);
+    step.zBottom = zBottom;
+    step.zTop = zTop; // -inf when the step is clear
+    step.modelTop = modelTop;
+    return true;
+}
+
+// Conservative remapping of one step onto levels uniform levels from zBottom to zTop.
+osg::ref_ptr<CloudVolume> remapStep(const std::string& path, const WrfFile& w, const ModelStep& step, int levels,
+                                    double zBottom, double zTop, WrfReport& report, std::string& error)
+{
+    const std::size_t nz = w.nz, ny = w.ny, nx = w.nx;
+    const double dx = w.dx, dy = w.dy;
+    const std::vector<double>&beta = step.beta, &scatter = step.scatter, &wRayleigh = step.wRayleigh,
+                              &wSchlick = step.wSchlick, &zw = step.zw;
     const double dz = (zTop - zBottom) / levels;
 
     // Conservative remapping column by column: target cell m takes sum_k beta_k overlap(k, m) / dz.
@@ -425,8 +470,112 @@ osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& opt
         return nullptr;
     }
     volume->setName(path);
-    OSG_NOTICE << LC << report.summary() << std::endl;
     return volume;
 }
+
+// The vertical span of steps: from the lowest surface to the top of the highest layer holding
+// any hydrometeor (the model top when all are clear).
+void spanOf(const std::vector<ModelStep>& steps, double& zBottom, double& zTop)
+{
+    zBottom = std::numeric_limits<double>::infinity();
+    zTop = -std::numeric_limits<double>::infinity();
+    double modelTop = -std::numeric_limits<double>::infinity();
+    for (const ModelStep& s : steps)
+    {
+        zBottom = std::min(zBottom, s.zBottom);
+        zTop = std::max(zTop, s.zTop);
+        modelTop = std::max(modelTop, s.modelTop);
+    }
+    if (!std::isfinite(zTop))
+        zTop = modelTop;
+}
+
+// Seconds of a WRF time string "YYYY-MM-DD_hh:mm:ss" since 1970 (UTC); false when it is not one.
+bool wrfSeconds(const std::string& text, double& seconds)
+{
+    int Y, M, D, h, m, sec;
+    char sep;
+    if (std::sscanf(text.c_str(), "%d-%d-%d%c%d:%d:%d", &Y, &M, &D, &sep, &h, &m, &sec) != 7 || M < 1 ||
+        M > 12 || D < 1 || D > 31 || h < 0 || h > 23 || m < 0 || m > 59 || sec < 0 || sec > 60)
+        return false;
+    // Days from the civil date (proleptic Gregorian), as in the usual days-from-civil formula.
+    const int y = Y - (M <= 2);
+    const int era = (y >= 0 ? y : y - 399) / 400;
+    const int yoe = y - era * 400;
+    const int doy = (153 * (M + (M > 2 ? -3 : 9)) + 2) / 5 + D - 1;
+    const int doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    const double days = double(era) * 146097.0 + double(doe) - 719468.0;
+    seconds = days * 86400.0 + h * 3600.0 + m * 60.0 + sec;
+    return true;
+}
+} // namespace
+
+osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& options, WrfReport& report,
+                                  std::string& error)
+{
+    report = WrfReport();
+    report.file = path;
+    WrfFile w;
+    if (!openWrf(path, options, w, report, error))
+        return nullptr;
+    if (std::size_t(options.timeStep) >= w.nt)
+    {
+        error = "WRF file " + path + ": time step " + std::to_string(options.timeStep) +
+                " asked for, the file has " + std::to_string(w.nt);
+        return nullptr;
+    }
+    std::vector<ModelStep> steps(1);
+    if (!readStep(path, w, std::size_t(options.timeStep), options, steps[0], report, error))
+        return nullptr;
+    double zBottom, zTop;
+    spanOf(steps, zBottom, zTop);
+    const int levels = options.levels > 0 ? options.levels : int(2 * w.nz);
+    osg::ref_ptr<CloudVolume> volume = remapStep(path, w, steps[0], levels, zBottom, zTop, report, error);
+    if (volume)
+        OSG_NOTICE << LC << report.summary() << std::endl;
+    return volume;
+}
+
+osg::ref_ptr<CloudVolumeSequence> readWrfSequence(const std::string& path, const WrfOptions& options,
+                                                  WrfReport& report, std::string& error)
+{
+    report = WrfReport();
+    report.file = path;
+    WrfFile w;
+    if (!openWrf(path, options, w, report, error))
+        return nullptr;
+    // Every step is kept on the model levels until the common span is known.
+    std::vector<ModelStep> steps(w.nt);
+    for (std::size_t t = 0; t < w.nt; ++t)
+        if (!readStep(path, w, t, options, steps[t], report, error))
+            return nullptr;
+    double zBottom, zTop;
+    spanOf(steps, zBottom, zTop);
+    const int levels = options.levels > 0 ? options.levels : int(2 * w.nz);
+
+    // Step times in seconds from the first; without readable time strings, one hour apart.
+    std::vector<double> seconds(w.nt);
+    bool parsed = true;
+    for (std::size_t t = 0; t < w.nt && parsed; ++t)
+        parsed = wrfSeconds(report.times[t], seconds[t]) && (t == 0 || seconds[t] > seconds[t - 1]);
+    if (!parsed)
+        OSG_WARN << LC << path << ": the Times strings are not increasing dates; steps taken one hour apart"
+                 << std::endl;
+    osg::ref_ptr<CloudVolumeSequence> sequence = new CloudVolumeSequence;
+    sequence->setName(path);
+    report.stepSeconds.clear();
+    for (std::size_t t = 0; t < w.nt; ++t)
+    {
+        const double at = parsed ? seconds[t] - seconds[0] : 3600.0 * double(t);
+        osg::ref_ptr<CloudVolume> volume = remapStep(path, w, steps[t], levels, zBottom, zTop, report, error);
+        if (!volume || !sequence->addStep(at, volume.get(), error))
+            return nullptr;
+        steps[t] = ModelStep(); // free the model levels as soon as the step is on the grid
+        report.stepSeconds.push_back(at);
+    }
+    OSG_NOTICE << LC << report.summary() << std::endl;
+    return sequence;
+}
+
 
 } // namespace osgClouds

@@ -28,7 +28,7 @@ int main()
     }
     // osgDB finds plugins as osgPlugins-<version>/osgdb_<ext>.so under its library path.
     osgDB::Registry::instance()->getLibraryFilePathList().push_front(osgDB::getFilePath(CONSUMER_PLUGIN_DIR));
-    osg::ref_ptr<osgDB::Options> options = new osgDB::Options("nx=8 ny=6 nz=4 seed=3");
+    osg::ref_ptr<osgDB::Options> options = new osgDB::Options("volume nx=8 ny=6 nz=4 seed=3");
     osg::ref_ptr<osgClouds::CloudVolume> volume =
         osgDB::readRefFile<osgClouds::CloudVolume>("procedural.clouds", options.get());
     if (!volume || volume->getGrid().nx != 8 || volume->getGrid().ny != 6 || volume->getGrid().nz != 4)
