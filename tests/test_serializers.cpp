@@ -1,6 +1,7 @@
 // The node kit's osgDB serializers: a CloudNode with its volume and every setting through .osgt
 // and .osgb and back, equal; a damaged volume in a file is refused, not read.
 #include <osgClouds/CloudNode>
+#include <osgClouds/CloudVolumeSequence>
 
 #include "support/TestScenes.h"
 
@@ -119,9 +120,10 @@ TEST(Serializers, ADamagedVolumeIsRefused)
 
 TEST(Serializers, TheWrfSampleAsANodeRoundTripsThroughOsgt)
 {
-    // What osgconv wrfout.nc.clouds wrfout.osgt does, in this process: the plugin reads the file as
-    // a CloudNode, osgDB writes it with these serializers, and the file read back holds a volume
-    // equal to the reader's, value for value, and a default node's settings.
+    // What osgconv wrfout.nc.clouds wrfout.osgt does, in this process (Osgconv.RoundTripWrf_* runs
+    // the osgconv binary itself): the plugin reads the file as a CloudNode, osgDB writes it with
+    // these serializers, and the file read back holds a volume equal to the reader's, value for
+    // value, and a default node's settings.
     osgDB::Registry::instance()->getLibraryFilePathList().push_front(OSGCLOUDS_PLUGIN_PARENT_DIR);
     const std::string wrf = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
     osg::ref_ptr<osg::Node> loaded = osgDB::readRefNodeFile(wrf + ".clouds");
@@ -148,4 +150,41 @@ TEST(Serializers, TheWrfSampleAsANodeRoundTripsThroughOsgt)
     osg::ref_ptr<CloudNode> fresh = new CloudNode;
     EXPECT_TRUE(node->getLightModel() == fresh->getLightModel());
     EXPECT_TRUE(node->getEffects() == fresh->getEffects());
+}
+
+TEST(Serializers, AnAnimatedWeatherNodeRoundTripsWithItsSequence)
+{
+    // time=all: the node plays all time steps through a CloudWeatherCallback; written and read
+    // back, the callback, its settings and every step (time and values) are there.
+    osgDB::Registry::instance()->getLibraryFilePathList().push_front(OSGCLOUDS_PLUGIN_PARENT_DIR);
+    const std::string wrf = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
+    osg::ref_ptr<osgDB::Options> options = new osgDB::Options("time=all weatherSpeed=120 levels=20");
+    osg::ref_ptr<osg::Node> loaded = osgDB::readRefNodeFile(wrf + ".clouds", options.get());
+    ASSERT_TRUE(loaded.valid()) << "the WRF sample through the plugin (../shared/data)";
+    CloudWeatherCallback* original = dynamic_cast<CloudWeatherCallback*>(loaded->getUpdateCallback());
+    ASSERT_NE(original, nullptr);
+    original->setUpdateInterval(300.0);
+    original->setStartTime(3600.0);
+    for (const char* ext : {"osgt", "osgb"})
+    {
+        const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/wrf_weather." + ext;
+        ASSERT_TRUE(osgDB::writeNodeFile(*loaded, path)) << path;
+        osg::ref_ptr<osg::Node> read = osgDB::readRefNodeFile(path);
+        ASSERT_TRUE(read.valid()) << path;
+        CloudWeatherCallback* weather = dynamic_cast<CloudWeatherCallback*>(read->getUpdateCallback());
+        ASSERT_NE(weather, nullptr) << ext;
+        EXPECT_EQ(weather->getSpeed(), 120.0);
+        EXPECT_EQ(weather->getStartTime(), 3600.0);
+        EXPECT_EQ(weather->getUpdateInterval(), 300.0);
+        const CloudVolumeSequence* a = original->getSequence();
+        const CloudVolumeSequence* b = weather->getSequence();
+        ASSERT_NE(b, nullptr) << ext;
+        ASSERT_EQ(b->getNumSteps(), a->getNumSteps()) << ext;
+        for (unsigned i = 0; i < a->getNumSteps(); ++i)
+        {
+            EXPECT_EQ(b->getTime(i), a->getTime(i));
+            EXPECT_EQ(b->getStep(i)->getExtinction(), a->getStep(i)->getExtinction()) << ext << " step " << i;
+            EXPECT_EQ(b->getStep(i)->getGrid().zLevels, a->getStep(i)->getGrid().zLevels);
+        }
+    }
 }

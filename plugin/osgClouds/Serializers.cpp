@@ -8,14 +8,24 @@
 // (extinction, albedo, lobe weights), validated again on reading (CloudVolume::assignFields,
 // REJECT: a damaged file is refused, not repaired). CloudNode: the volume, the sun, the light
 // model, the view-pass settings and the effects, each a list of values in a fixed order.
+// CloudVolumeSequence: its steps' times and volumes. CloudWeatherCallback (a CloudNode's update
+// callback playing a sequence): the sequence, speed, start time and update interval.
+// CloudWeatherCallback derives from osg::Object virtually (through osg::Callback): the serializers
+// cast with dynamic_cast, as OSG's own callback wrappers do. The macro is read by the serializer
+// templates, so it is set before their header.
+#undef OBJECT_CAST
+#define OBJECT_CAST dynamic_cast
+
 #include <osgClouds/CloudNode>
 #include <osgClouds/CloudVolume>
+#include <osgClouds/CloudVolumeSequence>
 
 #include <osg/Notify>
 #include <osgDB/InputStream>
 #include <osgDB/ObjectWrapper>
 #include <osgDB/OutputStream>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
@@ -78,7 +88,7 @@ template <class T> bool readValues(osgDB::InputStream& is, std::vector<T>& v, un
         return false;
     }
     v.resize(n);
-    for (unsigned int i = 0; i < n; ++i)
+    for (unsigned int i = 0; i < n && !is.getException(); ++i) // a damaged count ends at the failure
         readReal(is, v[i]);
     is >> is.END_BRACKET;
     return !is.getException();
@@ -275,6 +285,80 @@ bool readEffects(osgDB::InputStream& is, CloudNode& node)
     node.setEffects(e);
     return true;
 }
+
+// CloudVolumeSequence: the number of steps, then each step's time and volume.
+bool checkSteps(const CloudVolumeSequence&)
+{
+    return true;
+}
+
+bool writeSteps(osgDB::OutputStream& os, const CloudVolumeSequence& sequence)
+{
+    os << sequence.getNumSteps() << os.BEGIN_BRACKET << std::endl;
+    for (unsigned int i = 0; i < sequence.getNumSteps(); ++i)
+    {
+        writeReal(os, sequence.getTime(i));
+        os.writeObject(sequence.getStep(i));
+    }
+    os << os.END_BRACKET << std::endl;
+    return true;
+}
+
+bool readSteps(osgDB::InputStream& is, CloudVolumeSequence& sequence)
+{
+    unsigned int n = 0;
+    is >> n >> is.BEGIN_BRACKET;
+    for (unsigned int i = 0; i < n && !is.getException(); ++i) // a damaged count ends at the failure
+    {
+        double t = 0.0;
+        readReal(is, t);
+        osg::ref_ptr<osg::Object> object = is.readObject();
+        CloudVolume* volume = dynamic_cast<CloudVolume*>(object.get());
+        std::string error;
+        // A refused step (damaged fields, another grid, a time out of order) is left out, said.
+        if (!volume || volume->getGrid().voxelCount() == 0 || !sequence.addStep(t, volume, error))
+            OSG_WARN << "[osgClouds serializers] CloudVolumeSequence " << sequence.getName() << ": step " << i
+                     << " not read" << (error.empty() ? "" : ": ") << error << std::endl;
+    }
+    is >> is.END_BRACKET;
+    return true;
+}
+
+// CloudWeatherCallback: the sequence, and speed, start time and update interval in seconds.
+bool checkWeather(const CloudWeatherCallback&)
+{
+    return true;
+}
+
+bool writeWeather(osgDB::OutputStream& os, const CloudWeatherCallback& weather)
+{
+    os << os.BEGIN_BRACKET << std::endl;
+    os.writeObject(weather.getSequence());
+    writeReal(os, weather.getSpeed());
+    writeReal(os, weather.getStartTime());
+    writeReal(os, weather.getUpdateInterval());
+    os << std::endl << os.END_BRACKET << std::endl;
+    return true;
+}
+
+bool readWeather(osgDB::InputStream& is, CloudWeatherCallback& weather)
+{
+    is >> is.BEGIN_BRACKET;
+    osg::ref_ptr<osg::Object> object = is.readObject();
+    double speed = 1.0, start = 0.0, interval = 60.0;
+    readReal(is, speed);
+    readReal(is, start);
+    readReal(is, interval);
+    is >> is.END_BRACKET;
+    weather.setSequence(dynamic_cast<CloudVolumeSequence*>(object.get()));
+    if (std::isfinite(speed) && speed >= 0.0)
+        weather.setSpeed(speed);
+    if (std::isfinite(start))
+        weather.setStartTime(start);
+    if (std::isfinite(interval) && interval >= 0.0)
+        weather.setUpdateInterval(interval);
+    return true;
+}
 } // namespace
 
 // One wrapper per namespace: the registration macro declares its class at the enclosing scope.
@@ -299,3 +383,22 @@ REGISTER_OBJECT_WRAPPER(osgClouds_CloudNode, new osgClouds::CloudNode, osgClouds
     ADD_USER_SERIALIZER(Effects);
 }
 } // namespace nodeWrapper
+
+namespace sequenceWrapper
+{
+REGISTER_OBJECT_WRAPPER(osgClouds_CloudVolumeSequence, new osgClouds::CloudVolumeSequence,
+                        osgClouds::CloudVolumeSequence, "osg::Object osgClouds::CloudVolumeSequence")
+{
+    ADD_USER_SERIALIZER(Steps);
+}
+} // namespace sequenceWrapper
+
+namespace weatherWrapper
+{
+REGISTER_OBJECT_WRAPPER(osgClouds_CloudWeatherCallback, new osgClouds::CloudWeatherCallback,
+                        osgClouds::CloudWeatherCallback,
+                        "osg::Object osg::Callback osg::NodeCallback osgClouds::CloudWeatherCallback")
+{
+    ADD_USER_SERIALIZER(Weather);
+}
+} // namespace weatherWrapper
