@@ -15,6 +15,7 @@
 #include <osgClouds/CloudVolumeSequence>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/ReferenceRenderer>
+#include <osgClouds/VdbReader>
 #include <osgClouds/WrfReader>
 
 #include <osg/ColorMask>
@@ -1043,6 +1044,41 @@ TEST(CloudNode, DrawsTheRealWrfFileHeadless)
     EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
     EXPECT_TRUE(harness->writePNG(std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/cloudnode_wrf.png"));
     expectParity(*harness, *node, camera, "CloudNode, the WRF sample");
+}
+
+TEST(CloudNode, DrawsDisneysCloudHeadless)
+{
+    // Disney's cloud in OpenVDB (../shared/data) through the node, at half resolution: lit,
+    // drawn, written as PNG, at CPU parity, no GL error.
+    const std::string vdb = std::string(OSGCLOUDS_TEST_SOURCE_DIR) + "/../../shared/data/wdas_cloud_sixteenth.vdb";
+    VdbOptions o;
+    o.downsample = 2;
+    VdbReport report;
+    std::string error;
+    osg::ref_ptr<CloudVolume> volume = readVdb(vdb, o, report, error);
+    ASSERT_TRUE(volume.valid()) << "Disney's cloud (../shared/data): " << error;
+    const osg::BoundingBoxd box = volume->getGrid().bounds();
+    ReferenceCamera camera;
+    camera.width = 160;
+    camera.height = 120;
+    camera.fovyDeg = 50.0;
+    camera.center = box.center();
+    camera.eye = box.center() + osg::Vec3d(0.3 * (box.xMax() - box.xMin()), -1.6 * (box.yMax() - box.yMin()),
+                                           0.4 * (box.zMax() - box.zMin()));
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    CloudMode mode;
+    ASSERT_TRUE(CloudMode::preset("default", mode));
+    node->setMode(mode);
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    const Frame f = readFrame(*harness);
+    EXPECT_TRUE(f.finite);
+    int cloudy = 0;
+    for (float a : f.alpha)
+        cloudy += a > 0.5f ? 1 : 0;
+    EXPECT_GT(cloudy, 1000) << "the cloud should fill much of the frame";
+    EXPECT_TRUE(harness->writePNG(std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/cloudnode_vdb.png"));
+    expectParity(*harness, *node, camera, "CloudNode, Disney's cloud");
 }
 
 TEST(CloudNode, AFramebufferWithoutDepthStillDrawsTheClouds)
