@@ -82,8 +82,12 @@
 //
 // Output (7.): premultiplied vec4(radiance, radiance, radiance, 1 - T), grey radiance relative to
 // I0 = 1; blend with ONE, ONE_MINUS_SRC_ALPHA. A ray that misses the box gives vec4(0).
+// CLOUDS_TINT (colours other than white): the sunlit and the sky part are summed apart and
+// coloured, vec4(u_sunColor * sun part + u_skyColor * sky part, 1 - T); each channel is the grey
+// result of a sun of that channel's irradiance (the light is linear in it). Night is
+// u_sunColor = 0: the sky part only.
 
-#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND)
+#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT)
 
 #pragma include clouds_optics.glsl
 #pragma include clouds_hash.glsl
@@ -98,6 +102,10 @@ uniform vec3 u_boxMax;
 uniform int u_steps;
 uniform float u_stepCells;
 uniform float u_ambient;
+#ifdef CLOUDS_TINT
+uniform vec3 u_sunColor;
+uniform vec3 u_skyColor;
+#endif
 
 uniform sampler3D u_medium;
 uniform sampler3D u_lobeWeights;
@@ -328,6 +336,9 @@ void main()
     float dt = (t1 - t0) / float(n);
     float T = 1.0;
     float radiance = 0.0;
+#ifdef CLOUDS_TINT
+    float radianceSky = 0.0;
+#endif
     // 4. The texture coordinates (f + 0.5) / n with f = clamp(p / spacing - 0.5, 0, n - 1) are
     // clamp(p / (spacing n), 0.5 / n, 1 - 0.5 / n), linear in t along the ray: a + b t, clamped.
     vec3 densityScale = u_densityInvSpacing / u_densityCells;
@@ -388,8 +399,14 @@ void main()
 #endif
 
         // 5. S = albedo (phase I_light + ambient); 1 - Ts as such (GLSL has no expm1).
+#ifdef CLOUDS_TINT
+        float w = T * (1.0 - Ts) * medium.g;
+        radiance += w * sunTerm;
+        radianceSky += w * u_ambient;
+#else
         float S = medium.g * (sunTerm + u_ambient);
         radiance += T * (1.0 - Ts) * S;
+#endif
         T *= Ts;
 #ifdef CLOUDS_EARLY_EXIT
         // 6.
@@ -399,5 +416,9 @@ void main()
     }
 
     // 7.
+#ifdef CLOUDS_TINT
+    clouds_FragColor = vec4(u_sunColor * radiance + u_skyColor * radianceSky, 1.0 - T);
+#else
     clouds_FragColor = vec4(vec3(radiance), 1.0 - T);
+#endif
 }

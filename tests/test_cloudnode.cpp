@@ -14,13 +14,16 @@
 #include <osgClouds/CloudNode>
 #include <osgClouds/CloudVolumeSequence>
 #include <osgClouds/ProceduralCumulus>
+#include <osgClouds/PathTracer>
 #include <osgClouds/ReferenceRenderer>
 #include <osgClouds/VdbReader>
 #include <osgClouds/WrfReader>
 
 #include <osg/ColorMask>
 #include <osgViewer/CompositeViewer>
+#include <osg/Geode>
 #include <osg/Geometry>
+#include <osg/Program>
 #include <osg/Matrixd>
 
 #include <osgDB/ReadFile>
@@ -30,6 +33,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -1176,4 +1180,247 @@ TEST(CloudNode, EvolvingWeatherKeepsTheLightDrawnUntilTheNextAndEndsAtParity)
     ASSERT_TRUE(harness->renderFrame());
     EXPECT_EQ(node->getVolume(), b.get());
     EXPECT_EQ(weather->getVolumesShown(), 3u);
+}
+
+namespace
+{
+// Every pixel's RGBA, row 0 at the top.
+std::vector<osg::Vec4f> readPixels(HeadlessViewer& harness)
+{
+    std::vector<osg::Vec4f> out;
+    osg::ref_ptr<osg::Image> image = harness.readFloat();
+    if (!image.valid())
+        return out;
+    for (int y = 0; y < image->t(); ++y)
+        for (int x = 0; x < image->s(); ++x)
+            out.push_back(*reinterpret_cast<const osg::Vec4f*>(image->data(x, image->t() - 1 - y)));
+    return out;
+}
+
+// The light drawn with every value 0: the CPU reference of the sky part alone.
+osg::ref_ptr<LightVolume> darkLight(const LightVolume& light)
+{
+    return new LightVolume(light.getGrid(), std::vector<float>(light.getRadiance().size(), 0.0f),
+                           light.getSunDirection(), light.getModel());
+}
+} // namespace
+
+TEST(CloudNode, ColoursArePerChannelResultsAndNightShowsTheSkyPartWithoutLightingWork)
+{
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    const LightVolume* light = node->getTechnique()->getLight();
+    osg::ref_ptr<ReferenceRenderer> full =
+        new ReferenceRenderer(*node->getDrawnVolume(), *light, node->getEffectiveRenderSettings());
+    osg::ref_ptr<LightVolume> dark = darkLight(*light);
+    osg::ref_ptr<ReferenceRenderer> skyOnly =
+        new ReferenceRenderer(*node->getDrawnVolume(), *dark, node->getEffectiveRenderSettings());
+    const RenderedImage cpuFull = full->render(camera), cpuSky = skyOnly->render(camera);
+
+    // A red sun and a red sky: red is the white result, green and blue are black.
+    node->setColors(osg::Vec3d(1.0, 0.0, 0.0), osg::Vec3d(1.0, 0.0, 0.0));
+    ASSERT_TRUE(harness->renderFrame());
+    std::vector<osg::Vec4f> px = readPixels(*harness);
+    ASSERT_EQ(px.size(), cpuFull.radiance.size());
+    double redErr = 0.0, greenMax = 0.0;
+    for (std::size_t i = 0; i < px.size(); ++i)
+    {
+        redErr += std::abs(px[i].r() - cpuFull.radiance[i]);
+        greenMax = std::max({greenMax, double(px[i].g()), double(px[i].b())});
+    }
+    EXPECT_LT(redErr / px.size(), 1e-5);
+    EXPECT_EQ(greenMax, 0.0);
+
+    // A black sun: the sky part alone, as the CPU view pass gives it with a dark light.
+    node->setColors(osg::Vec3d(0.0, 0.0, 0.0), osg::Vec3d(1.0, 1.0, 1.0));
+    ASSERT_TRUE(harness->renderFrame());
+    px = readPixels(*harness);
+    double skyErr = 0.0, skyPeak = 0.0;
+    for (std::size_t i = 0; i < px.size(); ++i)
+    {
+        skyErr += std::abs(px[i].g() - cpuSky.radiance[i]);
+        skyPeak = std::max(skyPeak, double(cpuSky.radiance[i]));
+    }
+    ASSERT_GT(skyPeak, 0.0);
+    EXPECT_LT(skyErr / px.size(), 1e-5 * std::max(1.0, skyPeak));
+
+    // Night: the sun below -1 degree. No relight starts, the sun part is black.
+    node->setColors(osg::Vec3d(1.0, 1.0, 1.0), osg::Vec3d(1.0, 1.0, 1.0));
+    const std::uint64_t started = node->getLightingEngine()->getStats().started;
+    node->setSunDirection(osg::Vec3d(0.5, 0.3, -0.2));
+    for (int f = 0; f < 5; ++f)
+        ASSERT_TRUE(harness->renderFrame());
+    EXPECT_TRUE(node->isNight());
+    EXPECT_EQ(node->getLightingEngine()->getStats().started, started) << "lighting work at night";
+    EXPECT_EQ(node->getTechnique()->getSunColor(), osg::Vec3d(0.0, 0.0, 0.0));
+    px = readPixels(*harness);
+    skyErr = 0.0;
+    for (std::size_t i = 0; i < px.size(); ++i)
+        skyErr += std::abs(px[i].r() - cpuSky.radiance[i]);
+    EXPECT_LT(skyErr / px.size(), 1e-5 * std::max(1.0, skyPeak));
+    // Dawn: a relight for the risen sun, and the sun part back.
+    node->setSunDirection(kOtherSun);
+    ASSERT_TRUE(renderUntilLit(*harness, *node, node->getUploadedGeneration() + 1));
+    EXPECT_FALSE(node->isNight());
+    EXPECT_EQ(node->getTechnique()->getSunColor(), osg::Vec3d(1.0, 1.0, 1.0));
+    expectParity(*harness, *node, camera, "CloudNode after the night");
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
+}
+
+TEST(CloudNode, TheVisibilityQueryAgreesWithThePathTracerWhileRenderingRuns)
+{
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    // Segments into the cloud, horizontal, slant and vertical, cut where the transmittance is
+    // between 0.1 and 0.95 (where 1 % is a demanding bound), and one in clear air.
+    std::vector<std::pair<osg::Vec3d, osg::Vec3d>> segments;
+    const std::vector<std::pair<osg::Vec3d, osg::Vec3d>> rays = {
+        {osg::Vec3d(-1600, 0, 900), osg::Vec3d(1, 0, 0)},
+        {osg::Vec3d(-1200, -1200, 100), osg::Vec3d(0.6, 0.55, 0.45)},
+        {osg::Vec3d(100, 200, -100), osg::Vec3d(0, 0, 1)},
+        {osg::Vec3d(1500, 300, 1200), osg::Vec3d(-0.7, 0.1, -0.2)}};
+    for (const auto& r : rays)
+    {
+        osg::Vec3d d = r.second;
+        d.normalize();
+        for (double len = 50.0; len < 5000.0; len *= 1.15)
+        {
+            const double t = node->transmittance(r.first, r.first + d * len);
+            if (t < 0.95 && t > 0.1)
+            {
+                segments.push_back({r.first, r.first + d * len});
+                break;
+            }
+        }
+    }
+    ASSERT_GE(segments.size(), 3u) << "segments through partial cloud";
+    segments.push_back({osg::Vec3d(-5000, -5000, 900), osg::Vec3d(-4000, -5000, 900)});
+    std::vector<double> expected;
+    PathTracerSettings pt;
+    pt.paths = 1000000;
+    for (const auto& s : segments)
+    {
+        const double query = node->transmittance(s.first, s.second);
+        const TransmittanceEstimate mc = traceTransmittance(*volume, s.first, s.second, pt);
+        ASSERT_TRUE(mc.error.empty()) << mc.error;
+        // Within 1 %; the tracer's own noise is well below that (se about 0.05 % here).
+        EXPECT_LT(mc.se, 0.002 * std::max(mc.T, 0.1));
+        EXPECT_NEAR(query, mc.T, 0.01 * mc.T) << "query " << query << ", path tracer " << mc.T << " +- " << mc.se;
+        expected.push_back(query);
+    }
+    EXPECT_EQ(expected.back(), 1.0);
+    // "In cloud": the extinction at a point of the drawn volume.
+    int i, j, k;
+    ASSERT_TRUE(volume->cellAt(osg::Vec3d(0, 0, 900), i, j, k));
+    EXPECT_EQ(node->extinctionAt(osg::Vec3d(0, 0, 900)), double(volume->extinction(i, j, k)));
+    EXPECT_EQ(node->extinctionAt(osg::Vec3d(0, 0, 50000)), 0.0);
+
+    // From another thread while frames render and the sun moves: the same answers.
+    std::atomic<bool> stop(false);
+    std::atomic<int> wrong(0), asked(0);
+    std::thread host([&] {
+        while (!stop.load())
+        {
+            for (std::size_t s = 0; s < segments.size(); ++s)
+                if (node->transmittance(segments[s].first, segments[s].second) != expected[s])
+                    ++wrong;
+            ++asked;
+        }
+    });
+    for (int f = 0; f < 30; ++f)
+    {
+        node->setSunDirection(osg::Vec3d(0.5, 0.3 + 0.01 * f, 0.6));
+        ASSERT_TRUE(harness->renderFrame());
+    }
+    stop.store(true);
+    host.join();
+    EXPECT_GT(asked.load(), 0);
+    EXPECT_EQ(wrong.load(), 0);
+}
+
+TEST(CloudNode, ShadowsDarkenTheTerrainUnderACloudAndCostNothingWithoutAReceiver)
+{
+    // A ground plane 2 km below the grid, drawn with cloudsShadow(worldPos) as its colour, seen
+    // from under the clouds looking down.
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    const osg::Vec3d sun(0.3, 0.2, 1.0);
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), sun);
+    const double groundZ = -2000.0;
+    osg::ref_ptr<osg::Geometry> quad = osg::createTexturedQuadGeometry(
+        osg::Vec3(-20000.0f, -20000.0f, float(groundZ)), osg::Vec3(40000.0f, 0.0f, 0.0f), osg::Vec3(0.0f, 40000.0f, 0.0f));
+    osg::ref_ptr<osg::Geode> ground = new osg::Geode;
+    ground->addDrawable(quad.get());
+    osg::ref_ptr<osg::Program> program = new osg::Program;
+    program->addShader(new osg::Shader(osg::Shader::VERTEX, R"(
+varying vec3 v_world;
+void main() { v_world = gl_Vertex.xyz; gl_Position = gl_ModelViewProjectionMatrix * gl_Vertex; })"));
+    program->addShader(new osg::Shader(osg::Shader::FRAGMENT, R"(
+varying vec3 v_world;
+float cloudsShadow(vec3 worldPos);
+void main() { gl_FragColor = vec4(vec3(cloudsShadow(v_world)), 1.0); })"));
+    program->addShader(CloudNode::getShadowShader());
+    ground->getOrCreateStateSet()->setAttributeAndModes(program.get());
+    node->addShadowReceiver(ground.get());
+    osg::ref_ptr<osg::Group> root = new osg::Group;
+    root->addChild(ground.get());
+    root->addChild(node.get());
+
+    ReferenceCamera camera;
+    camera.width = kWidth;
+    camera.height = kHeight;
+    camera.fovyDeg = 90.0;
+    camera.eye = osg::Vec3d(0.0, 0.0, -100.0);
+    camera.center = osg::Vec3d(0.0, 0.0, groundZ);
+    camera.up = osg::Vec3d(0.0, 1.0, 0.0);
+    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+    ASSERT_TRUE(harness->valid()) << harness->getError();
+    harness->setSceneData(root.get());
+    ASSERT_TRUE(renderUntilLit(*harness, *node, 1));
+    EXPECT_EQ(node->getNumActiveShadowReceivers(), 1u);
+    ASSERT_NE(node->getShadowMap(), nullptr) << "a receiver in the scene: the shadow pass ran";
+    EXPECT_GE(node->getLightingEngine()->getStats().shadowPasses, 1u);
+    ASSERT_TRUE(harness->renderFrame());
+
+    // Each pixel against the table's value at the ground point it sees.
+    const std::vector<osg::Vec4f> px = readPixels(*harness);
+    ASSERT_EQ(px.size(), std::size_t(kWidth * kHeight));
+    double minShadow = 1.0, maxShadow = 0.0, maxErr = 0.0;
+    for (int y = 0; y < kHeight; ++y)
+        for (int x = 0; x < kWidth; ++x)
+        {
+            const osg::Vec3d d = camera.rayDirection(x, y);
+            const osg::Vec3d p = camera.eye + d * ((groundZ - camera.eye.z()) / d.z());
+            const double expected = node->getShadowMap()->lookup(p);
+            const double got = px[std::size_t(y) * kWidth + x].r();
+            maxErr = std::max(maxErr, std::abs(got - expected));
+            minShadow = std::min(minShadow, got);
+            maxShadow = std::max(maxShadow, got);
+        }
+    EXPECT_LT(maxErr, 0.02) << "the receiver's shadow against the table";
+    EXPECT_LT(minShadow, 0.6) << "under a cloud the ground is darker";
+    EXPECT_GT(maxShadow, 0.98) << "beside the clouds it is not";
+    // The table itself against the optical depth toward the sun from the ground.
+    osg::Vec3d s = sun;
+    s.normalize();
+    for (const osg::Vec3d& p : {osg::Vec3d(-600.0, -400.0, groundZ), osg::Vec3d(300.0, 500.0, groundZ)})
+    {
+        const double direct = std::exp(-volume->opticalDepth(p, p + s * 1e5));
+        EXPECT_NEAR(node->getShadowMap()->lookup(p), direct, 0.05) << p.x() << " " << p.y();
+    }
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
+
+    // The receiver removed from the scene: the next relights compute no table.
+    root->removeChild(ground.get());
+    const std::uint64_t passes = node->getLightingEngine()->getStats().shadowPasses;
+    node->setSunDirection(kOtherSun);
+    ASSERT_TRUE(renderUntilLit(*harness, *node, node->getUploadedGeneration() + 1));
+    EXPECT_EQ(node->getNumActiveShadowReceivers(), 0u);
+    EXPECT_EQ(node->getLightingEngine()->getShadowMapTexels(), 0);
+    EXPECT_EQ(node->getLightingEngine()->getStats().shadowPasses, passes) << "a shadow pass without a receiver";
 }

@@ -153,6 +153,21 @@ TEST_F(Plugin, ReadsWrfOutput)
     osgDB::ReaderWriter::ReadResult bad = read(wrf + ".clouds", "time=soon");
     EXPECT_EQ(bad.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
     EXPECT_NE(bad.message().find("time=soon"), std::string::npos) << bad.message();
+    // Species: only cloud water has less extinction than all five; an unknown one is an error.
+    osgDB::ReaderWriter::ReadResult water = read(wrf + ".clouds", "time=1 levels=30 species=QCLOUD");
+    ASSERT_TRUE(water.success()) << water.message();
+    osg::ref_ptr<osgClouds::CloudVolume> w = dynamic_cast<osgClouds::CloudVolume*>(water.getObject());
+    ASSERT_TRUE(w.valid());
+    double all = 0.0, qcloud = 0.0;
+    for (float e : v->getExtinction())
+        all += e;
+    for (float e : w->getExtinction())
+        qcloud += e;
+    EXPECT_GT(qcloud, 0.0);
+    EXPECT_LT(qcloud, all);
+    osgDB::ReaderWriter::ReadResult hail = read(wrf + ".clouds", "species=QCLOUD,QHAIL");
+    EXPECT_EQ(hail.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+    EXPECT_NE(hail.message().find("species=QCLOUD,QHAIL"), std::string::npos) << hail.message();
     osgDB::ReaderWriter::ReadResult late = read(wrf + ".clouds", "time=7");
     EXPECT_EQ(late.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
     EXPECT_NE(late.message().find("time step 7"), std::string::npos) << late.message();

@@ -30,6 +30,7 @@ add_library(osgClouds SHARED
     WrfReader.cpp
     VdbReader.cpp
     CloudVolumeSequence.cpp
+    CloudShadows.cpp
     Serializers.cpp
 )
 add_library(osgClouds::osgClouds ALIAS osgClouds)

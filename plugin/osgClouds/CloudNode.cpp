@@ -5,6 +5,7 @@
 #include <osgUtil/CullVisitor>
 #include <osgUtil/GLObjectsVisitor>
 
+#include <algorithm>
 #include <cmath>
 
 #define LC "[osgClouds::CloudNode] "
@@ -24,7 +25,8 @@ CloudNode::CloudNode() : _sunDirection(0.0, 0.0, 1.0), _sunDirty(true)
 CloudNode::CloudNode(const CloudNode& rhs, const osg::CopyOp& copyop)
     : osg::Group(rhs, copyop), _volume(rhs._volume), _effects(rhs._effects), _lightModel(rhs._lightModel),
       _sunDirection(rhs._sunDirection), _renderSettings(rhs._renderSettings),
-      _volumeDirty(rhs._volume.valid()), _modelDirty(false), _sunDirty(true)
+      _volumeDirty(rhs._volume.valid()), _modelDirty(false), _sunDirty(true), _sunColor(rhs._sunColor),
+      _skyColor(rhs._skyColor), _nightElevationDeg(rhs._nightElevationDeg)
 {
     // A worker thread and GL objects are never shared: the copy lights and draws on its own,
     // starting from the same volume, model and sun.
@@ -106,6 +108,138 @@ void CloudNode::setMode(const CloudMode& mode)
     setEffects(mode.effects);
 }
 
+void CloudNode::setColors(const osg::Vec3d& sun, const osg::Vec3d& sky)
+{
+    _sunColor = sun;
+    _skyColor = sky;
+    // The technique validates; at night the sun part stays black.
+    _technique->setColors(_night ? osg::Vec3d() : _sunColor, _skyColor);
+}
+
+bool CloudNode::isNight() const
+{
+    osg::Vec3d sun = _sunDirection;
+    sun.normalize();
+    return sun.z() < std::sin(_nightElevationDeg * M_PI / 180.0);
+}
+
+double CloudNode::transmittance(const osg::Vec3d& a, const osg::Vec3d& b) const
+{
+    osg::ref_ptr<const CloudVolume> volume;
+    {
+        std::lock_guard<std::mutex> lock(_queryMutex);
+        volume = _queryVolume;
+    }
+    return volume.valid() ? std::exp(-volume->opticalDepth(a, b)) : 1.0;
+}
+
+double CloudNode::extinctionAt(const osg::Vec3d& p) const
+{
+    osg::ref_ptr<const CloudVolume> volume;
+    {
+        std::lock_guard<std::mutex> lock(_queryMutex);
+        volume = _queryVolume;
+    }
+    int i, j, k;
+    if (!volume.valid() || !volume->cellAt(p, i, j, k))
+        return 0.0;
+    return double(volume->extinction(i, j, k));
+}
+
+osg::Shader* CloudNode::getShadowShader()
+{
+    return cloudsShadowShader();
+}
+
+void CloudNode::addShadowReceiver(osg::Node* receiver, unsigned int unit)
+{
+    if (!receiver)
+        return;
+    removeShadowReceiver(receiver);
+    if (!_shadowTexture.valid())
+    {
+        // One white texel until the first table: no shadow.
+        osg::ref_ptr<osg::Image> white = new osg::Image;
+        white->allocateImage(1, 1, 1, GL_RED, GL_FLOAT);
+        *reinterpret_cast<float*>(white->data()) = 1.0f;
+        _shadowTexture = new osg::Texture2D(white.get());
+        _shadowTexture->setInternalFormat(GL_R32F);
+        _shadowTexture->setSourceFormat(GL_RED);
+        _shadowTexture->setSourceType(GL_FLOAT);
+        _shadowTexture->setFilter(osg::Texture::MIN_FILTER, osg::Texture::LINEAR);
+        _shadowTexture->setFilter(osg::Texture::MAG_FILTER, osg::Texture::LINEAR);
+        _shadowTexture->setWrap(osg::Texture::WRAP_S, osg::Texture::CLAMP_TO_EDGE);
+        _shadowTexture->setWrap(osg::Texture::WRAP_T, osg::Texture::CLAMP_TO_EDGE);
+        _shadowTexture->setResizeNonPowerOfTwoHint(false);
+        _shadowArea = new osg::Uniform("u_cloudsShadowArea", osg::Vec4(0.0f, 0.0f, 1.0f, 1.0f));
+        _shadowSun = new osg::Uniform("u_cloudsShadowSun", osg::Vec4(0.0f, 0.0f, 0.0f, 0.0f));
+        applyShadowMap(_shadowMap.get());
+    }
+    osg::StateSet* ss = receiver->getOrCreateStateSet();
+    // The table and its uniforms change in the update traversal while a draw may still read them.
+    ss->setDataVariance(osg::Object::DYNAMIC);
+    ss->setTextureAttribute(unit, _shadowTexture.get());
+    ss->addUniform(new osg::Uniform("u_cloudsShadowMap", int(unit)));
+    ss->addUniform(_shadowArea.get());
+    ss->addUniform(_shadowSun.get());
+    _shadowReceivers.push_back(ShadowReceiver{receiver, unit});
+}
+
+void CloudNode::removeShadowReceiver(osg::Node* receiver)
+{
+    for (auto it = _shadowReceivers.begin(); it != _shadowReceivers.end();)
+    {
+        osg::ref_ptr<osg::Node> node;
+        if (!it->node.lock(node) || node.get() == receiver)
+        {
+            if (node.valid() && node->getStateSet())
+            {
+                osg::StateSet* ss = node->getStateSet();
+                ss->removeTextureAttribute(it->unit, osg::StateAttribute::TEXTURE);
+                ss->removeUniform("u_cloudsShadowMap");
+                ss->removeUniform("u_cloudsShadowArea");
+                ss->removeUniform("u_cloudsShadowSun");
+            }
+            it = _shadowReceivers.erase(it);
+        }
+        else
+            ++it;
+    }
+}
+
+unsigned int CloudNode::getNumActiveShadowReceivers() const
+{
+    unsigned int n = 0;
+    for (const ShadowReceiver& r : _shadowReceivers)
+    {
+        osg::ref_ptr<osg::Node> node;
+        if (r.node.lock(node) && node->getNumParents() > 0)
+            ++n;
+    }
+    return n;
+}
+
+void CloudNode::applyShadowMap(const CloudShadowMap* map)
+{
+    _shadowMap = map;
+    if (!_shadowTexture.valid())
+        return;
+    if (!map || _night)
+    {
+        _shadowSun->set(osg::Vec4(0.0f, 0.0f, 0.0f, 0.0f));
+        return;
+    }
+    osg::ref_ptr<osg::Image> image = new osg::Image;
+    image->allocateImage(map->width, map->height, 1, GL_RED, GL_FLOAT);
+    image->setPacking(1);
+    std::copy(map->transmittance.begin(), map->transmittance.end(), reinterpret_cast<float*>(image->data()));
+    _shadowTexture->setImage(image.get());
+    _shadowArea->set(osg::Vec4(float(map->origin.x()), float(map->origin.y()),
+                               float(1.0 / (map->texel.x() * map->width)), float(1.0 / (map->texel.y() * map->height))));
+    _shadowSun->set(osg::Vec4(float(map->sunDirection.x() / map->sunDirection.z()),
+                              float(map->sunDirection.y() / map->sunDirection.z()), float(map->planeZ), 1.0f));
+}
+
 LightModel CloudNode::getEffectiveLightModel() const
 {
     LightModel model = _lightModel;
@@ -134,6 +268,20 @@ void CloudNode::applyViewEffects()
 
 void CloudNode::update()
 {
+    // Night: nothing to light; the sky part only. Day again: relight for the sun as it is now.
+    const bool night = isNight();
+    if (night != _night)
+    {
+        _night = night;
+        _technique->setColors(_night ? osg::Vec3d() : _sunColor, _skyColor);
+        applyShadowMap(_shadowMap.get());
+        if (!_night)
+            _sunDirty = true;
+    }
+    // Shadows only while a receiver is in the scene (and the sun is up).
+    const int shadowTexels = (!_night && getNumActiveShadowReceivers() > 0) ? 256 : 0;
+    if (shadowTexels != _engine->getShadowMapTexels())
+        _engine->setShadowMapTexels(shadowTexels); // turned on, it relights the sun with a table
     if (_modelDirty)
     {
         _engine->setModel(getEffectiveLightModel());
@@ -147,6 +295,10 @@ void CloudNode::update()
         _drawnVolume = _volume.valid() ? applyPhase(*_volume, _effects.phase) : nullptr;
         _technique->setVolume(_drawnVolume.get());
         _engine->setVolume(_technique->getError().empty() ? _drawnVolume.get() : nullptr);
+        {
+            std::lock_guard<std::mutex> lock(_queryMutex);
+            _queryVolume = _technique->getError().empty() ? _drawnVolume : nullptr;
+        }
         _generationAtVolume = _engine->getGeneration();
         // Replaced in place (the same grid: weather moving on), the light drawn stays until the
         // new volume's replaces it; otherwise nothing is drawn until then.
@@ -159,7 +311,7 @@ void CloudNode::update()
         _sunDirty = true;
     }
     _engine->frame();
-    if (_sunDirty && _volume.valid())
+    if (_sunDirty && _volume.valid() && !_night)
     {
         _engine->requestSun(_sunDirection);
         _sunDirty = false;
@@ -182,7 +334,12 @@ void CloudNode::update()
         }
     }
     if (_technique->advanceLight())
+    {
         _uploadedGeneration = _technique->getLight()->generation;
+        // The shadow table of the light now drawn: the same sun as the clouds' lighting.
+        if (!_shadowReceivers.empty())
+            applyShadowMap(_technique->getLight()->shadowMap.get());
+    }
 }
 
 void CloudNode::traverse(osg::NodeVisitor& nv)

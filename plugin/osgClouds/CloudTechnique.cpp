@@ -502,11 +502,37 @@ void CloudTechnique::buildStateSet()
     _earlyExit = new osg::Uniform("u_earlyExitTransmittance", float(_settings.earlyExitTransmittance));
     _boxMin = new osg::Uniform("u_boxMin", osg::Vec3());
     _boxMax = new osg::Uniform("u_boxMax", osg::Vec3());
+    _sunColor = new osg::Uniform("u_sunColor", osg::Vec3(_sunColorValue));
+    _skyColor = new osg::Uniform("u_skyColor", osg::Vec3(_skyColorValue));
     for (osg::Uniform* u : {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get(),
-                            _boxMin.get(), _boxMax.get()})
+                            _boxMin.get(), _boxMax.get(), _sunColor.get(), _skyColor.get()})
         _stateSet->addUniform(u);
     setSceneDepth(_sceneDepth);
     setRenderSettings(_settings);
+}
+
+void CloudTechnique::setColors(const osg::Vec3d& sun, const osg::Vec3d& sky)
+{
+    auto usable = [](const osg::Vec3d& c) {
+        for (int i = 0; i < 3; ++i)
+            if (!std::isfinite(c[i]) || c[i] < 0.0 || c[i] > 1e3)
+                return false;
+        return true;
+    };
+    if (!usable(sun) || !usable(sky))
+    {
+        OSG_WARN << LC << "sun colour (" << sun.x() << ", " << sun.y() << ", " << sun.z() << ") or sky colour ("
+                 << sky.x() << ", " << sky.y() << ", " << sky.z()
+                 << ") is not finite and in [0, 1000]; keeping the previous ones" << std::endl;
+        return;
+    }
+    if (sun == _sunColorValue && sky == _skyColorValue)
+        return;
+    _sunColorValue = sun;
+    _skyColorValue = sky;
+    _sunColor->set(osg::Vec3(sun));
+    _skyColor->set(osg::Vec3(sky));
+    updateDefines();
 }
 
 void CloudTechnique::setSceneDepth(bool on)
@@ -594,6 +620,7 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_SCENE_DEPTH", _sceneDepth);
     define("CLOUDS_SEPARATE_WEIGHTS", _separateWeights);
     define("CLOUDS_LIGHT_BLEND", _blendFrame > 0);
+    define("CLOUDS_TINT", _sunColorValue != osg::Vec3d(1.0, 1.0, 1.0) || _skyColorValue != osg::Vec3d(1.0, 1.0, 1.0));
 }
 
 void CloudTechnique::buildMedium()

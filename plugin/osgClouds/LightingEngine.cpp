@@ -1,4 +1,5 @@
 /* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
+#include <osgClouds/CloudShadows>
 #include <osgClouds/LightingEngine>
 
 #include <osg/Notify>
@@ -250,6 +251,15 @@ void applyWorkerPriority(int priority, int& applied)
 }
 } // namespace
 
+void LightingEngine::setShadowMapTexels(int texels)
+{
+    std::lock_guard<std::mutex> lock(_mutex);
+    const int old = _shadowTexels.exchange(std::max(0, std::min(texels, 8192)));
+    // Shadows asked for: relight the current sun once with its table.
+    if (old == 0 && _shadowTexels.load() > 0 && _hasScheduledSun)
+        scheduleLocked();
+}
+
 void LightingEngine::run()
 {
     int appliedPriority = PRIORITY_NORMAL;
@@ -279,6 +289,22 @@ void LightingEngine::run()
         }
         Pacer pacer(*this);
         LightResult result = computeLight(*volume, sun, model, &_cancel, &pacer);
+        // The shadow table of the same sun, published with the light; a cancel drops both.
+        const int shadowTexels = _shadowTexels.load();
+        bool shadowed = false;
+        if (result.light && shadowTexels > 0 && sun.z() > 0.0)
+        {
+            std::string shadowError;
+            result.light->shadowMap = computeShadowMap(*volume, sun, shadowTexels, &_cancel, shadowError);
+            shadowed = result.light->shadowMap.valid();
+            if (!shadowed && _cancel.load())
+            {
+                result.light = nullptr;
+                result.cancelled = true;
+            }
+            else if (!shadowed)
+                OSG_WARN << LC << shadowError << std::endl;
+        }
         {
             // The relight is over: a frame waiting on its slice goes on.
             std::lock_guard<std::mutex> pace(_paceMutex);
@@ -303,6 +329,8 @@ void LightingEngine::run()
             _light = result.light;
             _stats.lastMs = result.light->computeMs;
             ++_stats.completed;
+            if (shadowed)
+                ++_stats.shadowPasses;
             _generation.store(result.light->generation, std::memory_order_release);
         }
         else

@@ -647,4 +647,41 @@ ReferenceImage pathTraceImage(const CloudVolume& volume, const osg::Vec3d& sunDi
     return image;
 }
 
+TransmittanceEstimate traceTransmittance(const CloudVolume& volume, const osg::Vec3d& a, const osg::Vec3d& b,
+                                         const PathTracerSettings& settings)
+{
+    TransmittanceEstimate result;
+    std::string error = validateSettings(settings);
+    if (error.empty() && (!finite(a) || !finite(b)))
+        error = "the segment's ends must be finite";
+    if (error.empty() && volume.getGrid().voxelCount() == 0)
+        error = "volume: the grid has no cells";
+    if (!error.empty())
+    {
+        result.error = "traceTransmittance: " + error;
+        return result;
+    }
+    const double length = (b - a).length();
+    if (!(length > 0.0))
+    {
+        result.T = 1.0;
+        return result;
+    }
+    const VolumeMedium medium(volume);
+    const dvec3 p = toGlm(a), d = toGlm((b - a) / length);
+    std::uint64_t through = 0;
+    Pcg32 rng = streamFor(settings.seed, 0);
+    for (std::uint64_t n = 0; n < settings.paths; ++n)
+    {
+        Collision c;
+        // No collision in the grid, or one beyond b: the photon reaches b.
+        if (!medium.flight(p, d, sampleOpticalDepth(rng), c) || glm::dot(c.p - p, d) > length)
+            ++through;
+    }
+    result.paths = settings.paths;
+    result.T = double(through) / double(settings.paths);
+    result.se = std::sqrt(result.T * (1.0 - result.T) / double(settings.paths));
+    return result;
+}
+
 } // namespace osgClouds

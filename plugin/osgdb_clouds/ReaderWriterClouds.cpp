@@ -176,6 +176,30 @@ OptionTable wrfTable(WrfRequest& r)
            "a time step index >= 0 (fractional between two steps) or all");
     t.integer("levels", r.options.levels, 0, 2048);
     t.real("weatherSpeed", r.speed, 0.0, 1e6);
+    t.text("species",
+           [&r](const std::string& text) {
+               // A comma-separated subset of the default species, e.g. QCLOUD,QICE.
+               std::vector<osgClouds::WrfSpecies> chosen;
+               std::istringstream in(text);
+               std::string name;
+               while (std::getline(in, name, ','))
+               {
+                   bool found = false;
+                   for (const osgClouds::WrfSpecies& s : osgClouds::WrfSpecies::defaults())
+                       if (s.variable == name)
+                       {
+                           chosen.push_back(s);
+                           found = true;
+                       }
+                   if (!found)
+                       return false;
+               }
+               if (chosen.empty())
+                   return false;
+               r.options.species = chosen;
+               return true;
+           },
+           "a comma-separated list of QCLOUD, QICE, QSNOW, QRAIN, QGRAUP");
     return t;
 }
 
@@ -237,6 +261,7 @@ public:
                        "WRF (.nc.clouds): time step index, fractional to interpolate between two "
                        "steps, or all (the node animates through them; default 0)");
         supportsOption("levels=<n>", "WRF (.nc.clouds): uniform levels of the volume (default twice the model's)");
+        supportsOption("species=<Q,...>", "WRF: the hydrometeors read (default QCLOUD,QICE,QSNOW,QRAIN,QGRAUP)");
         supportsOption("weatherSpeed=<x>", "WRF with time=all: weather seconds per simulation second (default 1)");
         supportsOption("grid=<name>", "OpenVDB (.vdb.clouds): the float grid (default density)");
         supportsOption("extinctionScale=<1/m>", "OpenVDB: extinction at density 1 (default 0.05)");
