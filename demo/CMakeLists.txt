@@ -24,3 +24,21 @@ if(TARGET osgclouds_headless)
 endif()
 target_link_libraries(osgclouds_bench PRIVATE osgClouds::osgClouds benchmark::benchmark osgclouds_warnings)
 install(TARGETS osgclouds_bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+# The flight-trainer demo: the scene in a static library, a windowed viewer (osgclouds, libGL)
+# and a headless runner (osgclouds-headless, OSMesa: the harness first, the link trap). The
+# viewer runs the headless one when asked, or when there is no display.
+unset(OPENSCENEGRAPH_LIBRARIES)
+find_package(OpenSceneGraph 3.6 REQUIRED COMPONENTS osgViewer osgGA osgDB osgUtil osgText)
+add_library(osgclouds_demo_scene STATIC osgclouds/DemoScene.cpp)
+target_include_directories(osgclouds_demo_scene PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/osgclouds ${OPENSCENEGRAPH_INCLUDE_DIRS})
+target_link_libraries(osgclouds_demo_scene PUBLIC osgClouds::osgClouds ${OPENSCENEGRAPH_LIBRARIES} PRIVATE osgclouds_warnings)
+if(TARGET osgclouds_headless)
+    add_executable(osgclouds-headless osgclouds/headless_main.cpp)
+    target_link_libraries(osgclouds-headless PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY}
+        osgclouds_demo_scene osgclouds_warnings)
+    install(TARGETS osgclouds-headless RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+add_executable(osgclouds osgclouds/viewer_main.cpp)
+target_link_libraries(osgclouds PRIVATE osgclouds_demo_scene osgclouds_warnings)
+install(TARGETS osgclouds RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

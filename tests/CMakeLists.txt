@@ -183,6 +183,7 @@ target_compile_definitions(test_serializers PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="$
     OSGCLOUDS_PLUGIN_PARENT_DIR="${PROJECT_BINARY_DIR}/lib")
 
 # The WRF reader on ../shared/data's sample, and on broken files it writes here.
+osgclouds_add_test(test_solar test_solar.cpp)
 osgclouds_add_test(test_vdb test_vdb.cpp)
 target_compile_definitions(test_vdb PRIVATE OSGCLOUDS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
     OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")

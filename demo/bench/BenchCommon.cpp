@@ -1,6 +1,5 @@
 #include "BenchCommon.h"
 
-#include <osgClouds/CloudNode>
 
 #include <osgDB/FileNameUtils>
 #include <osgDB/ReadFile>
@@ -220,33 +219,6 @@ osg::Vec3d sunDirection(double elevationDeg, double azimuthDeg)
 {
     const double e = elevationDeg * M_PI / 180.0, a = azimuthDeg * M_PI / 180.0;
     return osg::Vec3d(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e));
-}
-
-osg::ref_ptr<const osgClouds::CloudVolume> loadVolume(const std::string& path, const osgClouds::WrfOptions& options,
-                                                osgClouds::WrfReport* wrf, std::string& error,
-                                                osgClouds::VdbReport* vdb)
-{
-    const std::string ext = osgDB::getLowerCaseFileExtension(path);
-    if (ext == "nc")
-    {
-        osgClouds::WrfReport report;
-        return osgClouds::readWrf(path, options, wrf ? *wrf : report, error).get();
-    }
-    if (ext == "vdb")
-    {
-        osgClouds::VdbReport report;
-        return osgClouds::readVdb(path, osgClouds::VdbOptions(), vdb ? *vdb : report, error).get();
-    }
-    // Anything else through osgDB: a .clouds source as the bare volume, a scene file (.osgt,
-    // .osgb) holding a CloudNode as that node's volume.
-    osg::ref_ptr<osgDB::Options> bare = new osgDB::Options("volume");
-    osg::ref_ptr<osg::Object> object = osgDB::readRefObjectFile(path, bare.get());
-    osg::ref_ptr<const osgClouds::CloudVolume> volume = dynamic_cast<osgClouds::CloudVolume*>(object.get());
-    if (const osgClouds::CloudNode* node = dynamic_cast<osgClouds::CloudNode*>(object.get()))
-        volume = node->getVolume();
-    if (!volume)
-        error = "cannot read " + path + " as a cloud volume (or a scene file holding a CloudNode)";
-    return volume;
 }
 
 } // namespace bench

@@ -57,13 +57,6 @@ std::vector<int> readIntegerList(osg::ArgumentParser& args, const std::string& f
 /** Unit direction toward a sun elevationDeg above the horizon at azimuthDeg (0 = +x, 90 = +y). */
 osg::Vec3d sunDirection(double elevationDeg, double azimuthDeg);
 
-/** A cloud volume from a file: WRF output (.nc) through osgClouds::readWrf with options (its
- *  report filled when wrf is not null), anything else through the .clouds plugin. Null with error
- *  set when it cannot be read. */
-osg::ref_ptr<const osgClouds::CloudVolume> loadVolume(const std::string& path, const osgClouds::WrfOptions& options,
-                                                osgClouds::WrfReport* wrf, std::string& error,
-                                                osgClouds::VdbReport* vdb = nullptr);
-
 /** Throws UsageError for anything left on the command line after the known options. */
 void rejectLeftovers(osg::ArgumentParser& args);
 

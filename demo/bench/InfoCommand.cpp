@@ -4,6 +4,8 @@
 // extinction, the range of the cloudy columns' optical depths, the time steps, what was repaired,
 // and the variables used and missing.
 #include "BenchCommon.h"
+
+#include <osgClouds/VolumeFile>
 #include "Commands.h"
 
 #include <osgClouds/CloudVolume>
@@ -39,7 +41,7 @@ int runInfo(osg::ArgumentParser& args)
     std::string error;
     const bool isWrf = osgDB::getLowerCaseFileExtension(path) == "nc";
     const bool isVdb = osgDB::getLowerCaseFileExtension(path) == "vdb";
-    volume = loadVolume(path, o, &wrf, error, &vdb);
+    volume = readVolumeFile(path, error, o, &wrf, &vdb);
     if (!volume)
         throw std::runtime_error(error);
 

@@ -20,6 +20,8 @@
 // The frame times are llvmpipe's on this machine's CPU cores, which the lighting worker shares:
 // compare them with each other (ratios in one run), not with the paper's GPU.
 #include "BenchCommon.h"
+
+#include <osgClouds/VolumeFile>
 #include "Commands.h"
 #include "PhysicsScene.h"
 
@@ -507,7 +509,7 @@ int runRender(osg::ArgumentParser& args)
     {
         // A file: WRF output (.nc), OpenVDB (.vdb), or anything osgDB reads holding clouds.
         progress(o, "reading " + o.volumeFile);
-        volume = loadVolume(o.volumeFile, WrfOptions(), nullptr, error);
+        volume = readVolumeFile(o.volumeFile, error);
     }
     else
     {

@@ -31,6 +31,8 @@ add_library(osgClouds SHARED
     VdbReader.cpp
     CloudVolumeSequence.cpp
     CloudShadows.cpp
+    SolarPosition.cpp
+    VolumeFile.cpp
     Serializers.cpp
 )
 add_library(osgClouds::osgClouds ALIAS osgClouds)

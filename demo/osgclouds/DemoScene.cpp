@@ -1,0 +1,691 @@
+// The demo's scene: see DemoScene.h.
+#include "DemoScene.h"
+
+#include <osgClouds/GridSampling>
+#include <osgClouds/ProceduralCumulus>
+#include <osgClouds/VolumeFile>
+
+#include <osg/BlendFunc>
+#include <osg/Depth>
+#include <osg/Geode>
+#include <osg/Geometry>
+#include <osg/Notify>
+#include <osg/Program>
+#include <osgDB/ReadFile>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+namespace demo
+{
+
+namespace
+{
+struct Place
+{
+    const char* name;
+    double lat, lon, utcOffset;
+};
+// A few airfields' cities for --place; anything else by --lat --lon --utc-offset.
+const Place kPlaces[] = {{"nanjing", 32.06, 118.80, 8.0},   {"beijing", 39.90, 116.40, 8.0},
+                         {"toulouse", 43.60, 1.44, 1.0},    {"denver", 39.74, -104.99, -7.0},
+                         {"seattle", 47.61, -122.33, -8.0}, {"lhasa", 29.65, 91.17, 8.0}};
+
+double readReal(osg::ArgumentParser& args, const std::string& name, double value, double lo, double hi)
+{
+    std::string text;
+    if (!args.read(name, text))
+        return value;
+    char* end = nullptr;
+    const double v = std::strtod(text.c_str(), &end);
+    if (text.empty() || *end != 0 || !std::isfinite(v) || v < lo || v > hi)
+    {
+        std::ostringstream out;
+        out << name << ": '" << text << "' is not a number in [" << lo << ", " << hi << "]";
+        throw UsageError(out.str());
+    }
+    return v;
+}
+
+int readInt(osg::ArgumentParser& args, const std::string& name, int value, int lo, int hi)
+{
+    std::string text;
+    if (!args.read(name, text))
+        return value;
+    char* end = nullptr;
+    const long v = std::strtol(text.c_str(), &end, 10);
+    if (text.empty() || *end != 0 || v < lo || v > hi)
+        throw UsageError(name + ": '" + text + "' is not an integer in [" + std::to_string(lo) + ", " +
+                         std::to_string(hi) + "]");
+    return int(v);
+}
+
+// Value noise on a lattice (hash of the corner), smoothly interpolated; fBm of 6 octaves in [0, 1].
+double hashCorner(int x, int y, unsigned seed)
+{
+    unsigned h = unsigned(x) * 374761393u + unsigned(y) * 668265263u + seed * 2246822519u;
+    h = (h ^ (h >> 13)) * 1274126177u;
+    h ^= h >> 16;
+    return double(h & 0xffffffu) / double(0xffffffu);
+}
+
+double valueNoise(double x, double y, unsigned seed)
+{
+    const int xi = int(std::floor(x)), yi = int(std::floor(y));
+    const double fx = x - xi, fy = y - yi;
+    const double sx = fx * fx * (3.0 - 2.0 * fx), sy = fy * fy * (3.0 - 2.0 * fy);
+    const double a = hashCorner(xi, yi, seed), b = hashCorner(xi + 1, yi, seed), c = hashCorner(xi, yi + 1, seed),
+                 d = hashCorner(xi + 1, yi + 1, seed);
+    return (a * (1 - sx) + b * sx) * (1 - sy) + (c * (1 - sx) + d * sx) * sy;
+}
+
+double fbm(double x, double y)
+{
+    double sum = 0.0, amp = 0.5, norm = 0.0;
+    for (int o = 0; o < 6; ++o)
+    {
+        sum += amp * valueNoise(x, y, 17u + unsigned(o));
+        norm += amp;
+        x *= 2.03;
+        y *= 2.03;
+        amp *= 0.5;
+    }
+    return sum / norm;
+}
+
+double smooth(double x)
+{
+    x = std::min(1.0, std::max(0.0, x));
+    return x * x * (3.0 - 2.0 * x);
+}
+
+const char* kTerrainVert = R"(#version 120
+varying vec3 v_world;
+varying vec3 v_normal;
+varying vec3 v_color;
+varying float v_distance;
+void main()
+{
+    v_world = gl_Vertex.xyz;
+    v_normal = gl_Normal;
+    v_color = gl_Color.rgb;
+    v_distance = length((gl_ModelViewMatrix * gl_Vertex).xyz);
+    gl_Position = gl_ModelViewProjectionMatrix * gl_Vertex;
+}
+)";
+
+// Lambert under the sun (times the clouds' shadow when DEMO_SHADOWS), the sky's light, and
+// distance haze (Koschmieder: 2 % contrast at the visibility) when DEMO_HAZE.
+const char* kTerrainFrag = R"(#version 120
+#pragma import_defines(DEMO_SHADOWS, DEMO_HAZE)
+varying vec3 v_world;
+varying vec3 v_normal;
+varying vec3 v_color;
+varying float v_distance;
+uniform vec3 u_sunDirection;
+uniform vec3 u_sunColor;
+uniform vec3 u_skyColor;
+uniform vec3 u_hazeColor;
+uniform float u_hazeDensity;
+float cloudsShadow(vec3 worldPos);
+void main()
+{
+    float lambert = max(dot(normalize(v_normal), u_sunDirection), 0.0);
+#ifdef DEMO_SHADOWS
+    lambert *= cloudsShadow(v_world);
+#endif
+    vec3 c = v_color * (u_sunColor * lambert + 0.35 * u_skyColor);
+#ifdef DEMO_HAZE
+    c = mix(u_hazeColor, c, exp(-u_hazeDensity * v_distance));
+#endif
+    gl_FragColor = vec4(c, 1.0);
+}
+)";
+
+// The sky behind everything: a horizon-to-zenith gradient lit by the sky colour, a
+// Henyey-Greenstein aureole (g = 0.76) and the sun's disc (0.27 degrees), a darker ground below
+// the horizon. Drawn as one clip-space quad at the far plane; the ray is rebuilt from the inverse
+// view-projection.
+const char* kSkyVert = R"(#version 120
+uniform mat4 u_invViewProj;
+uniform vec3 u_eye;
+varying vec3 v_dir;
+void main()
+{
+    vec4 far = u_invViewProj * vec4(gl_Vertex.xy, 1.0, 1.0);
+    v_dir = far.xyz / far.w - u_eye;
+    // Just inside the far plane: exactly at it, rounding may clip the quad away.
+    gl_Position = vec4(gl_Vertex.xy, 0.999999, 1.0);
+}
+)";
+
+const char* kSkyFrag = R"(#version 120
+#pragma import_defines(DEMO_HAZE)
+varying vec3 v_dir;
+uniform vec3 u_sunDirection;
+uniform vec3 u_sunColor;
+uniform vec3 u_skyColor;
+uniform vec3 u_hazeColor;
+void main()
+{
+    vec3 d = normalize(v_dir);
+    float h = max(d.z, 0.0);
+    vec3 c = u_skyColor * mix(vec3(0.95, 0.95, 0.95), vec3(0.32, 0.52, 1.0), pow(h, 0.45));
+    float mu = dot(d, u_sunDirection);
+    float g = 0.76;
+    float hg = (1.0 - g * g) / pow(1.0 + g * g - 2.0 * g * mu, 1.5);
+    c += u_sunColor * 0.02 * hg;
+    if (mu > 0.99998889)
+        c += u_sunColor * 20.0;
+    if (d.z < 0.0)
+        c = mix(c, u_skyColor * vec3(0.25, 0.24, 0.22), smoothstep(0.0, 0.05, -d.z));
+#ifdef DEMO_HAZE
+    c = mix(c, u_hazeColor, 0.5 * (1.0 - smoothstep(0.0, 0.15, abs(d.z))));
+#endif
+    gl_FragColor = vec4(c, 1.0);
+}
+)";
+} // namespace
+
+void parseDate(const std::string& option, const std::string& text, osgClouds::SolarTime& t)
+{
+    int y = 0, m = 0, d = 0;
+    char tail = 0;
+    if (std::sscanf(text.c_str(), "%d-%d-%d%c", &y, &m, &d, &tail) != 3)
+        throw UsageError(option + ": '" + text + "' is not a date YYYY-MM-DD");
+    osgClouds::SolarTime probe = t;
+    probe.year = y;
+    probe.month = m;
+    probe.day = d;
+    const std::string error = probe.validate();
+    if (!error.empty())
+        throw UsageError(option + ": " + error);
+    t = probe;
+}
+
+double parseClock(const std::string& option, const std::string& text)
+{
+    int h = 0, m = 0;
+    char tail = 0;
+    if (std::sscanf(text.c_str(), "%d:%d%c", &h, &m, &tail) != 2 || h < 0 || h > 23 || m < 0 || m > 59)
+        throw UsageError(option + ": '" + text + "' is not a time HH:MM");
+    return h + m / 60.0;
+}
+
+void Options::describe(osg::ApplicationUsage& u)
+{
+    u.addCommandLineOption("--volume <file>", "clouds from a file (.nc WRF, .vdb OpenVDB, <x>.clouds, .osgt); default: the built-in field");
+    u.addCommandLineOption("--terrain <file>", "terrain from a file (default: a procedural heightfield)");
+    u.addCommandLineOption("--mode <name>", "naive, default, rtrc, cvvr or paper (default: default)");
+    u.addCommandLineOption("--place <name>", "nanjing (default), beijing, toulouse, denver, seattle, lhasa");
+    u.addCommandLineOption("--lat <deg> --lon <deg> --utc-offset <h>", "a place by coordinates");
+    u.addCommandLineOption("--date <YYYY-MM-DD>", "the day (default 2026-06-21)");
+    u.addCommandLineOption("--time <HH:MM>", "local time at the start (default 05:00)");
+    u.addCommandLineOption("--sun-speed <h/s>", "hours of day per simulated second (default: 16 h over the flight)");
+    u.addCommandLineOption("--flight-seconds <s>", "simulated seconds of the scripted flight (default 12)");
+    u.addCommandLineOption("--visibility <km>", "distance haze; 0 turns it off (default 60)");
+    u.addCommandLineOption("--no-shadows", "no cloud shadows on the terrain (no shadow receiver)");
+    u.addCommandLineOption("--no-hud", "no text overlay");
+    u.addCommandLineOption("--headless", "render with OSMesa (also when there is no display)");
+    u.addCommandLineOption("--frames <n>", "headless: frames to render (default 360)");
+    u.addCommandLineOption("--size <WxH>", "window or frame size (default 640x360)");
+    u.addCommandLineOption("--out <dir>", "headless: PNG frames and summary.json (default out/demo)");
+    u.addCommandLineOption("--png-every <n>", "headless: write every n-th frame (default 10; 0: none)");
+    u.addCommandLineOption("--gif", "headless: also an animated GIF of the flight (ImageMagick's convert)");
+    u.addCommandLineOption("--cost-table", "headless: frame time with and without each effect, then exit");
+    u.addCommandLineOption("--quiet", "no progress on stderr");
+}
+
+void Options::read(osg::ArgumentParser& args)
+{
+    args.read("--volume", volumeFile);
+    args.read("--terrain", terrainFile);
+    args.read("--mode", mode);
+    osgClouds::CloudMode probe;
+    if (!osgClouds::CloudMode::preset(mode, probe))
+        throw UsageError("--mode: unknown mode '" + mode + "' (naive, default, rtrc, cvvr, paper)");
+    start.year = 2026;
+    start.month = 6;
+    start.day = 21;
+    start.localHours = 5.0;
+    start.latitudeDeg = kPlaces[0].lat;
+    start.longitudeDeg = kPlaces[0].lon;
+    start.utcOffsetHours = kPlaces[0].utcOffset;
+    std::string place;
+    if (args.read("--place", place))
+    {
+        const Place* found = nullptr;
+        for (const Place& p : kPlaces)
+            if (place == p.name)
+                found = &p;
+        if (!found)
+            throw UsageError("--place: unknown place '" + place + "' (nanjing, beijing, toulouse, denver, seattle, lhasa)");
+        start.latitudeDeg = found->lat;
+        start.longitudeDeg = found->lon;
+        start.utcOffsetHours = found->utcOffset;
+    }
+    start.latitudeDeg = readReal(args, "--lat", start.latitudeDeg, -90.0, 90.0);
+    start.longitudeDeg = readReal(args, "--lon", start.longitudeDeg, -180.0, 180.0);
+    start.utcOffsetHours = readReal(args, "--utc-offset", start.utcOffsetHours, -14.0, 14.0);
+    std::string text;
+    if (args.read("--date", text))
+        parseDate("--date", text, start);
+    if (args.read("--time", text))
+        start.localHours = parseClock("--time", text);
+    flightSeconds = readReal(args, "--flight-seconds", flightSeconds, 1.0, 1e5);
+    sunSpeed = readReal(args, "--sun-speed", 16.0 / flightSeconds, 0.0, 1e4);
+    visibilityKm = readReal(args, "--visibility", visibilityKm, 0.0, 1e4);
+    shadows = !args.read("--no-shadows");
+    hud = !args.read("--no-hud");
+    headless = args.read("--headless");
+    frames = readInt(args, "--frames", frames, 1, 1000000);
+    if (args.read("--size", text))
+    {
+        int w = 0, h = 0;
+        char tail = 0;
+        if (std::sscanf(text.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 16 || h < 16 || w > 8192 || h > 8192)
+            throw UsageError("--size: '" + text + "' is not WxH with each side in [16, 8192]");
+        width = w;
+        height = h;
+    }
+    args.read("--out", outDir);
+    pngEvery = readInt(args, "--png-every", pngEvery, 0, 1000000);
+    gif = args.read("--gif");
+    costTable = args.read("--cost-table");
+    quiet = args.read("--quiet");
+}
+
+// ---------------------------------------------------------------------------------------------
+
+DemoScene::DemoScene(const Options& options) : _options(options)
+{
+    _root = new osg::Group;
+    _root->setName("osgclouds demo");
+
+    osg::ref_ptr<const osgClouds::CloudVolume> volume;
+    std::string error;
+    if (_options.volumeFile.empty())
+        volume = osgClouds::makeProceduralCumulus(osgClouds::ProceduralCumulusParams(), &error).get();
+    else
+        volume = osgClouds::readVolumeFile(_options.volumeFile, error);
+    if (!volume)
+        throw std::runtime_error(error.empty() ? "no cloud volume" : error);
+
+    const osg::BoundingBoxd occupied = osgClouds::occupiedBox(*volume);
+    const osg::BoundingBoxd grid = volume->getGrid().bounds();
+    // occupiedBox is in the grid's local frame (from its minimum corner).
+    _layerBase = grid.zMin() + (occupied.valid() ? occupied.zMin() : 0.0);
+    _layerTop = grid.zMin() + (occupied.valid() ? occupied.zMax() : grid.zMax() - grid.zMin());
+    _extent = std::max(grid.xMax() - grid.xMin(), grid.yMax() - grid.yMin());
+
+    _clouds = new osgClouds::CloudNode;
+    _clouds->setName("clouds");
+    _clouds->setVolume(volume.get());
+    setMode(_options.mode);
+
+    _sunDir = new osg::Uniform("u_sunDirection", osg::Vec3(0.0f, 0.0f, 1.0f));
+    _sunColor = new osg::Uniform("u_sunColor", osg::Vec3(1.0f, 1.0f, 1.0f));
+    _skyColor = new osg::Uniform("u_skyColor", osg::Vec3(1.0f, 1.0f, 1.0f));
+    _hazeColor = new osg::Uniform("u_hazeColor", osg::Vec3(0.8f, 0.85f, 0.9f));
+    _hazeDensity = new osg::Uniform("u_hazeDensity", 0.0f);
+    _invViewProj = new osg::Uniform("u_invViewProj", osg::Matrixf());
+    _eye = new osg::Uniform("u_eye", osg::Vec3(0.0f, 0.0f, 0.0f));
+    osg::StateSet* rootState = _root->getOrCreateStateSet();
+    for (osg::Uniform* u : {_sunDir.get(), _sunColor.get(), _skyColor.get(), _hazeColor.get(), _hazeDensity.get()})
+        rootState->addUniform(u);
+    // The lighting uniforms change every frame while a draw may read them.
+    rootState->setDataVariance(osg::Object::DYNAMIC);
+
+    buildSky();
+    buildTerrain();
+    _root->addChild(_clouds.get());
+    if (_options.hud)
+        buildHud();
+    setShadows(_options.shadows);
+    setHaze(_options.visibilityKm > 0.0);
+    planFlight();
+}
+
+void DemoScene::setMode(const std::string& name)
+{
+    osgClouds::CloudMode mode;
+    if (!osgClouds::CloudMode::preset(name, mode))
+        return;
+    // The scene keeps deciding in-cloud and scene depth itself.
+    const osgClouds::CloudEffects keep = _clouds->getEffects();
+    _clouds->setMode(mode);
+    osgClouds::CloudEffects e = _clouds->getEffects();
+    e.inCloud = keep.inCloud;
+    e.sceneDepth = true;
+    _clouds->setEffects(e);
+    _modeName = name;
+}
+
+void DemoScene::setShadows(bool on)
+{
+    _shadowsOn = on;
+    if (!_terrain.valid())
+        return;
+    osg::StateSet* ss = _terrain->getOrCreateStateSet();
+    if (on)
+    {
+        _clouds->addShadowReceiver(_terrain.get());
+        ss->setDefine("DEMO_SHADOWS");
+    }
+    else
+    {
+        _clouds->removeShadowReceiver(_terrain.get());
+        ss->removeDefine("DEMO_SHADOWS");
+    }
+}
+
+void DemoScene::setHaze(bool on)
+{
+    _hazeOn = on && _options.visibilityKm > 0.0;
+    osg::StateSet* ss = _root->getOrCreateStateSet();
+    if (_hazeOn)
+    {
+        ss->setDefine("DEMO_HAZE");
+        _hazeDensity->set(float(3.912 / (_options.visibilityKm * 1000.0)));
+    }
+    else
+    {
+        ss->removeDefine("DEMO_HAZE");
+        _hazeDensity->set(0.0f);
+    }
+}
+
+void DemoScene::buildTerrain()
+{
+    if (!_options.terrainFile.empty())
+    {
+        _terrain = osgDB::readRefNodeFile(_options.terrainFile);
+        if (!_terrain)
+            throw std::runtime_error("cannot read the terrain " + _options.terrainFile);
+        const osg::BoundingSphere b = _terrain->getBound();
+        _terrainBase = b.center().z() - b.radius();
+        _terrainTop = b.center().z() + b.radius();
+    }
+    else
+    {
+        // A heightfield under the clouds and around them: 600 m of relief, its floor 100 m below
+        // the grid's bottom (the lowest surface for weather data), tinted by height.
+        const osg::BoundingBoxd grid = _clouds->getVolume()->getGrid().bounds();
+        const double size = std::min(1.4 * _extent, 800e3);
+        const int n = 192;
+        const double relief = 600.0;
+        _terrainBase = grid.zMin() - 100.0;
+        _terrainTop = _terrainBase + relief;
+        const osg::Vec3d centre = grid.center();
+        osg::ref_ptr<osg::Vec3Array> v = new osg::Vec3Array;
+        osg::ref_ptr<osg::Vec3Array> nrm = new osg::Vec3Array;
+        osg::ref_ptr<osg::Vec4Array> col = new osg::Vec4Array;
+        const double step = size / (n - 1);
+        auto height = [&](double x, double y) {
+            const double f = fbm(x / 30e3, y / 30e3);
+            return _terrainBase + relief * smooth(1.6 * f - 0.35);
+        };
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i < n; ++i)
+            {
+                const double x = centre.x() - 0.5 * size + i * step, y = centre.y() - 0.5 * size + j * step;
+                const double z = height(x, y);
+                v->push_back(osg::Vec3(float(x), float(y), float(z)));
+                osg::Vec3d normal(height(x - step, y) - height(x + step, y), height(x, y - step) - height(x, y + step),
+                                  2.0 * step);
+                normal.normalize();
+                nrm->push_back(osg::Vec3(normal));
+                const double t = (z - _terrainBase) / relief;
+                const osg::Vec4 low(0.22f, 0.32f, 0.14f, 1.0f), mid(0.38f, 0.33f, 0.22f, 1.0f), high(0.55f, 0.54f, 0.52f, 1.0f);
+                col->push_back(t < 0.5 ? low * float(1.0 - 2.0 * t) + mid * float(2.0 * t)
+                                       : mid * float(2.0 - 2.0 * t) + high * float(2.0 * t - 1.0));
+            }
+        osg::ref_ptr<osg::Geometry> geom = new osg::Geometry;
+        geom->setVertexArray(v.get());
+        geom->setNormalArray(nrm.get(), osg::Array::BIND_PER_VERTEX);
+        geom->setColorArray(col.get(), osg::Array::BIND_PER_VERTEX);
+        for (int j = 0; j + 1 < n; ++j)
+        {
+            osg::ref_ptr<osg::DrawElementsUInt> strip = new osg::DrawElementsUInt(GL_TRIANGLE_STRIP);
+            for (int i = 0; i < n; ++i)
+            {
+                strip->push_back(unsigned((j + 1) * n + i));
+                strip->push_back(unsigned(j * n + i));
+            }
+            geom->addPrimitiveSet(strip.get());
+        }
+        geom->setUseVertexBufferObjects(true);
+        osg::ref_ptr<osg::Geode> geode = new osg::Geode;
+        geode->addDrawable(geom.get());
+        geode->setName("terrain");
+        _terrain = geode;
+    }
+    osg::ref_ptr<osg::Program> program = new osg::Program;
+    program->setName("demo terrain");
+    program->addShader(new osg::Shader(osg::Shader::VERTEX, kTerrainVert));
+    program->addShader(new osg::Shader(osg::Shader::FRAGMENT, kTerrainFrag));
+    program->addShader(osgClouds::CloudNode::getShadowShader());
+    _terrain->getOrCreateStateSet()->setAttributeAndModes(program.get());
+    _root->addChild(_terrain.get());
+}
+
+void DemoScene::buildSky()
+{
+    osg::ref_ptr<osg::Geometry> quad = new osg::Geometry;
+    osg::ref_ptr<osg::Vec3Array> v = new osg::Vec3Array;
+    v->push_back(osg::Vec3(-1.0f, -1.0f, 0.0f));
+    v->push_back(osg::Vec3(1.0f, -1.0f, 0.0f));
+    v->push_back(osg::Vec3(1.0f, 1.0f, 0.0f));
+    v->push_back(osg::Vec3(-1.0f, 1.0f, 0.0f));
+    quad->setVertexArray(v.get());
+    quad->addPrimitiveSet(new osg::DrawArrays(GL_QUADS, 0, 4));
+    quad->setCullingActive(false);
+    quad->setUseVertexBufferObjects(true);
+    _sky = new osg::Geode;
+    _sky->setName("sky");
+    _sky->addDrawable(quad.get());
+    _sky->setCullingActive(false);
+    osg::StateSet* ss = _sky->getOrCreateStateSet();
+    osg::ref_ptr<osg::Program> program = new osg::Program;
+    program->setName("demo sky");
+    program->addShader(new osg::Shader(osg::Shader::VERTEX, kSkyVert));
+    program->addShader(new osg::Shader(osg::Shader::FRAGMENT, kSkyFrag));
+    ss->setAttributeAndModes(program.get());
+    ss->addUniform(_invViewProj.get());
+    ss->addUniform(_eye.get());
+    // First, at the far plane, writing no depth: everything else draws over it.
+    ss->setRenderBinDetails(-1, "RenderBin");
+    ss->setAttributeAndModes(new osg::Depth(osg::Depth::LEQUAL, 0.0, 1.0, false));
+    ss->setMode(GL_CULL_FACE, osg::StateAttribute::OFF);
+    _root->addChild(_sky.get());
+}
+
+void DemoScene::buildHud()
+{
+    _hudCamera = new osg::Camera;
+    _hudCamera->setReferenceFrame(osg::Transform::ABSOLUTE_RF);
+    _hudCamera->setProjectionMatrixAsOrtho2D(0, _options.width, 0, _options.height);
+    _hudCamera->setViewMatrix(osg::Matrix::identity());
+    _hudCamera->setClearMask(GL_DEPTH_BUFFER_BIT);
+    _hudCamera->setRenderOrder(osg::Camera::POST_RENDER);
+    _hudCamera->setAllowEventFocus(false);
+    _hudText = new osgText::Text;
+    _hudText->setCharacterSize(std::max(10.0f, float(_options.height) / 36.0f));
+    _hudText->setPosition(osg::Vec3(8.0f, float(_options.height) - 8.0f - _hudText->getCharacterHeight(), 0.0f));
+    _hudText->setColor(osg::Vec4(1.0f, 1.0f, 0.85f, 1.0f));
+    _hudText->setBackdropType(osgText::Text::OUTLINE);
+    _hudText->setDataVariance(osg::Object::DYNAMIC);
+    _hudText->setText("computing the first light...");
+    osg::ref_ptr<osg::Geode> geode = new osg::Geode;
+    geode->addDrawable(_hudText.get());
+    osg::StateSet* ss = geode->getOrCreateStateSet();
+    ss->setMode(GL_LIGHTING, osg::StateAttribute::OFF);
+    ss->setMode(GL_DEPTH_TEST, osg::StateAttribute::OFF);
+    // The scene's programs must not reach the text.
+    ss->setAttributeAndModes(new osg::Program, osg::StateAttribute::ON | osg::StateAttribute::PROTECTED);
+    _hudCamera->addChild(geode.get());
+    _root->addChild(_hudCamera.get());
+}
+
+void DemoScene::planFlight()
+{
+    // Through the densest column near the middle of the domain: the eye starts under the cloud
+    // base, enters the cloud at half its depth there and ends above the layer's top.
+    const osgClouds::CloudVolume& v = *_clouds->getVolume();
+    const osgClouds::VolumeGrid& g = v.getGrid();
+    double best = -1.0;
+    int bi = g.nx / 2, bj = g.ny / 2, k0 = 0, k1 = g.nz - 1;
+    for (int j = g.ny / 4; j < 3 * g.ny / 4; ++j)
+        for (int i = g.nx / 4; i < 3 * g.nx / 4; ++i)
+        {
+            double tau = 0.0;
+            for (int k = 0; k < g.nz; ++k)
+                tau += double(v.extinction(i, j, k)) * g.dz(k);
+            if (tau > best)
+            {
+                best = tau;
+                bi = i;
+                bj = j;
+            }
+        }
+    for (k0 = 0; k0 < g.nz - 1 && v.extinction(bi, bj, k0) <= 0.0f; ++k0)
+    {
+    }
+    for (k1 = g.nz - 1; k1 > 0 && v.extinction(bi, bj, k1) <= 0.0f; --k1)
+    {
+    }
+    const double cx = g.origin.x() + (bi + 0.5) * g.dx, cy = g.origin.y() + (bj + 0.5) * g.dy;
+    const double zIn = g.origin.z() + 0.5 * (g.zLevels[std::size_t(k0)] + g.zLevels[std::size_t(k1) + 1]);
+    const double run = std::min(25e3, _extent / 3.0);
+    const double low = std::max(_terrainTop + 300.0, _layerBase - 600.0);
+    _flightStart = osg::Vec3d(cx - run, cy - 0.3 * run, low);
+    _flightCore = osg::Vec3d(cx, cy, zIn);
+    _flightEnd = osg::Vec3d(cx + run, cy + 0.3 * run, _layerTop + 1000.0);
+}
+
+void DemoScene::flightAt(double t, osg::Vec3d& eye, osg::Vec3d& center) const
+{
+    auto at = [this](double s) {
+        s = std::min(1.0, std::max(0.0, s));
+        // Level under the base for the first third, a climb through the cloud, level above.
+        const osg::Vec3d a = _flightStart, c = _flightCore, b = _flightEnd;
+        const double x = s < 0.5 ? s * 2.0 : (s - 0.5) * 2.0;
+        const osg::Vec3d from = s < 0.5 ? a : c, to = s < 0.5 ? c : b;
+        osg::Vec3d p = from + (to - from) * x;
+        const double climb = s < 0.5 ? smooth((x - 0.5) * 2.0) : smooth(x * 2.0);
+        p.z() = from.z() + (to.z() - from.z()) * climb;
+        return p;
+    };
+    const double s = t / _options.flightSeconds;
+    eye = at(s);
+    osg::Vec3d ahead = at(s + 0.02) - eye;
+    if (ahead.length2() < 1e-6)
+        ahead = _flightEnd - _flightCore;
+    ahead.normalize();
+    // Look ahead and a little down, as a pilot does.
+    center = eye + ahead * 1000.0 - osg::Vec3d(0.0, 0.0, 60.0);
+}
+
+osg::Matrixd DemoScene::projection(double aspect) const
+{
+    return osg::Matrixd::perspective(55.0, aspect, 30.0, std::max(2.5 * _extent, 100e3));
+}
+
+double DemoScene::localHoursAt(double t) const
+{
+    return _options.start.localHours + _options.sunSpeed * t;
+}
+
+osgClouds::SolarPosition DemoScene::sunAt(double t) const
+{
+    osgClouds::SolarTime st = _options.start;
+    st.localHours = std::fmod(localHoursAt(t), 24.0);
+    return osgClouds::solarPosition(st);
+}
+
+void DemoScene::update(double t, osg::Camera* camera, bool flyCamera, double frameMs)
+{
+    // The sun: paused keeps the time of day where it was, and goes on from there.
+    if (_sunPaused && _lastT >= 0.0)
+        _pauseOffset += t - _lastT;
+    _lastT = t;
+    const double hours = std::fmod(localHoursAt(t - _pauseOffset), 24.0);
+    osgClouds::SolarTime st = _options.start;
+    st.localHours = hours;
+    _localHours = hours;
+    _sun = osgClouds::solarPosition(st);
+    _clouds->setSunDirection(_sun.direction);
+    osg::Vec3d sunColor, skyColor;
+    osgClouds::sunAndSkyColors(_sun.elevationDeg, sunColor, skyColor);
+    _clouds->setColors(sunColor, skyColor);
+    _sunDir->set(osg::Vec3(_sun.direction));
+    _sunColor->set(osg::Vec3(sunColor));
+    _skyColor->set(osg::Vec3(skyColor));
+    _hazeColor->set(osg::Vec3(skyColor * 0.85));
+
+    if (camera)
+    {
+        if (flyCamera)
+        {
+            osg::Vec3d eye, center;
+            flightAt(t, eye, center);
+            camera->setViewMatrixAsLookAt(eye, center, osg::Vec3d(0.0, 0.0, 1.0));
+        }
+        const osg::Matrixd vp = camera->getViewMatrix() * camera->getProjectionMatrix();
+        _invViewProj->set(osg::Matrixf(osg::Matrixd::inverse(vp)));
+        osg::Vec3d eye, center, up;
+        camera->getViewMatrixAsLookAt(eye, center, up);
+        _eye->set(osg::Vec3(eye));
+        // In-cloud rendering only while the eye is inside the volume.
+        const osg::BoundingBoxd box = _clouds->getVolume()->getGrid().bounds();
+        const bool inside = box.contains(eye);
+        osgClouds::CloudEffects e = _clouds->getEffects();
+        if (e.inCloud != inside)
+        {
+            e.inCloud = inside;
+            _clouds->setEffects(e);
+        }
+        if (_clouds->extinctionAt(eye) > 0.0)
+            ++_counters.inCloudFrames;
+        if (eye.z() < _layerBase)
+            ++_counters.belowFrames;
+        else if (eye.z() > _layerTop)
+            ++_counters.aboveFrames;
+        else
+            ++_counters.insideLayerFrames;
+    }
+    ++_counters.frames;
+    if (_clouds->isNight())
+        ++_counters.nightFrames;
+    const osgClouds::LightingEngine::Stats stats = _clouds->getLightingEngine()->getStats();
+    if (stats.completed > _counters.lastCompleted)
+    {
+        _counters.relightMs.push_back(stats.lastMs);
+        _counters.lastCompleted = stats.completed;
+    }
+
+    if (_hudText.valid())
+    {
+        const osgClouds::LightVolume* light = _clouds->getTechnique()->getLight();
+        double ageDeg = 0.0;
+        if (light)
+            ageDeg = std::acos(std::max(-1.0, std::min(1.0, light->getSunDirection() * _sun.direction))) * 180.0 / M_PI;
+        const int hh = int(hours), mm = int((hours - hh) * 60.0);
+        char line[512];
+        std::snprintf(line, sizeof(line),
+                      "frame %.1f ms   relight %.0f ms   light %s\n"
+                      "mode %s   shadows %s   haze %s   in-cloud %s\n"
+                      "%02d:%02d local, sun %.1f deg az %.0f deg%s",
+                      frameMs, stats.lastMs,
+                      !light ? "computing..." : (std::string("age ") + std::to_string(int(ageDeg * 10.0 + 0.5) / 10) + "." +
+                                                 std::to_string(int(ageDeg * 10.0 + 0.5) % 10) + " deg").c_str(),
+                      _modeName.c_str(), _shadowsOn ? (_clouds->getNumActiveShadowReceivers() && !_clouds->isNight() ? "on" : "idle") : "off",
+                      _hazeOn ? "on" : "off", _clouds->getEffects().inCloud ? "on" : "off", hh, mm, _sun.elevationDeg,
+                      _sun.azimuthDeg, _clouds->isNight() ? "  (night: ambient only)" : (_sunPaused ? "  (paused)" : ""));
+        _hudText->setText(line);
+    }
+}
+
+} // namespace demo

@@ -1,0 +1,150 @@
+// The flight-trainer demo's scene, shared by the windowed viewer (osgclouds) and the headless
+// runner (osgclouds-headless): terrain, sky, clouds and HUD, a sun from date, time and place,
+// a scripted flight below, through and above the cloud layer, and the effects the scene calls for.
+#pragma once
+
+#include <osgClouds/CloudNode>
+#include <osgClouds/SolarPosition>
+
+#include <osg/ArgumentParser>
+#include <osg/Camera>
+#include <osg/Group>
+#include <osg/Matrixd>
+#include <osg/Notify>
+#include <osg/Uniform>
+#include <osgText/Text>
+
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace demo
+{
+
+/** OSG's messages all to stderr (the standard handler puts notices on stdout, where the summary
+ *  goes). */
+class StderrNotifyHandler : public osg::NotifyHandler
+{
+public:
+    void notify(osg::NotifySeverity, const char* message) override { std::fputs(message, stderr); }
+};
+
+/** A bad command line: the message names the option. */
+struct UsageError : std::runtime_error
+{
+    using std::runtime_error::runtime_error;
+};
+
+struct Options
+{
+    // The clouds: the built-in field, or any file the .clouds plugin or the readers take.
+    std::string volumeFile;
+    std::string terrainFile;
+    std::string mode = "default";
+    // The sun: place, date, start time (local), speed (hours of day per simulated second).
+    osgClouds::SolarTime start;
+    double sunSpeed = 1.0;
+    // The flight: its duration in simulated seconds (the path is scaled to it).
+    double flightSeconds = 12.0;
+    // Effects the scene may call for.
+    bool shadows = true;
+    double visibilityKm = 60.0; // aerial perspective; 0: off
+    // Headless run.
+    bool headless = false;
+    int frames = 360;
+    int width = 640, height = 360;
+    std::string outDir = "out/demo";
+    int pngEvery = 10;
+    bool gif = false;
+    bool costTable = false;
+    bool hud = true;
+    bool quiet = false;
+
+    /** Reads the options from args (removing them); throws UsageError. */
+    void read(osg::ArgumentParser& args);
+    static void describe(osg::ApplicationUsage& usage);
+};
+
+/** What the scene did, for the HUD and summary.json. */
+struct RunCounters
+{
+    unsigned int frames = 0;
+    unsigned int nightFrames = 0;
+    unsigned int inCloudFrames = 0;
+    unsigned int belowFrames = 0, insideLayerFrames = 0, aboveFrames = 0;
+    std::vector<double> relightMs;
+    std::uint64_t lastCompleted = 0;
+};
+
+class DemoScene
+{
+public:
+    /** Builds everything; throws std::runtime_error naming what could not be loaded. */
+    explicit DemoScene(const Options& options);
+
+    osg::Group* getRoot() { return _root.get(); }
+    osgClouds::CloudNode* getClouds() { return _clouds.get(); }
+    osg::Node* getTerrain() { return _terrain.get(); }
+    const Options& getOptions() const { return _options; }
+
+    /** Sets sun, colours, effects and (when flying) the camera for simulated time t seconds;
+     *  frameMs is the last frame's time, for the HUD. */
+    void update(double t, osg::Camera* camera, bool flyCamera, double frameMs);
+    /** The flight's eye and look-at at time t. */
+    void flightAt(double t, osg::Vec3d& eye, osg::Vec3d& center) const;
+    /** The sun at time t (local hours advance at sunSpeed). */
+    osgClouds::SolarPosition sunAt(double t) const;
+    /** A projection for a viewport of the given aspect: fixed near and far (no near/far
+     *  computation, so the sky's and the clouds' reconstruction of rays stays exact). */
+    osg::Matrixd projection(double aspect) const;
+
+    /** Toggles, as the keys do. */
+    void setShadows(bool on);
+    bool getShadows() const { return _shadowsOn; }
+    void setHaze(bool on);
+    bool getHaze() const { return _hazeOn; }
+    void setMode(const std::string& name);
+    const std::string& getMode() const { return _modeName; }
+    void setSunPaused(bool paused) { _sunPaused = paused; }
+    bool getSunPaused() const { return _sunPaused; }
+
+    const RunCounters& getCounters() const { return _counters; }
+    /** The cloud layer's base and top, metres (from the occupied cells). */
+    double getLayerBase() const { return _layerBase; }
+    double getLayerTop() const { return _layerTop; }
+    double getTerrainHeight() const { return _terrainTop; }
+    double getCurrentLocalHours() const { return _localHours; }
+    const osgClouds::SolarPosition& getCurrentSun() const { return _sun; }
+
+private:
+    void buildTerrain();
+    void buildSky();
+    void buildHud();
+    void planFlight();
+    double localHoursAt(double t) const;
+
+    Options _options;
+    osg::ref_ptr<osg::Group> _root;
+    osg::ref_ptr<osgClouds::CloudNode> _clouds;
+    osg::ref_ptr<osg::Node> _terrain;
+    osg::ref_ptr<osg::Geode> _sky;
+    osg::ref_ptr<osg::Camera> _hudCamera;
+    osg::ref_ptr<osgText::Text> _hudText;
+    osg::ref_ptr<osg::Uniform> _sunDir, _sunColor, _skyColor, _hazeColor, _hazeDensity, _invViewProj, _eye;
+    std::string _modeName;
+    bool _shadowsOn = false, _hazeOn = false, _sunPaused = false;
+    double _lastT = -1.0, _pauseOffset = 0.0;
+    double _layerBase = 0.0, _layerTop = 0.0, _terrainTop = 0.0, _terrainBase = 0.0;
+    double _extent = 0.0;
+    osg::Vec3d _flightStart, _flightCore, _flightEnd;
+    double _localHours = 0.0;
+    osgClouds::SolarPosition _sun;
+    RunCounters _counters;
+};
+
+/** "YYYY-MM-DD", "HH:MM" parsing for the command line; throw UsageError naming the option. */
+void parseDate(const std::string& option, const std::string& text, osgClouds::SolarTime& t);
+double parseClock(const std::string& option, const std::string& text);
+
+} // namespace demo

@@ -1,0 +1,338 @@
+// osgclouds-headless: the demo rendered with OSMesa. PNG frames and summary.json in --out, an
+// animated GIF with --gif, or the per-effect cost table with --cost-table. The windowed osgclouds
+// runs this when asked for --headless or when there is no display.
+#include "DemoScene.h"
+
+#include <headless/HeadlessViewer.h>
+
+#include <osg/ArgumentParser>
+#include <osg/Notify>
+#include <osgDB/FileUtils>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <sstream>
+#include <thread>
+
+namespace
+{
+using namespace demo;
+
+double median(std::vector<double> v)
+{
+    if (v.empty())
+        return std::nan("");
+    std::sort(v.begin(), v.end());
+    const std::size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+std::string number(double v)
+{
+    if (!std::isfinite(v))
+        return "null";
+    char text[40];
+    std::snprintf(text, sizeof(text), "%.10g", v);
+    return text;
+}
+
+// The harness for the scene, its camera at the demo's fixed projection.
+osg::ref_ptr<headless::HeadlessViewer> makeViewer(DemoScene& scene, const Options& o)
+{
+    headless::HeadlessViewer::Settings s;
+    s.width = o.width;
+    s.height = o.height;
+    osg::ref_ptr<headless::HeadlessViewer> viewer = new headless::HeadlessViewer(s);
+    if (!viewer->valid())
+        throw std::runtime_error("headless context: " + viewer->getError());
+    osg::Camera* camera = viewer->getCamera();
+    camera->setComputeNearFarMode(osg::CullSettings::DO_NOT_COMPUTE_NEAR_FAR);
+    camera->setProjectionMatrix(scene.projection(double(o.width) / double(o.height)));
+    camera->setClearColor(osg::Vec4(0.0f, 0.0f, 0.0f, 1.0f));
+    viewer->setSceneData(scene.getRoot());
+    return viewer;
+}
+
+// Frames until the first light is drawn (bounded), with progress on stderr.
+double waitForFirstLight(DemoScene& scene, headless::HeadlessViewer& viewer, const Options& o)
+{
+    const auto start = std::chrono::steady_clock::now();
+    double last = -1.0;
+    for (;;)
+    {
+        scene.update(0.0, viewer.getCamera(), true, 0.0);
+        viewer.renderFrame(0.0);
+        const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        if (scene.getClouds()->getUploadedGeneration() > 0 && !scene.getClouds()->getTechnique()->isBlendingLight())
+            return s * 1000.0;
+        if (scene.getClouds()->isNight())
+            return s * 1000.0; // nothing to light: the sky part only
+        if (!o.quiet && s - last >= 1.0)
+        {
+            std::fprintf(stderr, "osgclouds: computing the first light... %.0f s\n", s);
+            last = s;
+        }
+        if (s > 600.0)
+            throw std::runtime_error("no light within 10 minutes");
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+}
+
+int runFlight(const Options& o)
+{
+    if (!o.quiet)
+        std::fprintf(stderr, "osgclouds: building the scene%s\n",
+                     o.volumeFile.empty() ? " (the built-in cloud field)" : (" from " + o.volumeFile).c_str());
+    const auto buildStart = std::chrono::steady_clock::now();
+    DemoScene scene(o);
+    const double buildMs =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - buildStart).count();
+    osg::ref_ptr<headless::HeadlessViewer> viewer = makeViewer(scene, o);
+    if (!osgDB::makeDirectory(o.outDir))
+        throw std::runtime_error("cannot create " + o.outDir);
+    const double firstLightMs = waitForFirstLight(scene, *viewer, o);
+    if (!o.quiet)
+        std::fprintf(stderr, "osgclouds: scene %.0f ms, first light %.0f ms; flying %d frames\n", buildMs, firstLightMs,
+                     o.frames);
+
+    // Simulated time: the flight's seconds spread over the frames.
+    const double dt = o.flightSeconds / double(o.frames);
+    std::vector<double> frameMs;
+    std::vector<std::string> pngs;
+    std::vector<std::pair<double, double>> sunTrack; // local hours, elevation of written frames
+    double dawnElevation = 1e9, noonElevation = -1e9;
+    std::string dawnPng, noonPng;
+    for (int f = 0; f < o.frames; ++f)
+    {
+        const double t = f * dt;
+        scene.update(t, viewer->getCamera(), true, frameMs.empty() ? 0.0 : frameMs.back());
+        viewer->renderFrame(t);
+        frameMs.push_back(viewer->getLastFrameMs());
+        const double elevation = scene.getCurrentSun().elevationDeg;
+        const bool write = o.pngEvery > 0 && (f % o.pngEvery == 0 || f == o.frames - 1);
+        if (write)
+        {
+            char name[64];
+            std::snprintf(name, sizeof(name), "frame_%05d.png", f);
+            const std::string path = o.outDir + "/" + name;
+            if (!viewer->writePNG(path))
+                throw std::runtime_error("cannot write " + path);
+            pngs.push_back(name);
+            sunTrack.push_back({scene.getCurrentLocalHours(), elevation});
+            // Dawn: the lowest sun above the horizon before noon; noon: the highest.
+            if (scene.getCurrentLocalHours() < 12.0 && elevation > 0.0 && elevation < dawnElevation)
+            {
+                dawnElevation = elevation;
+                dawnPng = name;
+            }
+            if (elevation > noonElevation)
+            {
+                noonElevation = elevation;
+                noonPng = name;
+            }
+        }
+        if (!o.quiet && (f + 1) % 60 == 0)
+            std::fprintf(stderr, "osgclouds: frame %d of %d, %.1f ms, sun %.1f deg\n", f + 1, o.frames, frameMs.back(),
+                         elevation);
+    }
+    const headless::FrameStats fs = headless::summarizeFrameTimes(frameMs);
+    const RunCounters& c = scene.getCounters();
+    const osgClouds::LightingEngine::Stats ls = scene.getClouds()->getLightingEngine()->getStats();
+
+    std::string gif;
+    if (o.gif && !pngs.empty())
+    {
+        // ImageMagick assembles the written frames (Debian: imagemagick).
+        const std::string out = o.outDir + "/flight.gif";
+        const int delay = std::max(2, int(std::lround(100.0 * dt * std::max(1, o.pngEvery))));
+        const std::string command = "convert -delay " + std::to_string(delay) + " -loop 0 '" + o.outDir +
+                                    "'/frame_*.png -layers Optimize '" + out + "'";
+        if (std::system(command.c_str()) != 0)
+            throw std::runtime_error("--gif: '" + command + "' failed (is ImageMagick installed?)");
+        gif = "flight.gif";
+    }
+
+    std::ostringstream j;
+    j << "{\"command\":\"osgclouds\",\"frames\":" << fs.frames << ",\"size\":\"" << o.width << "x" << o.height << "\""
+      << ",\"frame_ms_median\":" << number(fs.medianMs) << ",\"frame_ms_p95\":" << number(fs.p95Ms)
+      << ",\"frame_ms_max\":" << number(fs.maxMs) << ",\"frame_ms_mean\":" << number(fs.meanMs)
+      << ",\"relights\":" << ls.completed << ",\"relights_started\":" << ls.started
+      << ",\"relights_cancelled\":" << ls.cancelled << ",\"relight_ms_median\":" << number(median(c.relightMs))
+      << ",\"first_light_ms\":" << number(firstLightMs) << ",\"scene_build_ms\":" << number(buildMs)
+      << ",\"gl_errors\":" << viewer->getGLErrorCount() << ",\"mode\":\"" << scene.getMode() << "\""
+      << ",\"renderer\":\"" << viewer->getGLRenderer() << "\""
+      << ",\"volume\":\"" << (o.volumeFile.empty() ? "procedural" : o.volumeFile) << "\""
+      << ",\"layer_m\":[" << number(scene.getLayerBase()) << "," << number(scene.getLayerTop()) << "]"
+      << ",\"sun\":{\"date\":\"" << o.start.year << "-" << o.start.month << "-" << o.start.day << "\",\"lat\":"
+      << number(o.start.latitudeDeg) << ",\"lon\":" << number(o.start.longitudeDeg) << ",\"start_local_h\":"
+      << number(o.start.localHours) << ",\"hours_per_second\":" << number(o.sunSpeed) << "}"
+      << ",\"flight\":{\"below_layer_frames\":" << c.belowFrames << ",\"in_layer_frames\":" << c.insideLayerFrames
+      << ",\"above_layer_frames\":" << c.aboveFrames << ",\"in_cloud_frames\":" << c.inCloudFrames << "}"
+      << ",\"effects_run\":{\"shadows\":" << (ls.shadowPasses > 0 ? "true" : "false")
+      << ",\"shadow_passes\":" << ls.shadowPasses << ",\"shadow_receivers\":"
+      << scene.getClouds()->getNumActiveShadowReceivers() << ",\"haze\":" << (scene.getHaze() ? "true" : "false")
+      << ",\"in_cloud\":" << (c.inCloudFrames > 0 ? "true" : "false") << ",\"in_cloud_frames\":" << c.inCloudFrames
+      << ",\"night_frames\":" << c.nightFrames << ",\"sun_lighting\":" << (c.nightFrames < c.frames ? "true" : "false")
+      << "}"
+      << ",\"dawn_png\":" << (dawnPng.empty() ? "null" : "\"" + dawnPng + "\"")
+      << ",\"dawn_elevation\":" << number(dawnPng.empty() ? NAN : dawnElevation)
+      << ",\"noon_png\":" << (noonPng.empty() ? "null" : "\"" + noonPng + "\"")
+      << ",\"noon_elevation\":" << number(noonPng.empty() ? NAN : noonElevation)
+      << ",\"gif\":" << (gif.empty() ? "null" : "\"" + gif + "\"") << ",\"pngs\":[";
+    for (std::size_t i = 0; i < pngs.size(); ++i)
+        j << (i ? "," : "") << "\"" << pngs[i] << "\"";
+    j << "],\"png_sun\":[";
+    for (std::size_t i = 0; i < sunTrack.size(); ++i)
+        j << (i ? "," : "") << "[" << number(sunTrack[i].first) << "," << number(sunTrack[i].second) << "]";
+    j << "]}";
+    const std::string summary = o.outDir + "/summary.json";
+    std::ofstream(summary) << j.str() << std::endl;
+    std::cout << j.str() << std::endl;
+    if (!o.quiet)
+        std::fprintf(stderr, "osgclouds: %u frames, median %.1f ms, p95 %.1f ms, max %.1f ms, %llu relights; %s\n",
+                     fs.frames, fs.medianMs, fs.p95Ms, fs.maxMs, (unsigned long long)ls.completed, summary.c_str());
+    return viewer->getGLErrorCount() == 0 ? 0 : 3;
+}
+
+// Frame time with and without each effect at one view (under the layer, the sun at 35 degrees),
+// in interleaved rounds so the machine's drift falls on both alike.
+int runCostTable(const Options& base)
+{
+    Options o = base;
+    o.hud = false;
+    DemoScene scene(o);
+    osg::ref_ptr<headless::HeadlessViewer> viewer = makeViewer(scene, o);
+    // A fixed view looking along the flight under the clouds, at 10:00 local in June.
+    scene.update(0.0, viewer->getCamera(), true, 0.0);
+    scene.setSunPaused(true);
+    osg::Vec3d eye, center;
+    scene.flightAt(0.3 * o.flightSeconds, eye, center);
+    auto frameAt = [&](double t) {
+        scene.update(t, viewer->getCamera(), false, 0.0);
+        viewer->getCamera()->setViewMatrixAsLookAt(eye, center, osg::Vec3d(0, 0, 1));
+        viewer->renderFrame(t);
+        return viewer->getLastFrameMs();
+    };
+    waitForFirstLight(scene, *viewer, o);
+    struct Effect
+    {
+        const char* name;
+        std::function<void(bool)> set;
+    };
+    osgClouds::CloudNode* clouds = scene.getClouds();
+    auto effect = [clouds](bool osgClouds::CloudEffects::*field) {
+        return [clouds, field](bool on) {
+            osgClouds::CloudEffects e = clouds->getEffects();
+            e.*field = on;
+            clouds->setEffects(e);
+        };
+    };
+    std::vector<Effect> effects = {{"shadows", [&](bool on) { scene.setShadows(on); }},
+                                   {"haze", [&](bool on) { scene.setHaze(on); }},
+                                   {"scene_depth", effect(&osgClouds::CloudEffects::sceneDepth)},
+                                   {"ambient_sky", effect(&osgClouds::CloudEffects::ambientSky)},
+                                   {"jitter", effect(&osgClouds::CloudEffects::jitter)},
+                                   {"in_cloud_pass", effect(&osgClouds::CloudEffects::inCloud)}};
+    const int rounds = 5, perRound = 8;
+    std::ostringstream j;
+    j << "{\"command\":\"osgclouds --cost-table\",\"size\":\"" << o.width << "x" << o.height << "\",\"renderer\":\""
+      << viewer->getGLRenderer() << "\",\"rounds\":" << rounds << ",\"frames_per_round\":" << perRound
+      << ",\"effects\":[";
+    double t = 0.0;
+    for (std::size_t e = 0; e < effects.size(); ++e)
+    {
+        std::vector<double> on, off;
+        const bool initial = effects[e].name == std::string("in_cloud_pass") ? false : true;
+        for (int r = 0; r < rounds; ++r)
+            for (int state = 0; state < 2; ++state)
+            {
+                effects[e].set(state == 0);
+                // Settle (a new program compiles, a shadow relight lands), then time.
+                for (int w = 0; w < 3; ++w)
+                    frameAt(t += 0.01);
+                clouds->getLightingEngine()->waitIdle(20000.0);
+                for (int w = 0; w < 2; ++w)
+                    frameAt(t += 0.01);
+                for (int f = 0; f < perRound; ++f)
+                    (state == 0 ? on : off).push_back(frameAt(t += 0.01));
+            }
+        effects[e].set(initial);
+        const double mOn = median(on), mOff = median(off);
+        j << (e ? "," : "") << "{\"effect\":\"" << effects[e].name << "\",\"frame_ms_on\":" << number(mOn)
+          << ",\"frame_ms_off\":" << number(mOff) << ",\"ratio_on_off\":" << number(mOn / mOff) << "}";
+        if (!o.quiet)
+            std::fprintf(stderr, "osgclouds: %-14s on %.2f ms, off %.2f ms, on/off %.3f\n", effects[e].name, mOn, mOff,
+                         mOn / mOff);
+    }
+    // The shadow pass's relight price: a relight with and without the table.
+    auto relightMs = [&](bool shadows) {
+        scene.setShadows(shadows);
+        frameAt(t += 0.01);
+        std::vector<double> ms;
+        for (int r = 0; r < 3; ++r)
+        {
+            const std::uint64_t before = clouds->getLightingEngine()->getStats().completed;
+            clouds->setSunDirection(osg::Vec3d(0.4 + 0.05 * r, 0.2, 0.7 + 0.02 * (shadows ? 1 : -1)));
+            frameAt(t += 0.01);
+            clouds->getLightingEngine()->waitIdle(60000.0);
+            frameAt(t += 0.01);
+            if (clouds->getLightingEngine()->getStats().completed > before)
+                ms.push_back(clouds->getLightingEngine()->getStats().lastMs);
+        }
+        return median(ms);
+    };
+    scene.setSunPaused(false);
+    const double withShadow = relightMs(true), without = relightMs(false);
+    j << "],\"relight_ms_with_shadow_table\":" << number(withShadow) << ",\"relight_ms_without\":" << number(without)
+      << ",\"gl_errors\":" << viewer->getGLErrorCount() << "}";
+    std::cout << j.str() << std::endl;
+    if (!o.outDir.empty() && osgDB::makeDirectory(o.outDir))
+        std::ofstream(o.outDir + "/cost_table.json") << j.str() << std::endl;
+    return 0;
+}
+} // namespace
+
+int main(int argc, char** argv)
+{
+    osg::ArgumentParser args(&argc, argv);
+    args.getApplicationUsage()->setApplicationName(args.getApplicationName());
+    args.getApplicationUsage()->setDescription("osgClouds flight-trainer demo, rendered headless with OSMesa");
+    args.getApplicationUsage()->setCommandLineUsage(args.getApplicationName() + " [options]");
+    Options::describe(*args.getApplicationUsage());
+    if (args.read("-h") || args.read("--help"))
+    {
+        args.getApplicationUsage()->write(std::cout);
+        return 0;
+    }
+    // OSG's messages on stderr: the summary on stdout stays clean JSON.
+    osg::setNotifyHandler(new StderrNotifyHandler);
+    try
+    {
+        Options o;
+        o.read(args);
+        args.reportRemainingOptionsAsUnrecognized();
+        if (args.errors())
+        {
+            std::ostringstream msg;
+            args.writeErrorMessages(msg);
+            throw UsageError(msg.str());
+        }
+        return o.costTable ? runCostTable(o) : runFlight(o);
+    }
+    catch (const UsageError& e)
+    {
+        std::fprintf(stderr, "osgclouds: %s\n", e.what());
+        return 2;
+    }
+    catch (const std::exception& e)
+    {
+        std::fprintf(stderr, "osgclouds: %s\n", e.what());
+        return 1;
+    }
+}
