@@ -87,7 +87,7 @@
 // result of a sun of that channel's irradiance (the light is linear in it). Night is
 // u_sunColor = 0: the sky part only.
 
-#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT)
+#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT, CLOUDS_MS_OCTAVES)
 
 #pragma include clouds_optics.glsl
 #pragma include clouds_hash.glsl
@@ -102,6 +102,26 @@ uniform vec3 u_boxMax;
 uniform int u_steps;
 uniform float u_stepCells;
 uniform float u_ambient;
+#ifdef CLOUDS_MS_OCTAVES
+uniform int u_msOctaves;
+uniform vec3 u_msParams; // energy a, extinction b, anisotropy c
+#endif
+
+// 5b. phase I_light plus the octaves of multiple scattering.
+float cloudsSunTerm(float phase, float light)
+{
+    float sunTerm = phase * light;
+#ifdef CLOUDS_MS_OCTAVES
+    vec3 abc = vec3(1.0);
+    for (int o = 0; o < u_msOctaves; ++o)
+    {
+        abc *= u_msParams;
+        sunTerm += abc.x * (abc.z * phase + (1.0 - abc.z) * 0.0795774715) * pow(light, abc.y);
+    }
+#endif
+    return sunTerm;
+}
+
 #ifdef CLOUDS_TINT
 uniform vec3 u_sunColor;
 uniform vec3 u_skyColor;
@@ -391,10 +411,11 @@ void main()
         cl.z = (cloudsLevelIndex(u_lightZCentres, lightLevels, p.z - u_lightOrigin.z) + 0.5) / u_lightCells.z;
 #endif
         float light = textureLod(u_light, cl, 0.0).r;
-        float sunTerm = phase * light;
+        float sunTerm = cloudsSunTerm(phase, light);
 #ifdef CLOUDS_LIGHT_BLEND
         // The frames after a new light: the previous one (same grid, its own sun) fades out.
-        float previous = phaseMixtureOfValues(beta, lobeValuesPrevious) * textureLod(u_lightPrevious, cl, 0.0).r;
+        float previous = cloudsSunTerm(phaseMixtureOfValues(beta, lobeValuesPrevious),
+                                       textureLod(u_lightPrevious, cl, 0.0).r);
         sunTerm = mix(previous, sunTerm, u_lightBlend);
 #endif
 

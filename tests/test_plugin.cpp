@@ -153,16 +153,20 @@ TEST_F(Plugin, ReadsWrfOutput)
     osgDB::ReaderWriter::ReadResult bad = read(wrf + ".clouds", "time=soon");
     EXPECT_EQ(bad.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
     EXPECT_NE(bad.message().find("time=soon"), std::string::npos) << bad.message();
-    // Species: only cloud water has less extinction than all five; an unknown one is an error.
+    // Species: only cloud water has less optical depth than all five; an unknown one is an error.
     osgDB::ReaderWriter::ReadResult water = read(wrf + ".clouds", "time=1 levels=30 species=QCLOUD");
     ASSERT_TRUE(water.success()) << water.message();
     osg::ref_ptr<osgClouds::CloudVolume> w = dynamic_cast<osgClouds::CloudVolume*>(water.getObject());
     ASSERT_TRUE(w.valid());
-    double all = 0.0, qcloud = 0.0;
-    for (float e : v->getExtinction())
-        all += e;
-    for (float e : w->getExtinction())
-        qcloud += e;
+    // Optical depth summed over the columns (each read spans its own height: compare depths).
+    auto depth = [](const osgClouds::CloudVolume& volume) {
+        double tau = 0.0;
+        const osgClouds::VolumeGrid& g = volume.getGrid();
+        for (std::size_t c = 0; c < volume.getExtinction().size(); ++c)
+            tau += double(volume.getExtinction()[c]) * g.dz(int(c / (std::size_t(g.nx) * std::size_t(g.ny))));
+        return tau;
+    };
+    const double all = depth(*v), qcloud = depth(*w);
     EXPECT_GT(qcloud, 0.0);
     EXPECT_LT(qcloud, all);
     osgDB::ReaderWriter::ReadResult hail = read(wrf + ".clouds", "species=QCLOUD,QHAIL");

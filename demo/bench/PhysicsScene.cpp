@@ -160,7 +160,8 @@ double TracedReference::withoutNoise(double relRmse) const
     return std::sqrt(std::max(0.0, relRmse * relRmse - noiseRelRmse * noiseRelRmse));
 }
 
-ModeImage PhysicsScene::evaluate(const LightModel& model, CloudEffects::Phase phase) const
+ModeImage PhysicsScene::evaluate(const LightModel& model, CloudEffects::Phase phase,
+                                 const ReferenceRenderSettings* multipleScattering) const
 {
     ModeImage out;
     osg::ref_ptr<const CloudVolume> drawn = applyPhase(*volume, phase);
@@ -172,6 +173,13 @@ ModeImage PhysicsScene::evaluate(const LightModel& model, CloudEffects::Phase ph
     ReferenceRenderSettings view;
     view.steps = settings.steps;
     view.threads = settings.threads;
+    if (multipleScattering)
+    {
+        view.msOctaves = multipleScattering->msOctaves;
+        view.msEnergy = multipleScattering->msEnergy;
+        view.msExtinction = multipleScattering->msExtinction;
+        view.msAnisotropy = multipleScattering->msAnisotropy;
+    }
     osg::ref_ptr<ReferenceRenderer> renderer = new ReferenceRenderer(*drawn, *light.light, view);
     out.image = renderPixelAverage(*renderer, camera, settings.supersample);
     if (!out.image.error.empty())

@@ -147,9 +147,11 @@ struct PhysicsScene
     bool hasSingleScatterControl() const { return !single.image.radiance.empty(); }
     /** Relights the cloud with model, renders it and compares; throws std::runtime_error on a
      *  refused model. phase converts the cloud's lobes for the lighting and the view pass (the
-     *  path tracer keeps the cloud's own: it is the physics). */
+     *  path tracer keeps the cloud's own: it is the physics). multipleScattering, when given,
+     *  lends its view-pass octaves (msOctaves and their parameters) to the view pass. */
     ModeImage evaluate(const osgClouds::LightModel& model,
-                       osgClouds::CloudEffects::Phase phase = osgClouds::CloudEffects::PHASE_VOLUME) const;
+                       osgClouds::CloudEffects::Phase phase = osgClouds::CloudEffects::PHASE_VOLUME,
+                       const osgClouds::ReferenceRenderSettings* multipleScattering = nullptr) const;
 };
 
 /** Builds the scene and path traces it; throws std::runtime_error when a stage fails or the

@@ -11,7 +11,7 @@
 //   3. the last frame is held to a reference render of the same light with 512 fixed steps, no
 //      skipping, no early exit and no jitter: image_error = sqrt(mean((image - ref)^2)) /
 //      mean(ref) over the pixels either image covers (alpha > 1e-3), radiance channel.
-// Then rtrc, cvvr and paper are held to the physics: their lighting and phase on the bench's
+// Then every mode but naive is held to the physics: their lighting and phase on the bench's
 // small cloud (PhysicsScene.h) against the path tracer's full multiple scattering
 // (pt_image_error, pt_mean_ratio). And the sun-change run: the default mode while the sun moves
 // every frame (--sun-changes, --sun-step), each frame timed, then frames until the uploaded
@@ -84,6 +84,11 @@ struct RenderOptions
     double earlyExit = std::numeric_limits<double>::quiet_NaN();
     int maxSteps = -1;
     bool noJitter = false;
+    /** Multiple-scattering octaves of the view pass (-1: the preset's) and their parameters. */
+    int msOctaves = -1;
+    double msEnergy = std::numeric_limits<double>::quiet_NaN();
+    double msExtinction = std::numeric_limits<double>::quiet_NaN();
+    double msAnisotropy = std::numeric_limits<double>::quiet_NaN();
     /** A cloud file instead of the procedural field. */
     std::string volumeFile;
     bool noTightBounds = false;
@@ -259,6 +264,14 @@ void applyOverrides(const RenderOptions& o, CloudMode& mode)
         s.skipBlock = o.skipBlock;
     if (std::isfinite(o.earlyExit))
         s.earlyExitTransmittance = o.earlyExit;
+    if (o.msOctaves >= 0)
+        s.msOctaves = o.msOctaves;
+    if (std::isfinite(o.msEnergy))
+        s.msEnergy = o.msEnergy;
+    if (std::isfinite(o.msExtinction))
+        s.msExtinction = o.msExtinction;
+    if (std::isfinite(o.msAnisotropy))
+        s.msAnisotropy = o.msAnisotropy;
     if (o.maxSteps > 0)
         s.steps = o.maxSteps;
     if (o.noJitter)
@@ -466,6 +479,10 @@ int runRender(osg::ArgumentParser& args)
     o.lightThreads = int(readInteger(args, "--light-threads", o.lightThreads, 0, 1024));
     o.lightDownsample = int(readInteger(args, "--light-downsample", o.lightDownsample, 0, 64));
     o.stepCells = readNumber(args, "--step-cells", o.stepCells, 0.0, 1e6);
+    o.msOctaves = int(readInteger(args, "--ms-octaves", o.msOctaves, 0, 8));
+    o.msEnergy = readNumber(args, "--ms-energy", o.msEnergy, 1e-6, 1.0);
+    o.msExtinction = readNumber(args, "--ms-extinction", o.msExtinction, 1e-6, 1.0);
+    o.msAnisotropy = readNumber(args, "--ms-anisotropy", o.msAnisotropy, 1e-6, 1.0);
     o.skipBlock = int(readInteger(args, "--skip-block", o.skipBlock, 0, 64));
     o.earlyExit = readNumber(args, "--early-exit", o.earlyExit, 0.0, 1.0);
     o.maxSteps = int(readInteger(args, "--max-steps", o.maxSteps, 1, 65536));
@@ -604,11 +621,11 @@ int runRender(osg::ArgumentParser& args)
         const PhysicsScene scene = makePhysicsScene(ps);
         for (ModeResult& r : results)
         {
-            if (r.mode.name != "rtrc" && r.mode.name != "cvvr" && r.mode.name != "paper")
+            if (r.mode.name == "naive")
                 continue;
             LightModel model = r.mode.lightModel;
             model.threads = 0;
-            const ModeImage mi = scene.evaluate(model, r.mode.effects.phase);
+            const ModeImage mi = scene.evaluate(model, r.mode.effects.phase, &r.mode.renderSettings);
             r.ptImageError = mi.vsFull.relRmse;
             r.ptMeanRatio = mi.vsFull.meanRatio;
         }

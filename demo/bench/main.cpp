@@ -38,7 +38,8 @@ void describe(osg::ApplicationUsage& usage)
                                          "--pt-size 48x30, --light-threads 0, --light-priority idle|background|normal, "
                                          "--light-budget MS, --light-downsample F, --render-threads N (llvmpipe), "
                                          "--volume FILE (a WRF .nc or any .clouds source instead of the field), "
-                                         "--step-cells, --skip-block (0: off), --early-exit, --max-steps, "
+                                         "--step-cells, --skip-block (0: off), --early-exit, --max-steps, --ms-octaves, --ms-energy, "
+                                         "--ms-extinction, --ms-anisotropy, "
                                          "--no-jitter, --no-tight-bounds, --scene-depth, --out DIR, --quiet)");
     usage.addCommandLineOption("info FILE", "what a cloud source holds: a WRF file (.nc; --time N, --levels N) or "
                                             "anything the .clouds plugin reads; grid, extent, extinction, column optical "

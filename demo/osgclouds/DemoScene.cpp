@@ -619,7 +619,10 @@ void DemoScene::update(double t, osg::Camera* camera, bool flyCamera, double fra
     _clouds->setSunDirection(_sun.direction);
     osg::Vec3d sunColor, skyColor;
     osgClouds::sunAndSkyColors(_sun.elevationDeg, sunColor, skyColor);
-    _clouds->setColors(sunColor, skyColor);
+    // Display units: the terrain and the sky are drawn so that a white Lambertian surface under
+    // the sun is 1; the clouds' radiance is relative to the sun's irradiance (that surface's
+    // radiance is 1 / pi), so their colours carry a factor pi.
+    _clouds->setColors(sunColor * M_PI, skyColor * M_PI);
     _sunDir->set(osg::Vec3(_sun.direction));
     _sunColor->set(osg::Vec3(sunColor));
     _skyColor->set(osg::Vec3(skyColor));

@@ -91,6 +91,10 @@ bool CloudMode::preset(const std::string& name, CloudMode& mode)
         r.earlyExitTransmittance = 0.0;
         r.jitter = false;
     }
+    // The product's view pass adds multiple-scattering octaves (ReferenceRenderer item 5b; the
+    // naive march shades the same way); the paper's modes are as published, without.
+    if (name == "default" || name == "naive")
+        r.msOctaves = 3;
     else if (name == "rtrc" || name == "cvvr")
     {
         m.lightModel.mode = LightModel::FORWARD;

@@ -502,6 +502,11 @@ void CloudTechnique::buildStateSet()
     _earlyExit = new osg::Uniform("u_earlyExitTransmittance", float(_settings.earlyExitTransmittance));
     _boxMin = new osg::Uniform("u_boxMin", osg::Vec3());
     _boxMax = new osg::Uniform("u_boxMax", osg::Vec3());
+    _msOctaves = new osg::Uniform("u_msOctaves", _settings.msOctaves);
+    _msParams = new osg::Uniform("u_msParams", osg::Vec3(float(_settings.msEnergy), float(_settings.msExtinction),
+                                                         float(_settings.msAnisotropy)));
+    _stateSet->addUniform(_msOctaves.get());
+    _stateSet->addUniform(_msParams.get());
     _sunColor = new osg::Uniform("u_sunColor", osg::Vec3(_sunColorValue));
     _skyColor = new osg::Uniform("u_skyColor", osg::Vec3(_skyColorValue));
     for (osg::Uniform* u : {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get(),
@@ -561,6 +566,8 @@ void CloudTechnique::setRenderSettings(const ReferenceRenderSettings& settings)
     _ambient->set(float(_settings.ambient));
     _jitterSeed->set(static_cast<unsigned int>(_settings.jitterSeed));
     _earlyExit->set(float(_settings.earlyExitTransmittance));
+    _msOctaves->set(_settings.msOctaves);
+    _msParams->set(osg::Vec3(float(_settings.msEnergy), float(_settings.msExtinction), float(_settings.msAnisotropy)));
     if (skipChanged || !_settings.skipEmpty)
         updateEmptySpace();
     updateBounds();
@@ -620,6 +627,7 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_SCENE_DEPTH", _sceneDepth);
     define("CLOUDS_SEPARATE_WEIGHTS", _separateWeights);
     define("CLOUDS_LIGHT_BLEND", _blendFrame > 0);
+    define("CLOUDS_MS_OCTAVES", _settings.msOctaves > 0);
     define("CLOUDS_TINT", _sunColorValue != osg::Vec3d(1.0, 1.0, 1.0) || _skyColorValue != osg::Vec3d(1.0, 1.0, 1.0));
 }
 

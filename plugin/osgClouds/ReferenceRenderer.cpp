@@ -78,6 +78,13 @@ std::string ReferenceRenderSettings::validate() const
         return "ReferenceRenderSettings: ambient = " + formatValue(ambient) + " is not finite and >= 0";
     if (!(std::isfinite(stepCells) && stepCells >= 0.0))
         return "ReferenceRenderSettings: stepCells = " + formatValue(stepCells) + " is not finite and >= 0";
+    if (msOctaves < 0 || msOctaves > 8)
+        return "ReferenceRenderSettings: msOctaves = " + std::to_string(msOctaves) + " is not in [0, 8]";
+    for (const auto& f : {std::make_pair("msEnergy", msEnergy), std::make_pair("msExtinction", msExtinction),
+                          std::make_pair("msAnisotropy", msAnisotropy)})
+        if (!(f.second > 0.0 && f.second <= 1.0))
+            return std::string("ReferenceRenderSettings: ") + f.first + " = " + formatValue(f.second) +
+                   " is not in (0, 1]";
     if (skipBlock < 1 || skipBlock > 64)
         return "ReferenceRenderSettings: skipBlock = " + std::to_string(skipBlock) + " is not in [1, 64]";
     if (threads < 0 || threads > 1024)
@@ -214,6 +221,8 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     mixture.beta = glm::dvec4(0.0);
     const double cosTheta = optics::cloudsClampCos(_sun * dir);
     const double ambient = _settings.ambient;
+    const int msOctaves = _settings.msOctaves;
+    const double kInv4Pi = 1.0 / (4.0 * M_PI);
     const double exitBelow = _settings.earlyExitTransmittance;
 
     // 2. n steps, each sampled at t0 + (i + offset) dt.
@@ -254,7 +263,17 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
             mixture.beta[l] = double(_densitySampler.sample(weightField, p, lobes.count, l));
         const double phase = optics::phaseMixture(mixture, cosTheta);
         const double light = double(_lightSampler.sample(lightField, p));
-        const double S = albedo * (phase * light + ambient);
+        // 5b. Octaves of multiple scattering.
+        double sun = phase * light;
+        double a = 1.0, b = 1.0, c = 1.0;
+        for (int o = 0; o < msOctaves; ++o)
+        {
+            a *= _settings.msEnergy;
+            b *= _settings.msExtinction;
+            c *= _settings.msAnisotropy;
+            sun += a * (c * phase + (1.0 - c) * kInv4Pi) * std::pow(light, b);
+        }
+        const double S = albedo * (sun + ambient);
         radiance += T * (1.0 - Ts) * S;
         T *= Ts;
         if (T < exitBelow)

@@ -245,7 +245,11 @@ bool writeRenderSettings(osgDB::OutputStream& os, const CloudNode& node)
     os << s.skipEmpty << s.skipBlock << s.skipZeroSamples << s.tightBounds << s.jitter << s.jitterSeed;
     writeReal(os, s.earlyExitTransmittance);
     writeReal(os, s.ambient);
-    os << s.threads << std::endl;
+    os << s.threads << s.msOctaves;
+    writeReal(os, s.msEnergy);
+    writeReal(os, s.msExtinction);
+    writeReal(os, s.msAnisotropy);
+    os << std::endl;
     return true;
 }
 
@@ -257,7 +261,10 @@ bool readRenderSettings(osgDB::InputStream& is, CloudNode& node)
     is >> s.skipEmpty >> s.skipBlock >> s.skipZeroSamples >> s.tightBounds >> s.jitter >> s.jitterSeed;
     readReal(is, s.earlyExitTransmittance);
     readReal(is, s.ambient);
-    is >> s.threads;
+    is >> s.threads >> s.msOctaves;
+    readReal(is, s.msEnergy);
+    readReal(is, s.msExtinction);
+    readReal(is, s.msAnisotropy);
     node.setRenderSettings(s); // refused (and logged) when invalid
     return true;
 }
