@@ -313,3 +313,37 @@ endif()
 if(TARGET test_glsl_raycast AND COMMAND osgclouds_check_osmesa_link)
     osgclouds_check_osmesa_link(test_glsl_raycast)
 endif()
+
+# The flight-trainer demo, headless: frames, summary.json, the effects it ran, bad arguments.
+if(TARGET osgclouds-headless)
+    function(osgclouds_demo_test name rc)
+        cmake_parse_arguments(D "" "ERR;JSON" "ARGS" ${ARGN})
+        string(REPLACE ";" "|" args "${D_ARGS}")
+        # The windowed osgclouds without a display runs osgclouds-headless itself.
+        add_test(NAME Demo.${name} COMMAND ${CMAKE_COMMAND} -E env --unset=DISPLAY ${CMAKE_COMMAND}
+            -DBENCH=$<TARGET_FILE:osgclouds> "-DARGS=${args}" -DEXPECT_RC=${rc} "-DEXPECT_ERR=${D_ERR}"
+            "-DJSON_CHECKS=${D_JSON}" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
+    endfunction()
+    set(demo_small --size 160x90 --frames 24 --png-every 6 --flight-seconds 12 --quiet)
+    # 09:00 to 15:00 in Nanjing in June: a morning and a noon frame, the lighting different.
+    osgclouds_demo_test(FlightWritesFramesAndSummary 0
+        ARGS ${demo_small} --time 09:00 --sun-speed 0.5 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_flight
+        JSON "frames=24|gl_errors=0|relights>0|frame_ms_median~^[0-9]|frame_ms_p95~^[0-9]|frame_ms_max~^[0-9]|relight_ms_median~^[0-9]|effects_run.shadows=ON|effects_run.shadow_receivers=1|effects_run.haze=ON|effects_run.sun_lighting=ON|pngs.4=frame_00023.png|dawn_noon_difference>0.02|flight.below_layer_frames~^[1-9]|flight.above_layer_frames~^[1-9]")
+    # Nothing receives shadows: the shadow pass never runs. No haze asked for: none.
+    osgclouds_demo_test(NoReceiverNoShadowPass 0
+        ARGS ${demo_small} --time 10:00 --no-shadows --visibility 0 --png-every 0 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_noshadow
+        JSON "effects_run.shadows=OFF|effects_run.shadow_passes=0|effects_run.shadow_receivers=0|effects_run.haze=OFF|gl_errors=0")
+    # Night: the sun below the horizon all along, no lighting work, the sky part only.
+    osgclouds_demo_test(NightDoesNoSunLighting 0
+        ARGS ${demo_small} --time 23:30 --sun-speed 0 --png-every 0 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_night
+        JSON "relights=0|relights_started=0|effects_run.night_frames=24|effects_run.sun_lighting=OFF|effects_run.shadows=OFF|gl_errors=0")
+    osgclouds_demo_test(RejectsBadSize 2 ARGS --headless --size 0x10 ERR "--size: '0x10'")
+    osgclouds_demo_test(RejectsUnknownMode 2 ARGS --headless --mode fast ERR "unknown mode 'fast'")
+    osgclouds_demo_test(RejectsBadDate 2 ARGS --headless --date 2026-02-30 ERR "day = 30")
+    osgclouds_demo_test(RejectsUnknownPlace 2 ARGS --headless --place atlantis ERR "unknown place 'atlantis'")
+    osgclouds_demo_test(RejectsUnknownOption 2 ARGS --headless --frobnicate ERR "frobnicate")
+    osgclouds_demo_test(MissingVolumeFile 1 ARGS --headless --volume /nonexistent/storm.nc ERR "/nonexistent/storm.nc")
+    if(COMMAND osgclouds_check_osmesa_link)
+        osgclouds_check_osmesa_link(osgclouds-headless)
+    endif()
+endif()

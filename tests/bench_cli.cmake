@@ -5,7 +5,8 @@
 #   EXPECT_ERR   (optional) a regular expression its standard error must match
 #   JSON_CHECKS  (optional) '|'-separated "path=value" checks on the JSON it prints, the path
 #                in string(JSON GET) form with '.' between members and indices, e.g. bins_deg.2=50;
-#                "path~regex" matches instead of comparing.
+#                "path~regex" matches instead of comparing; "path>number" and "path<number" compare
+#                numerically.
 string(REPLACE "|" ";" args "${ARGS}")
 execute_process(COMMAND "${BENCH}" ${args} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
 if(NOT rc STREQUAL "${EXPECT_RC}")
@@ -20,7 +21,7 @@ endif()
 if(DEFINED JSON_CHECKS)
     string(REPLACE "|" ";" checks "${JSON_CHECKS}")
     foreach(check IN LISTS checks)
-        if(check MATCHES "^([^=~]+)([=~])(.*)$")
+        if(check MATCHES "^([^=~<>]+)([=~<>])(.*)$")
             set(path "${CMAKE_MATCH_1}")
             set(op "${CMAKE_MATCH_2}")
             set(want "${CMAKE_MATCH_3}")
@@ -36,6 +37,10 @@ if(DEFINED JSON_CHECKS)
             message(FATAL_ERROR "JSON ${path} = ${got}, expected ${want}")
         elseif(op STREQUAL "~" AND NOT got MATCHES "${want}")
             message(FATAL_ERROR "JSON ${path} = ${got}, expected to match ${want}")
+        elseif(op STREQUAL ">" AND NOT got GREATER want)
+            message(FATAL_ERROR "JSON ${path} = ${got}, expected more than ${want}")
+        elseif(op STREQUAL "<" AND NOT got LESS want)
+            message(FATAL_ERROR "JSON ${path} = ${got}, expected less than ${want}")
         endif()
     endforeach()
 endif()

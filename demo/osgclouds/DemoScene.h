@@ -110,6 +110,14 @@ public:
     bool getSunPaused() const { return _sunPaused; }
 
     const RunCounters& getCounters() const { return _counters; }
+    /** Starts the counters afresh (after the wait for the first light), keeping the relights. */
+    void resetFrameCounters()
+    {
+        const RunCounters kept = _counters;
+        _counters = RunCounters();
+        _counters.relightMs = kept.relightMs;
+        _counters.lastCompleted = kept.lastCompleted;
+    }
     /** The cloud layer's base and top, metres (from the occupied cells). */
     double getLayerBase() const { return _layerBase; }
     double getLayerTop() const { return _layerTop; }

@@ -8,6 +8,7 @@
 #include <osg/ArgumentParser>
 #include <osg/Notify>
 #include <osgDB/FileUtils>
+#include <osgDB/ReadFile>
 
 #include <algorithm>
 #include <chrono>
@@ -97,6 +98,7 @@ int runFlight(const Options& o)
     if (!osgDB::makeDirectory(o.outDir))
         throw std::runtime_error("cannot create " + o.outDir);
     const double firstLightMs = waitForFirstLight(scene, *viewer, o);
+    scene.resetFrameCounters();
     if (!o.quiet)
         std::fprintf(stderr, "osgclouds: scene %.0f ms, first light %.0f ms; flying %d frames\n", buildMs, firstLightMs,
                      o.frames);
@@ -145,6 +147,29 @@ int runFlight(const Options& o)
     const RunCounters& c = scene.getCounters();
     const osgClouds::LightingEngine::Stats ls = scene.getClouds()->getLightingEngine()->getStats();
 
+    // How much the lighting differs between the dawn and the noon frame: mean |difference| of
+    // their 8-bit RGB, 0..1.
+    double dawnNoon = std::nan("");
+    if (!dawnPng.empty() && !noonPng.empty() && dawnPng != noonPng)
+    {
+        osg::ref_ptr<osg::Image> a = osgDB::readRefImageFile(o.outDir + "/" + dawnPng);
+        osg::ref_ptr<osg::Image> b = osgDB::readRefImageFile(o.outDir + "/" + noonPng);
+        if (a.valid() && b.valid() && a->s() == b->s() && a->t() == b->t())
+        {
+            const unsigned int channels = osg::Image::computeNumComponents(a->getPixelFormat());
+            double sum = 0.0;
+            std::size_t n = 0;
+            for (int y = 0; y < a->t(); ++y)
+                for (int x = 0; x < a->s(); ++x)
+                    for (unsigned int ch = 0; ch < std::min(3u, channels); ++ch)
+                    {
+                        sum += std::abs(double(a->data(x, y)[ch]) - double(b->data(x, y)[ch])) / 255.0;
+                        ++n;
+                    }
+            dawnNoon = n ? sum / double(n) : std::nan("");
+        }
+    }
+
     std::string gif;
     if (o.gif && !pngs.empty())
     {
@@ -184,6 +209,7 @@ int runFlight(const Options& o)
       << ",\"dawn_elevation\":" << number(dawnPng.empty() ? NAN : dawnElevation)
       << ",\"noon_png\":" << (noonPng.empty() ? "null" : "\"" + noonPng + "\"")
       << ",\"noon_elevation\":" << number(noonPng.empty() ? NAN : noonElevation)
+      << ",\"dawn_noon_difference\":" << number(dawnNoon)
       << ",\"gif\":" << (gif.empty() ? "null" : "\"" + gif + "\"") << ",\"pngs\":[";
     for (std::size_t i = 0; i < pngs.size(); ++i)
         j << (i ? "," : "") << "\"" << pngs[i] << "\"";
