@@ -328,7 +328,7 @@ if(TARGET osgclouds-headless)
     # 09:00 to 15:00 in Nanjing in June: a morning and a noon frame, the lighting different.
     osgclouds_demo_test(FlightWritesFramesAndSummary 0
         ARGS ${demo_small} --time 09:00 --sun-speed 0.5 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_flight
-        JSON "frames=24|gl_errors=0|relights>0|frame_ms_median~^[0-9]|frame_ms_p95~^[0-9]|frame_ms_max~^[0-9]|relight_ms_median~^[0-9]|effects_run.shadows=ON|effects_run.shadow_receivers=1|effects_run.haze=ON|effects_run.sun_lighting=ON|pngs.4=frame_00023.png|dawn_noon_difference>0.02|flight.below_layer_frames~^[1-9]|flight.above_layer_frames~^[1-9]")
+        JSON "frames=24|gl_errors=0|relights>0|frame_ms_median~^[0-9]|frame_ms_p95~^[0-9]|frame_ms_max~^[0-9]|relight_ms_median~^[0-9]|effects_run.shadows=ON|effects_run.shadow_receivers=1|effects_run.haze=ON|effects_run.sun_lighting=ON|pngs.4=frame_00023.png|lighting_probe.difference>0.02|lighting_probe.dawn_elevation>7.9|lighting_probe.noon_elevation>80|flight.below_layer_frames~^[1-9]|flight.above_layer_frames~^[1-9]")
     # Nothing receives shadows: the shadow pass never runs. No haze asked for: none.
     osgclouds_demo_test(NoReceiverNoShadowPass 0
         ARGS ${demo_small} --time 10:00 --no-shadows --visibility 0 --png-every 0 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_noshadow
@@ -337,6 +337,10 @@ if(TARGET osgclouds-headless)
     osgclouds_demo_test(NightDoesNoSunLighting 0
         ARGS ${demo_small} --time 23:30 --sun-speed 0 --png-every 0 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_night
         JSON "relights=0|relights_started=0|effects_run.night_frames=24|effects_run.sun_lighting=OFF|effects_run.shadows=OFF|gl_errors=0")
+    # --gif: ImageMagick assembles the written frames.
+    osgclouds_demo_test(FlightGif 0
+        ARGS --size 96x54 --frames 8 --png-every 2 --time 10:00 --quiet --gif --out ${CMAKE_CURRENT_BINARY_DIR}/demo_gif
+        JSON "gif=flight.gif|frames=8|gl_errors=0")
     osgclouds_demo_test(RejectsBadSize 2 ARGS --headless --size 0x10 ERR "--size: '0x10'")
     osgclouds_demo_test(RejectsUnknownMode 2 ARGS --headless --mode fast ERR "unknown mode 'fast'")
     osgclouds_demo_test(RejectsBadDate 2 ARGS --headless --date 2026-02-30 ERR "day = 30")

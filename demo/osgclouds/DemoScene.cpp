@@ -6,6 +6,7 @@
 #include <osgClouds/VolumeFile>
 
 #include <osg/BlendFunc>
+#include <osg/ColorMask>
 #include <osg/Depth>
 #include <osg/Geode>
 #include <osg/Geometry>
@@ -234,6 +235,7 @@ void Options::describe(osg::ApplicationUsage& u)
     u.addCommandLineOption("--out <dir>", "headless: PNG frames and summary.json (default out/demo)");
     u.addCommandLineOption("--png-every <n>", "headless: write every n-th frame (default 10; 0: none)");
     u.addCommandLineOption("--gif", "headless: also an animated GIF of the flight (ImageMagick's convert)");
+    u.addCommandLineOption("--max-light-age <deg>", "headless: wait for the lighting when the drawn light is further from the sun (default 4; 0: real time, never wait)");
     u.addCommandLineOption("--cost-table", "headless: frame time with and without each effect, then exit");
     u.addCommandLineOption("--quiet", "no progress on stderr");
 }
@@ -294,6 +296,7 @@ void Options::read(osg::ArgumentParser& args)
     pngEvery = readInt(args, "--png-every", pngEvery, 0, 1000000);
     gif = args.read("--gif");
     costTable = args.read("--cost-table");
+    maxLightAgeDeg = readReal(args, "--max-light-age", maxLightAgeDeg, 0.0, 180.0);
     quiet = args.read("--quiet");
 }
 
@@ -523,7 +526,9 @@ void DemoScene::buildHud()
     osg::StateSet* ss = geode->getOrCreateStateSet();
     ss->setMode(GL_LIGHTING, osg::StateAttribute::OFF);
     ss->setMode(GL_DEPTH_TEST, osg::StateAttribute::OFF);
-    // The scene's programs must not reach the text.
+    // The text keeps the frame opaque (PNG frames have alpha), and the scene's programs must not
+    // reach it.
+    ss->setAttributeAndModes(new osg::ColorMask(true, true, true, false));
     ss->setAttributeAndModes(new osg::Program, osg::StateAttribute::ON | osg::StateAttribute::PROTECTED);
     _hudCamera->addChild(geode.get());
     _root->addChild(_hudCamera.get());
@@ -605,13 +610,22 @@ osgClouds::SolarPosition DemoScene::sunAt(double t) const
     return osgClouds::solarPosition(st);
 }
 
-void DemoScene::update(double t, osg::Camera* camera, bool flyCamera, double frameMs)
+double DemoScene::getLightAgeDeg() const
+{
+    const osgClouds::LightVolume* light = _clouds->getTechnique()->getLight();
+    if (!light)
+        return 180.0;
+    return std::acos(std::max(-1.0, std::min(1.0, light->getSunDirection() * _sun.direction))) * 180.0 / M_PI;
+}
+
+void DemoScene::update(double t, osg::Camera* camera, bool flyCamera, double frameMs, bool count)
 {
     // The sun: paused keeps the time of day where it was, and goes on from there.
     if (_sunPaused && _lastT >= 0.0)
         _pauseOffset += t - _lastT;
     _lastT = t;
-    const double hours = std::fmod(localHoursAt(t - _pauseOffset), 24.0);
+    const double hours =
+        std::isfinite(_hoursOverride) ? _hoursOverride : std::fmod(localHoursAt(t - _pauseOffset), 24.0);
     osgClouds::SolarTime st = _options.start;
     st.localHours = hours;
     _localHours = hours;
@@ -650,18 +664,24 @@ void DemoScene::update(double t, osg::Camera* camera, bool flyCamera, double fra
             e.inCloud = inside;
             _clouds->setEffects(e);
         }
-        if (_clouds->extinctionAt(eye) > 0.0)
-            ++_counters.inCloudFrames;
-        if (eye.z() < _layerBase)
-            ++_counters.belowFrames;
-        else if (eye.z() > _layerTop)
-            ++_counters.aboveFrames;
-        else
-            ++_counters.insideLayerFrames;
+        if (count)
+        {
+            if (_clouds->extinctionAt(eye) > 0.0)
+                ++_counters.inCloudFrames;
+            if (eye.z() < _layerBase)
+                ++_counters.belowFrames;
+            else if (eye.z() > _layerTop)
+                ++_counters.aboveFrames;
+            else
+                ++_counters.insideLayerFrames;
+        }
     }
-    ++_counters.frames;
-    if (_clouds->isNight())
-        ++_counters.nightFrames;
+    if (count)
+    {
+        ++_counters.frames;
+        if (_clouds->isNight())
+            ++_counters.nightFrames;
+    }
     const osgClouds::LightingEngine::Stats stats = _clouds->getLightingEngine()->getStats();
     if (stats.completed > _counters.lastCompleted)
     {
@@ -672,9 +692,7 @@ void DemoScene::update(double t, osg::Camera* camera, bool flyCamera, double fra
     if (_hudText.valid())
     {
         const osgClouds::LightVolume* light = _clouds->getTechnique()->getLight();
-        double ageDeg = 0.0;
-        if (light)
-            ageDeg = std::acos(std::max(-1.0, std::min(1.0, light->getSunDirection() * _sun.direction))) * 180.0 / M_PI;
+        const double ageDeg = getLightAgeDeg();
         const int hh = int(hours), mm = int((hours - hh) * 60.0);
         char line[512];
         std::snprintf(line, sizeof(line),

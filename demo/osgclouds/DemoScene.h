@@ -14,6 +14,7 @@
 #include <osg/Uniform>
 #include <osgText/Text>
 
+#include <cmath>
 #include <cstdio>
 #include <stdexcept>
 #include <string>
@@ -58,6 +59,9 @@ struct Options
     int pngEvery = 10;
     bool gif = false;
     bool costTable = false;
+    /** Headless: before a frame whose drawn light is more than this many degrees from the sun,
+     *  wait (rendering untimed frames) until the light catches up; 0: never wait (real time). */
+    double maxLightAgeDeg = 4.0;
     bool hud = true;
     bool quiet = false;
 
@@ -89,8 +93,8 @@ public:
     const Options& getOptions() const { return _options; }
 
     /** Sets sun, colours, effects and (when flying) the camera for simulated time t seconds;
-     *  frameMs is the last frame's time, for the HUD. */
-    void update(double t, osg::Camera* camera, bool flyCamera, double frameMs);
+     *  frameMs is the last frame's time, for the HUD; count: the frame counts in getCounters(). */
+    void update(double t, osg::Camera* camera, bool flyCamera, double frameMs, bool count = true);
     /** The flight's eye and look-at at time t. */
     void flightAt(double t, osg::Vec3d& eye, osg::Vec3d& center) const;
     /** The sun at time t (local hours advance at sunSpeed). */
@@ -107,6 +111,14 @@ public:
     void setMode(const std::string& name);
     const std::string& getMode() const { return _modeName; }
     void setSunPaused(bool paused) { _sunPaused = paused; }
+    /** Shows or hides the text overlay. */
+    void setHudVisible(bool on)
+    {
+        if (_hudCamera.valid())
+            _hudCamera->setNodeMask(on ? ~0u : 0u);
+    }
+    /** Holds the sun at a local time of day (hours), whatever the time; NaN lets it move again. */
+    void setLocalHoursOverride(double hours) { _hoursOverride = hours; }
     bool getSunPaused() const { return _sunPaused; }
 
     const RunCounters& getCounters() const { return _counters; }
@@ -124,6 +136,8 @@ public:
     double getTerrainHeight() const { return _terrainTop; }
     double getCurrentLocalHours() const { return _localHours; }
     const osgClouds::SolarPosition& getCurrentSun() const { return _sun; }
+    /** Angle between the sun of the light drawn and the current sun, degrees (180: no light). */
+    double getLightAgeDeg() const;
 
 private:
     void buildTerrain();
@@ -143,6 +157,7 @@ private:
     std::string _modeName;
     bool _shadowsOn = false, _hazeOn = false, _sunPaused = false;
     double _lastT = -1.0, _pauseOffset = 0.0;
+    double _hoursOverride = std::nan("");
     double _layerBase = 0.0, _layerTop = 0.0, _terrainTop = 0.0, _terrainBase = 0.0;
     double _extent = 0.0;
     osg::Vec3d _flightStart, _flightCore, _flightEnd;

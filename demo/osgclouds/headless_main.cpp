@@ -60,6 +60,80 @@ osg::ref_ptr<headless::HeadlessViewer> makeViewer(DemoScene& scene, const Option
     return viewer;
 }
 
+struct LightingProbe
+{
+    double dawnHours = 0.0, noonHours = 0.0, dawnElevation = 0.0, noonElevation = 0.0;
+    double difference = std::nan("");
+};
+
+double meanDifference(const osg::Image& a, const osg::Image& b)
+{
+    if (a.s() != b.s() || a.t() != b.t())
+        return std::nan("");
+    const unsigned int channels = std::min(3u, osg::Image::computeNumComponents(a.getPixelFormat()));
+    double sum = 0.0;
+    std::size_t n = 0;
+    for (int y = 0; y < a.t(); ++y)
+        for (int x = 0; x < a.s(); ++x)
+            for (unsigned int ch = 0; ch < channels; ++ch, ++n)
+                sum += std::abs(double(a.data(x, y)[ch]) - double(b.data(x, y)[ch])) / 255.0;
+    return n ? sum / double(n) : std::nan("");
+}
+
+LightingProbe probeLighting(DemoScene& scene, headless::HeadlessViewer& viewer, const Options& o)
+{
+    LightingProbe p;
+    // Dawn: the morning hour the sun is 8 degrees up (bisection between midnight and noon).
+    osgClouds::SolarTime st = o.start;
+    double lo = 0.0, hi = 12.0;
+    for (int i = 0; i < 50; ++i)
+    {
+        st.localHours = 0.5 * (lo + hi);
+        (osgClouds::solarPosition(st).elevationDeg < 8.0 ? lo : hi) = st.localHours;
+    }
+    p.dawnHours = 0.5 * (lo + hi);
+    // Noon: the highest sun (golden section between 9 and 15).
+    double a = 9.0, b = 15.0;
+    for (int i = 0; i < 60; ++i)
+    {
+        const double c = b - 0.618 * (b - a), d = a + 0.618 * (b - a);
+        st.localHours = c;
+        const double ec = osgClouds::solarPosition(st).elevationDeg;
+        st.localHours = d;
+        const double ed = osgClouds::solarPosition(st).elevationDeg;
+        (ec > ed ? b : a) = ec > ed ? d : c;
+    }
+    p.noonHours = 0.5 * (a + b);
+    osg::ref_ptr<osg::Image> images[2];
+    scene.setHudVisible(false);
+    for (int k = 0; k < 2; ++k)
+    {
+        scene.setLocalHoursOverride(k == 0 ? p.dawnHours : p.noonHours);
+        osgClouds::CloudNode* clouds = scene.getClouds();
+        const auto start = std::chrono::steady_clock::now();
+        bool lit = false;
+        while (!lit && std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 120.0)
+        {
+            scene.update(0.0, viewer.getCamera(), true, 0.0, false);
+            viewer.renderFrame(0.0);
+            const osgClouds::LightVolume* light = clouds->getTechnique()->getLight();
+            lit = light && light->getSunDirection() * scene.getCurrentSun().direction > 0.99999 &&
+                  !clouds->getTechnique()->isBlendingLight();
+            if (!lit)
+                std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        }
+        (k == 0 ? p.dawnElevation : p.noonElevation) = scene.getCurrentSun().elevationDeg;
+        images[k] = viewer.readRGBA8();
+        if (images[k].valid())
+            headless::HeadlessViewer::writeImage(*images[k], o.outDir + (k == 0 ? "/dawn.png" : "/noon.png"));
+    }
+    scene.setLocalHoursOverride(std::nan(""));
+    scene.setHudVisible(true);
+    if (images[0].valid() && images[1].valid())
+        p.difference = meanDifference(*images[0], *images[1]);
+    return p;
+}
+
 // Frames until the first light is drawn (bounded), with progress on stderr.
 double waitForFirstLight(DemoScene& scene, headless::HeadlessViewer& viewer, const Options& o)
 {
@@ -108,12 +182,30 @@ int runFlight(const Options& o)
     std::vector<double> frameMs;
     std::vector<std::string> pngs;
     std::vector<std::pair<double, double>> sunTrack; // local hours, elevation of written frames
-    double dawnElevation = 1e9, noonElevation = -1e9;
-    std::string dawnPng, noonPng;
+    unsigned int lightWaits = 0;
+    double waitMs = 0.0, maxAge = 0.0;
     for (int f = 0; f < o.frames; ++f)
     {
         const double t = f * dt;
         scene.update(t, viewer->getCamera(), true, frameMs.empty() ? 0.0 : frameMs.back());
+        // A recording, not a trainer: when the light drawn is too far from the sun, untimed frames
+        // until it catches up (the sun held where it is). Night needs no light.
+        if (o.maxLightAgeDeg > 0.0 && !scene.getClouds()->isNight() && scene.getLightAgeDeg() > o.maxLightAgeDeg)
+        {
+            const auto waitStart = std::chrono::steady_clock::now();
+            ++lightWaits;
+            while (scene.getLightAgeDeg() > o.maxLightAgeDeg &&
+                   std::chrono::duration<double>(std::chrono::steady_clock::now() - waitStart).count() < 60.0)
+            {
+                // The relight alone on the cores first, then frames to upload and fade it in.
+                scene.getClouds()->getLightingEngine()->waitIdle(60000.0);
+                viewer->renderFrame(t);
+                scene.update(t, viewer->getCamera(), true, frameMs.empty() ? 0.0 : frameMs.back(), false);
+                std::this_thread::sleep_for(std::chrono::milliseconds(2));
+            }
+            waitMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - waitStart).count();
+        }
+        maxAge = std::max(maxAge, scene.getClouds()->isNight() ? 0.0 : scene.getLightAgeDeg());
         viewer->renderFrame(t);
         frameMs.push_back(viewer->getLastFrameMs());
         const double elevation = scene.getCurrentSun().elevationDeg;
@@ -127,49 +219,21 @@ int runFlight(const Options& o)
                 throw std::runtime_error("cannot write " + path);
             pngs.push_back(name);
             sunTrack.push_back({scene.getCurrentLocalHours(), elevation});
-            // Dawn: the lowest sun above the horizon before noon; noon: the highest.
-            if (scene.getCurrentLocalHours() < 12.0 && elevation > 0.0 && elevation < dawnElevation)
-            {
-                dawnElevation = elevation;
-                dawnPng = name;
-            }
-            if (elevation > noonElevation)
-            {
-                noonElevation = elevation;
-                noonPng = name;
-            }
         }
         if (!o.quiet && (f + 1) % 60 == 0)
             std::fprintf(stderr, "osgclouds: frame %d of %d, %.1f ms, sun %.1f deg\n", f + 1, o.frames, frameMs.back(),
                          elevation);
     }
     const headless::FrameStats fs = headless::summarizeFrameTimes(frameMs);
-    const RunCounters& c = scene.getCounters();
+    // The flight's counts, before the lighting probe renders more frames.
+    const RunCounters c = scene.getCounters();
     const osgClouds::LightingEngine::Stats ls = scene.getClouds()->getLightingEngine()->getStats();
+    const unsigned int receivers = scene.getClouds()->getNumActiveShadowReceivers();
 
-    // How much the lighting differs between the dawn and the noon frame: mean |difference| of
-    // their 8-bit RGB, 0..1.
-    double dawnNoon = std::nan("");
-    if (!dawnPng.empty() && !noonPng.empty() && dawnPng != noonPng)
-    {
-        osg::ref_ptr<osg::Image> a = osgDB::readRefImageFile(o.outDir + "/" + dawnPng);
-        osg::ref_ptr<osg::Image> b = osgDB::readRefImageFile(o.outDir + "/" + noonPng);
-        if (a.valid() && b.valid() && a->s() == b->s() && a->t() == b->t())
-        {
-            const unsigned int channels = osg::Image::computeNumComponents(a->getPixelFormat());
-            double sum = 0.0;
-            std::size_t n = 0;
-            for (int y = 0; y < a->t(); ++y)
-                for (int x = 0; x < a->s(); ++x)
-                    for (unsigned int ch = 0; ch < std::min(3u, channels); ++ch)
-                    {
-                        sum += std::abs(double(a->data(x, y)[ch]) - double(b->data(x, y)[ch])) / 255.0;
-                        ++n;
-                    }
-            dawnNoon = n ? sum / double(n) : std::nan("");
-        }
-    }
-
+    // The lighting probe: the first frame's view under the dawn sun (8 degrees up in the morning)
+    // and under the noon sun, each once its light is drawn; dawn.png, noon.png and how much they
+    // differ (mean |difference| of their 8-bit RGB, 0..1): the same view, only the sun changed.
+    LightingProbe probe = probeLighting(scene, *viewer, o);
     std::string gif;
     if (o.gif && !pngs.empty())
     {
@@ -189,7 +253,9 @@ int runFlight(const Options& o)
       << ",\"frame_ms_max\":" << number(fs.maxMs) << ",\"frame_ms_mean\":" << number(fs.meanMs)
       << ",\"relights\":" << ls.completed << ",\"relights_started\":" << ls.started
       << ",\"relights_cancelled\":" << ls.cancelled << ",\"relight_ms_median\":" << number(median(c.relightMs))
-      << ",\"first_light_ms\":" << number(firstLightMs) << ",\"scene_build_ms\":" << number(buildMs)
+      << ",\"first_light_ms\":" << number(firstLightMs) << ",\"max_light_age_deg\":" << number(o.maxLightAgeDeg)
+      << ",\"light_age_max_deg\":" << number(maxAge) << ",\"light_waits\":" << lightWaits
+      << ",\"light_wait_ms\":" << number(waitMs) << ",\"scene_build_ms\":" << number(buildMs)
       << ",\"gl_errors\":" << viewer->getGLErrorCount() << ",\"mode\":\"" << scene.getMode() << "\""
       << ",\"renderer\":\"" << viewer->getGLRenderer() << "\""
       << ",\"volume\":\"" << (o.volumeFile.empty() ? "procedural" : o.volumeFile) << "\""
@@ -201,15 +267,14 @@ int runFlight(const Options& o)
       << ",\"above_layer_frames\":" << c.aboveFrames << ",\"in_cloud_frames\":" << c.inCloudFrames << "}"
       << ",\"effects_run\":{\"shadows\":" << (ls.shadowPasses > 0 ? "true" : "false")
       << ",\"shadow_passes\":" << ls.shadowPasses << ",\"shadow_receivers\":"
-      << scene.getClouds()->getNumActiveShadowReceivers() << ",\"haze\":" << (scene.getHaze() ? "true" : "false")
+      << receivers << ",\"haze\":" << (scene.getHaze() ? "true" : "false")
       << ",\"in_cloud\":" << (c.inCloudFrames > 0 ? "true" : "false") << ",\"in_cloud_frames\":" << c.inCloudFrames
       << ",\"night_frames\":" << c.nightFrames << ",\"sun_lighting\":" << (c.nightFrames < c.frames ? "true" : "false")
       << "}"
-      << ",\"dawn_png\":" << (dawnPng.empty() ? "null" : "\"" + dawnPng + "\"")
-      << ",\"dawn_elevation\":" << number(dawnPng.empty() ? NAN : dawnElevation)
-      << ",\"noon_png\":" << (noonPng.empty() ? "null" : "\"" + noonPng + "\"")
-      << ",\"noon_elevation\":" << number(noonPng.empty() ? NAN : noonElevation)
-      << ",\"dawn_noon_difference\":" << number(dawnNoon)
+      << ",\"lighting_probe\":{\"dawn_png\":\"dawn.png\",\"dawn_local_h\":" << number(probe.dawnHours)
+      << ",\"dawn_elevation\":" << number(probe.dawnElevation) << ",\"noon_png\":\"noon.png\",\"noon_local_h\":"
+      << number(probe.noonHours) << ",\"noon_elevation\":" << number(probe.noonElevation)
+      << ",\"difference\":" << number(probe.difference) << "}"
       << ",\"gif\":" << (gif.empty() ? "null" : "\"" + gif + "\"") << ",\"pngs\":[";
     for (std::size_t i = 0; i < pngs.size(); ++i)
         j << (i ? "," : "") << "\"" << pngs[i] << "\"";
