@@ -1016,24 +1016,25 @@ TEST(CloudNode, ASunMovingEveryFrameKeepsTheDisplayUpdatedAndCatchesUp)
     expectParity(*harness, *node, camera, "CloudNode, after 80 sun changes");
 }
 
-TEST(CloudNode, DrawsTheRealWrfFileHeadless)
+namespace
 {
-    // The WRF V3.3.1 sample (../shared/data) through the node: lit, drawn, written as PNG (in the
-    // build's test directory), no NaN pixel, no GL error, and cloud in the frame.
-    const std::string wrf = std::string(OSGCLOUDS_TEST_SOURCE_DIR) + "/../../shared/data/wrfout_salem_d01_cropped.nc";
-    WrfReport report;
-    std::string error;
-    osg::ref_ptr<CloudVolume> volume = readWrf(wrf, WrfOptions(), report, error);
-    ASSERT_TRUE(volume.valid()) << "the WRF sample (../shared/data): " << error;
-    const osg::BoundingBoxd box = volume->getGrid().bounds();
+// A real file's volume through the node in the default mode, seen from the box's centre plus
+// eyeOffset (in units of the box's size): lit, drawn, written as PNG (in the build's test
+// directory), no NaN pixel, no GL error, at least minCloudy pixels with alpha above alphaMin, and
+// at CPU parity.
+void drawRealVolume(const CloudVolume& volume, const osg::Vec3d& eyeOffset, float alphaMin, int minCloudy,
+                    const std::string& png, const std::string& what)
+{
+    const osg::BoundingBoxd box = volume.getGrid().bounds();
     ReferenceCamera camera;
     camera.width = 160;
     camera.height = 120;
     camera.fovyDeg = 50.0;
     camera.center = box.center();
-    camera.eye = box.center() + osg::Vec3d(0.2 * (box.xMax() - box.xMin()), -1.1 * (box.yMax() - box.yMin()),
-                                           1.5 * (box.zMax() - box.zMin()));
-    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    camera.eye = box.center() + osg::Vec3d(eyeOffset.x() * (box.xMax() - box.xMin()),
+                                           eyeOffset.y() * (box.yMax() - box.yMin()),
+                                           eyeOffset.z() * (box.zMax() - box.zMin()));
+    osg::ref_ptr<CloudNode> node = makeNode(&volume, kSun);
     CloudMode mode;
     ASSERT_TRUE(CloudMode::preset("default", mode));
     node->setMode(mode);
@@ -1043,17 +1044,28 @@ TEST(CloudNode, DrawsTheRealWrfFileHeadless)
     EXPECT_TRUE(f.finite);
     int cloudy = 0;
     for (float a : f.alpha)
-        cloudy += a > 0.05f ? 1 : 0;
-    EXPECT_GT(cloudy, 100) << "the WRF cloud should show";
+        cloudy += a > alphaMin ? 1 : 0;
+    EXPECT_GT(cloudy, minCloudy) << what << ": the cloud should show";
     EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
-    EXPECT_TRUE(harness->writePNG(std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/cloudnode_wrf.png"));
-    expectParity(*harness, *node, camera, "CloudNode, the WRF sample");
+    EXPECT_TRUE(harness->writePNG(std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/" + png));
+    expectParity(*harness, *node, camera, what);
+}
+} // namespace
+
+TEST(CloudNode, DrawsTheRealWrfFileHeadless)
+{
+    // The WRF V3.3.1 sample (../shared/data), from above and to the south.
+    const std::string wrf = std::string(OSGCLOUDS_TEST_SOURCE_DIR) + "/../../shared/data/wrfout_salem_d01_cropped.nc";
+    WrfReport report;
+    std::string error;
+    osg::ref_ptr<CloudVolume> volume = readWrf(wrf, WrfOptions(), report, error);
+    ASSERT_TRUE(volume.valid()) << "the WRF sample (../shared/data): " << error;
+    drawRealVolume(*volume, osg::Vec3d(0.2, -1.1, 1.5), 0.05f, 100, "cloudnode_wrf.png", "CloudNode, the WRF sample");
 }
 
 TEST(CloudNode, DrawsDisneysCloudHeadless)
 {
-    // Disney's cloud in OpenVDB (../shared/data) through the node, at half resolution: lit,
-    // drawn, written as PNG, at CPU parity, no GL error.
+    // Disney's cloud in OpenVDB (../shared/data), at half resolution, from the side.
     const std::string vdb = std::string(OSGCLOUDS_TEST_SOURCE_DIR) + "/../../shared/data/wdas_cloud_sixteenth.vdb";
     VdbOptions o;
     o.downsample = 2;
@@ -1061,28 +1073,7 @@ TEST(CloudNode, DrawsDisneysCloudHeadless)
     std::string error;
     osg::ref_ptr<CloudVolume> volume = readVdb(vdb, o, report, error);
     ASSERT_TRUE(volume.valid()) << "Disney's cloud (../shared/data): " << error;
-    const osg::BoundingBoxd box = volume->getGrid().bounds();
-    ReferenceCamera camera;
-    camera.width = 160;
-    camera.height = 120;
-    camera.fovyDeg = 50.0;
-    camera.center = box.center();
-    camera.eye = box.center() + osg::Vec3d(0.3 * (box.xMax() - box.xMin()), -1.6 * (box.yMax() - box.yMin()),
-                                           0.4 * (box.zMax() - box.zMin()));
-    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
-    CloudMode mode;
-    ASSERT_TRUE(CloudMode::preset("default", mode));
-    node->setMode(mode);
-    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
-    ASSERT_TRUE(harness.valid());
-    const Frame f = readFrame(*harness);
-    EXPECT_TRUE(f.finite);
-    int cloudy = 0;
-    for (float a : f.alpha)
-        cloudy += a > 0.5f ? 1 : 0;
-    EXPECT_GT(cloudy, 1000) << "the cloud should fill much of the frame";
-    EXPECT_TRUE(harness->writePNG(std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/cloudnode_vdb.png"));
-    expectParity(*harness, *node, camera, "CloudNode, Disney's cloud");
+    drawRealVolume(*volume, osg::Vec3d(0.3, -1.6, 0.4), 0.5f, 1000, "cloudnode_vdb.png", "CloudNode, Disney's cloud");
 }
 
 TEST(CloudNode, AFramebufferWithoutDepthStillDrawsTheClouds)

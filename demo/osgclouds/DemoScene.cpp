@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <iostream>
 #include <sstream>
 
 namespace demo
@@ -238,6 +239,19 @@ void Options::describe(osg::ApplicationUsage& u)
     u.addCommandLineOption("--max-light-age <deg>", "headless: wait for the lighting when the drawn light is further from the sun (default 4; 0: real time, never wait)");
     u.addCommandLineOption("--cost-table", "headless: frame time with and without each effect, then exit");
     u.addCommandLineOption("--quiet", "no progress on stderr");
+}
+
+bool Options::usage(osg::ArgumentParser& args, const std::string& description)
+{
+    osg::ApplicationUsage* u = args.getApplicationUsage();
+    u->setApplicationName(args.getApplicationName());
+    u->setDescription(description);
+    u->setCommandLineUsage(args.getApplicationName() + " [options]");
+    describe(*u);
+    if (!args.read("-h") && !args.read("--help"))
+        return false;
+    u->write(std::cout);
+    return true;
 }
 
 void Options::read(osg::ArgumentParser& args)

@@ -68,6 +68,8 @@ struct Options
     /** Reads the options from args (removing them); throws UsageError. */
     void read(osg::ArgumentParser& args);
     static void describe(osg::ApplicationUsage& usage);
+    /** Sets up args' usage with description; prints it and returns true on -h or --help. */
+    static bool usage(osg::ArgumentParser& args, const std::string& description);
 };
 
 /** What the scene did, for the HUD and summary.json. */

@@ -392,15 +392,8 @@ int runCostTable(const Options& base)
 int main(int argc, char** argv)
 {
     osg::ArgumentParser args(&argc, argv);
-    args.getApplicationUsage()->setApplicationName(args.getApplicationName());
-    args.getApplicationUsage()->setDescription("osgClouds flight-trainer demo, rendered headless with OSMesa");
-    args.getApplicationUsage()->setCommandLineUsage(args.getApplicationName() + " [options]");
-    Options::describe(*args.getApplicationUsage());
-    if (args.read("-h") || args.read("--help"))
-    {
-        args.getApplicationUsage()->write(std::cout);
+    if (Options::usage(args, "osgClouds flight-trainer demo, rendered headless with OSMesa"))
         return 0;
-    }
     // OSG's messages on stderr: the summary on stdout stays clean JSON.
     osg::setNotifyHandler(new StderrNotifyHandler);
     try

@@ -104,15 +104,8 @@ private:
 int main(int argc, char** argv)
 {
     osg::ArgumentParser args(&argc, argv);
-    args.getApplicationUsage()->setApplicationName(args.getApplicationName());
-    args.getApplicationUsage()->setDescription("osgClouds flight-trainer demo: terrain, sky and clouds under a moving sun");
-    args.getApplicationUsage()->setCommandLineUsage(args.getApplicationName() + " [options]");
-    Options::describe(*args.getApplicationUsage());
-    if (args.read("-h") || args.read("--help"))
-    {
-        args.getApplicationUsage()->write(std::cout);
+    if (Options::usage(args, "osgClouds flight-trainer demo: terrain, sky and clouds under a moving sun"))
         return 0;
-    }
     // No display, or asked for: the OSMesa build.
     const char* display = std::getenv("DISPLAY");
     bool wantHeadless = false;

@@ -75,7 +75,7 @@ bool CloudMode::preset(const std::string& name, CloudMode& mode)
     r.ambient = 0.1;
     // The default view pass, shared by every mode but naive.
     r.steps = 512;
-    r.stepCells = 1.5;
+    r.stepCells = 1.25;
     r.skipEmpty = true;
     r.skipBlock = 4;
     r.tightBounds = true;
