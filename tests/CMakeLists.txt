@@ -341,6 +341,17 @@ if(TARGET osgclouds-headless)
     osgclouds_demo_test(FlightGif 0
         ARGS --size 96x54 --frames 8 --png-every 2 --time 10:00 --quiet --gif --out ${CMAKE_CURRENT_BINARY_DIR}/demo_gif
         JSON "gif=flight.gif|frames=8|gl_errors=0")
+    # The windowed viewer in a virtual X server (Xvfb, GLX on Mesa): it opens its window, flies
+    # 40 frames and closes.
+    find_program(OSGCLOUDS_XVFB_RUN xvfb-run)
+    if(OSGCLOUDS_XVFB_RUN)
+        add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -DBENCH=${OSGCLOUDS_XVFB_RUN}
+            "-DARGS=-a|-s|-screen 0 800x600x24|$<TARGET_FILE:osgclouds>|--frames|40|--size|320x180"
+            -DEXPECT_RC=0 "-DJSON_CHECKS=window=ON|frames=40" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
+    else()
+        add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -E false)
+        message(WARNING "xvfb-run not found (Debian: xvfb): Demo.WindowUnderXvfb fails")
+    endif()
     osgclouds_demo_test(RejectsBadSize 2 ARGS --headless --size 0x10 ERR "--size: '0x10'")
     osgclouds_demo_test(RejectsUnknownMode 2 ARGS --headless --mode fast ERR "unknown mode 'fast'")
     osgclouds_demo_test(RejectsBadDate 2 ARGS --headless --date 2026-02-30 ERR "day = 30")

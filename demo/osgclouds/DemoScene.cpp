@@ -225,13 +225,13 @@ void Options::describe(osg::ApplicationUsage& u)
     u.addCommandLineOption("--lat <deg> --lon <deg> --utc-offset <h>", "a place by coordinates");
     u.addCommandLineOption("--date <YYYY-MM-DD>", "the day (default 2026-06-21)");
     u.addCommandLineOption("--time <HH:MM>", "local time at the start (default 05:00)");
-    u.addCommandLineOption("--sun-speed <h/s>", "hours of day per simulated second (default: 16 h over the flight)");
+    u.addCommandLineOption("--sun-speed <h/s>", "hours of day per simulated second (default: headless, 16 h over the flight; a window, 1/60)");
     u.addCommandLineOption("--flight-seconds <s>", "simulated seconds of the scripted flight (default 12)");
     u.addCommandLineOption("--visibility <km>", "distance haze; 0 turns it off (default 60)");
     u.addCommandLineOption("--no-shadows", "no cloud shadows on the terrain (no shadow receiver)");
     u.addCommandLineOption("--no-hud", "no text overlay");
     u.addCommandLineOption("--headless", "render with OSMesa (also when there is no display)");
-    u.addCommandLineOption("--frames <n>", "headless: frames to render (default 360)");
+    u.addCommandLineOption("--frames <n>", "frames to render (headless: default 360; a window closes after them when given)");
     u.addCommandLineOption("--size <WxH>", "window or frame size (default 640x360)");
     u.addCommandLineOption("--out <dir>", "headless: PNG frames and summary.json (default out/demo)");
     u.addCommandLineOption("--png-every <n>", "headless: write every n-th frame (default 10; 0: none)");
@@ -254,7 +254,7 @@ bool Options::usage(osg::ArgumentParser& args, const std::string& description)
     return true;
 }
 
-void Options::read(osg::ArgumentParser& args)
+void Options::read(osg::ArgumentParser& args, bool headlessBuild)
 {
     args.read("--volume", volumeFile);
     args.read("--terrain", terrainFile);
@@ -291,11 +291,15 @@ void Options::read(osg::ArgumentParser& args)
     if (args.read("--time", text))
         start.localHours = parseClock("--time", text);
     flightSeconds = readReal(args, "--flight-seconds", flightSeconds, 1.0, 1e5);
-    sunSpeed = readReal(args, "--sun-speed", 16.0 / flightSeconds, 0.0, 1e4);
+    // A recording is a time-lapse of the day over the flight; a window runs a minute of day a
+    // second, slow enough for the relights to follow on a software renderer.
+    headless = headlessBuild || args.find("--headless") >= 0;
+    sunSpeed = readReal(args, "--sun-speed", headless ? 16.0 / flightSeconds : 1.0 / 60.0, 0.0, 1e4);
     visibilityKm = readReal(args, "--visibility", visibilityKm, 0.0, 1e4);
     shadows = !args.read("--no-shadows");
     hud = !args.read("--no-hud");
-    headless = args.read("--headless");
+    headless = args.read("--headless") || headlessBuild;
+    framesGiven = args.find("--frames") >= 0;
     frames = readInt(args, "--frames", frames, 1, 1000000);
     if (args.read("--size", text))
     {

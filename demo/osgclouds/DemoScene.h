@@ -54,6 +54,8 @@ struct Options
     // Headless run.
     bool headless = false;
     int frames = 360;
+    /** --frames was given (a window then closes after that many frames). */
+    bool framesGiven = false;
     int width = 640, height = 360;
     std::string outDir = "out/demo";
     int pngEvery = 10;
@@ -65,8 +67,9 @@ struct Options
     bool hud = true;
     bool quiet = false;
 
-    /** Reads the options from args (removing them); throws UsageError. */
-    void read(osg::ArgumentParser& args);
+    /** Reads the options from args (removing them); throws UsageError. headlessBuild: the
+     *  OSMesa runner, headless whether or not --headless is given. */
+    void read(osg::ArgumentParser& args, bool headlessBuild = false);
     static void describe(osg::ApplicationUsage& usage);
     /** Sets up args' usage with description; prints it and returns true on -h or --help. */
     static bool usage(osg::ArgumentParser& args, const std::string& description);

@@ -399,7 +399,7 @@ int main(int argc, char** argv)
     try
     {
         Options o;
-        o.read(args);
+        o.read(args, true);
         args.reportRemainingOptionsAsUnrecognized();
         if (args.errors())
         {

@@ -149,7 +149,9 @@ int main(int argc, char** argv)
         scene.flightAt(0.0, eye, center);
         manipulator->setTransformation(eye, center, osg::Vec3d(0, 0, 1));
         double frameMs = 0.0;
-        while (!viewer.done())
+        int frame = 0;
+        double sumMs = 0.0;
+        while (!viewer.done() && !(o.framesGiven && frame >= o.frames))
         {
             const auto start = std::chrono::steady_clock::now();
             viewer.advance();
@@ -168,7 +170,14 @@ int main(int argc, char** argv)
                 camera->setViewMatrix(manipulator->getInverseMatrix());
             viewer.renderingTraversals();
             frameMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+            sumMs += frameMs;
+            ++frame;
         }
+        const osgClouds::LightingEngine::Stats stats = scene.getClouds()->getLightingEngine()->getStats();
+        std::printf("{\"command\":\"osgclouds\",\"window\":true,\"frames\":%d,\"frame_ms_mean\":%.3f,"
+                    "\"relights\":%llu,\"lit\":%s}\n",
+                    frame, frame ? sumMs / frame : 0.0, (unsigned long long)stats.completed,
+                    scene.getClouds()->getUploadedGeneration() > 0 ? "true" : "false");
         return 0;
     }
     catch (const UsageError& e)
