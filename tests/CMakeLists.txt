@@ -352,6 +352,14 @@ if(TARGET osgclouds-headless)
         add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -E false)
         message(WARNING "xvfb-run not found (Debian: xvfb): Demo.WindowUnderXvfb fails")
     endif()
+    # A cloud shader override that does not compile: the demo runs to the end, the clouds off,
+    # the error (with the compiler's log) in the summary, no GL error.
+    add_test(NAME Demo.BrokenShaderOverrideLeavesTheSceneRendering COMMAND ${CMAKE_COMMAND} -E env
+        OSG_FILE_PATH=${CMAKE_CURRENT_SOURCE_DIR}/shader_fixtures_gl_broken ${CMAKE_COMMAND}
+        -DBENCH=$<TARGET_FILE:osgclouds-headless>
+        "-DARGS=--size|96x54|--frames|6|--png-every|0|--quiet|--time|10:00|--out|${CMAKE_CURRENT_BINARY_DIR}/demo_broken"
+        -DEXPECT_RC=0 "-DJSON_CHECKS=frames=6|gl_errors=0|clouds_error~failed to compile or link.*this_is_not_declared"
+        -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
     osgclouds_demo_test(RejectsBadSize 2 ARGS --headless --size 0x10 ERR "--size: '0x10'")
     osgclouds_demo_test(RejectsUnknownMode 2 ARGS --headless --mode fast ERR "unknown mode 'fast'")
     osgclouds_demo_test(RejectsBadDate 2 ARGS --headless --date 2026-02-30 ERR "day = 30")

@@ -27,6 +27,7 @@
 #include <osg/Matrixd>
 
 #include <osgDB/ReadFile>
+#include <osgDB/Registry>
 #include <osgUtil/IntersectionVisitor>
 #include <osgUtil/LineSegmentIntersector>
 
@@ -1414,4 +1415,59 @@ void main() { gl_FragColor = vec4(vec3(cloudsShadow(v_world)), 1.0); })"));
     EXPECT_EQ(node->getNumActiveShadowReceivers(), 0u);
     EXPECT_EQ(node->getLightingEngine()->getShadowMapTexels(), 0);
     EXPECT_EQ(node->getLightingEngine()->getStats().shadowPasses, passes) << "a shadow pass without a receiver";
+}
+
+TEST(CloudNode, ABrokenShaderIsLoggedTheCloudsGoOffAndTheSceneRendersOn)
+{
+    // An override of clouds_raycast.frag on the data path that does not compile.
+    osgDB::FilePathList& paths = osgDB::Registry::instance()->getDataFilePathList();
+    paths.push_front(std::string(OSGCLOUDS_TEST_SOURCE_DIR) + "/shader_fixtures_gl_broken");
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    paths.pop_front();
+    // An opaque red quad over the left half of the view, in front of the cloud.
+    const ReferenceCamera camera = outsideCamera();
+    osg::Vec3d forward = camera.center - camera.eye;
+    forward.normalize();
+    const osg::Vec3d right = forward ^ camera.up, up = right ^ forward;
+    const osg::Vec3d centre = camera.eye + forward * 500.0 - right * 250.0;
+    osg::ref_ptr<osg::Geometry> quad = osg::createTexturedQuadGeometry(
+        osg::Vec3(centre - right * 250.0 - up * 1000.0), osg::Vec3(right * 500.0), osg::Vec3(up * 2000.0));
+    osg::ref_ptr<osg::Vec4Array> red = new osg::Vec4Array;
+    red->push_back(osg::Vec4(1.0f, 0.0f, 0.0f, 1.0f));
+    quad->setColorArray(red.get(), osg::Array::BIND_OVERALL);
+    osg::ref_ptr<osg::Geode> wall = new osg::Geode;
+    wall->addDrawable(quad.get());
+    wall->getOrCreateStateSet()->setMode(GL_LIGHTING, osg::StateAttribute::OFF);
+    wall->getOrCreateStateSet()->setMode(GL_CULL_FACE, osg::StateAttribute::OFF);
+    osg::ref_ptr<osg::Group> root = new osg::Group;
+    root->addChild(wall.get());
+    root->addChild(node.get());
+    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+    ASSERT_TRUE(harness->valid()) << harness->getError();
+    harness->setSceneData(root.get());
+    for (int f = 0; f < 200 && !node->getTechnique()->hasProgramFailed(); ++f)
+    {
+        ASSERT_TRUE(harness->renderFrame());
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+    ASSERT_TRUE(node->getTechnique()->hasProgramFailed()) << "the broken program was not noticed";
+    const std::string& error = node->getTechnique()->getError();
+    EXPECT_NE(error.find("failed to compile or link"), std::string::npos) << error;
+    EXPECT_NE(error.find("this_is_not_declared"), std::string::npos) << "the compiler's log: " << error;
+    // Frames go on: the red wall drawn, no cloud anywhere else, no GL error.
+    for (int f = 0; f < 3; ++f)
+        ASSERT_TRUE(harness->renderFrame());
+    const std::vector<osg::Vec4f> px = readPixels(*harness);
+    std::size_t redPixels = 0, other = 0;
+    for (const osg::Vec4f& p : px)
+    {
+        if (p.r() > 0.99f && p.g() == 0.0f)
+            ++redPixels;
+        else if (p.r() != 0.0f || p.a() != 0.0f)
+            ++other;
+    }
+    EXPECT_GT(redPixels, px.size() / 5) << "the rest of the scene must still render";
+    EXPECT_EQ(other, 0u) << "nothing but the wall: the clouds are off";
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
 }

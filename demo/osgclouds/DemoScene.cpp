@@ -191,6 +191,35 @@ void main()
 )";
 } // namespace
 
+int runGuarded(const std::function<int()>& body)
+{
+    try
+    {
+        return body();
+    }
+    catch (const UsageError& e)
+    {
+        std::fprintf(stderr, "osgclouds: %s\n", e.what());
+        return 2;
+    }
+    catch (const std::exception& e)
+    {
+        std::fprintf(stderr, "osgclouds: %s\n", e.what());
+        return 1;
+    }
+}
+
+void rejectLeftovers(osg::ArgumentParser& args)
+{
+    args.reportRemainingOptionsAsUnrecognized();
+    if (args.errors())
+    {
+        std::ostringstream msg;
+        args.writeErrorMessages(msg);
+        throw UsageError(msg.str());
+    }
+}
+
 void parseDate(const std::string& option, const std::string& text, osgClouds::SolarTime& t)
 {
     int y = 0, m = 0, d = 0;
@@ -344,6 +373,11 @@ DemoScene::DemoScene(const Options& options) : _options(options)
     _clouds = new osgClouds::CloudNode;
     _clouds->setName("clouds");
     _clouds->setVolume(volume.get());
+    // A window keeps frame time first (relights at SCHED_IDLE). A recording waits for its lights
+    // instead, and at SCHED_IDLE they would starve behind any other busy process on the machine
+    // (two recordings side by side never finished): normal priority.
+    if (_options.headless)
+        _clouds->getLightingEngine()->setWorkerPriority(osgClouds::LightingEngine::PRIORITY_NORMAL);
     setMode(_options.mode);
 
     _sunDir = new osg::Uniform("u_sunDirection", osg::Vec3(0.0f, 0.0f, 1.0f));

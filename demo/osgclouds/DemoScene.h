@@ -16,6 +16,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -170,6 +171,12 @@ private:
     osgClouds::SolarPosition _sun;
     RunCounters _counters;
 };
+
+/** Runs body: its exit status, or 2 after a UsageError and 1 after any other exception, each
+ *  message on stderr. */
+int runGuarded(const std::function<int()>& body);
+/** Throws UsageError naming the options args still holds. */
+void rejectLeftovers(osg::ArgumentParser& args);
 
 /** "YYYY-MM-DD", "HH:MM" parsing for the command line; throw UsageError naming the option. */
 void parseDate(const std::string& option, const std::string& text, osgClouds::SolarTime& t);

@@ -34,6 +34,24 @@ double median(std::vector<double> v)
     return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
+// A JSON string (null when empty), with quotes, backslashes and control characters escaped.
+std::string jsonString(const std::string& text)
+{
+    if (text.empty())
+        return "null";
+    std::string out = "\"";
+    for (char c : text)
+    {
+        if (c == '"' || c == '\\')
+            out += std::string("\\") + c;
+        else if (static_cast<unsigned char>(c) < 0x20)
+            out += c == '\n' ? "\\n" : " ";
+        else
+            out += c;
+    }
+    return out + "\"";
+}
+
 std::string number(double v)
 {
     if (!std::isfinite(v))
@@ -112,7 +130,8 @@ LightingProbe probeLighting(DemoScene& scene, headless::HeadlessViewer& viewer, 
         osgClouds::CloudNode* clouds = scene.getClouds();
         const auto start = std::chrono::steady_clock::now();
         bool lit = false;
-        while (!lit && std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 120.0)
+        while (!lit && clouds->getTechnique()->getError().empty() && !clouds->isNight() &&
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 120.0)
         {
             scene.update(0.0, viewer.getCamera(), true, 0.0, false);
             viewer.renderFrame(0.0);
@@ -146,8 +165,8 @@ double waitForFirstLight(DemoScene& scene, headless::HeadlessViewer& viewer, con
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         if (scene.getClouds()->getUploadedGeneration() > 0 && !scene.getClouds()->getTechnique()->isBlendingLight())
             return s * 1000.0;
-        if (scene.getClouds()->isNight())
-            return s * 1000.0; // nothing to light: the sky part only
+        if (scene.getClouds()->isNight() || !scene.getClouds()->getTechnique()->getError().empty())
+            return s * 1000.0; // nothing to light (night), or nothing to draw (the clouds are off)
         if (!o.quiet && s - last >= 1.0)
         {
             std::fprintf(stderr, "osgclouds: computing the first light... %.0f s\n", s);
@@ -190,11 +209,13 @@ int runFlight(const Options& o)
         scene.update(t, viewer->getCamera(), true, frameMs.empty() ? 0.0 : frameMs.back());
         // A recording, not a trainer: when the light drawn is too far from the sun, untimed frames
         // until it catches up (the sun held where it is). Night needs no light.
-        if (o.maxLightAgeDeg > 0.0 && !scene.getClouds()->isNight() && scene.getLightAgeDeg() > o.maxLightAgeDeg)
+        const bool cloudsOff = !scene.getClouds()->getTechnique()->getError().empty();
+        if (o.maxLightAgeDeg > 0.0 && !cloudsOff && !scene.getClouds()->isNight() &&
+            scene.getLightAgeDeg() > o.maxLightAgeDeg)
         {
             const auto waitStart = std::chrono::steady_clock::now();
             ++lightWaits;
-            while (scene.getLightAgeDeg() > o.maxLightAgeDeg &&
+            while (scene.getLightAgeDeg() > o.maxLightAgeDeg && scene.getClouds()->getTechnique()->getError().empty() &&
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - waitStart).count() < 60.0)
             {
                 // The relight alone on the cores first, then frames to upload and fade it in.
@@ -257,8 +278,9 @@ int runFlight(const Options& o)
       << ",\"light_age_max_deg\":" << number(maxAge) << ",\"light_waits\":" << lightWaits
       << ",\"light_wait_ms\":" << number(waitMs) << ",\"scene_build_ms\":" << number(buildMs)
       << ",\"gl_errors\":" << viewer->getGLErrorCount() << ",\"mode\":\"" << scene.getMode() << "\""
-      << ",\"renderer\":\"" << viewer->getGLRenderer() << "\""
-      << ",\"volume\":\"" << (o.volumeFile.empty() ? "procedural" : o.volumeFile) << "\""
+      << ",\"clouds_error\":" << jsonString(scene.getClouds()->getTechnique()->getError())
+      << ",\"renderer\":" << jsonString(viewer->getGLRenderer())
+      << ",\"volume\":" << jsonString(o.volumeFile.empty() ? "procedural" : o.volumeFile)
       << ",\"layer_m\":[" << number(scene.getLayerBase()) << "," << number(scene.getLayerTop()) << "]"
       << ",\"sun\":{\"date\":\"" << o.start.year << "-" << o.start.month << "-" << o.start.day << "\",\"lat\":"
       << number(o.start.latitudeDeg) << ",\"lon\":" << number(o.start.longitudeDeg) << ",\"start_local_h\":"
@@ -396,27 +418,10 @@ int main(int argc, char** argv)
         return 0;
     // OSG's messages on stderr: the summary on stdout stays clean JSON.
     osg::setNotifyHandler(new StderrNotifyHandler);
-    try
-    {
+    return runGuarded([&]() -> int {
         Options o;
         o.read(args, true);
-        args.reportRemainingOptionsAsUnrecognized();
-        if (args.errors())
-        {
-            std::ostringstream msg;
-            args.writeErrorMessages(msg);
-            throw UsageError(msg.str());
-        }
+        rejectLeftovers(args);
         return o.costTable ? runCostTable(o) : runFlight(o);
-    }
-    catch (const UsageError& e)
-    {
-        std::fprintf(stderr, "osgclouds: %s\n", e.what());
-        return 2;
-    }
-    catch (const std::exception& e)
-    {
-        std::fprintf(stderr, "osgclouds: %s\n", e.what());
-        return 1;
-    }
+    });
 }

@@ -118,18 +118,11 @@ int main(int argc, char** argv)
         return runHeadless(argc, argv);
     }
     osg::setNotifyHandler(new StderrNotifyHandler);
-    try
-    {
+    return runGuarded([&]() -> int {
         Options o;
         o.read(args);
         osgViewer::Viewer viewer(args);
-        args.reportRemainingOptionsAsUnrecognized();
-        if (args.errors())
-        {
-            std::ostringstream msg;
-            args.writeErrorMessages(msg);
-            throw UsageError(msg.str());
-        }
+        rejectLeftovers(args);
         std::fprintf(stderr, "osgclouds: building the scene...\n");
         DemoScene scene(o);
         viewer.setSceneData(scene.getRoot());
@@ -179,15 +172,5 @@ int main(int argc, char** argv)
                     frame, frame ? sumMs / frame : 0.0, (unsigned long long)stats.completed,
                     scene.getClouds()->getUploadedGeneration() > 0 ? "true" : "false");
         return 0;
-    }
-    catch (const UsageError& e)
-    {
-        std::fprintf(stderr, "osgclouds: %s\n", e.what());
-        return 2;
-    }
-    catch (const std::exception& e)
-    {
-        std::fprintf(stderr, "osgclouds: %s\n", e.what());
-        return 1;
-    }
+    });
 }

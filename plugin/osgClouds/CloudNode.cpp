@@ -333,6 +333,8 @@ void CloudNode::update()
             _queuedGeneration = light->generation;
         }
     }
+    if (!_technique->checkProgram())
+        return; // the clouds are off: nothing to light or upload
     if (_technique->advanceLight())
     {
         _uploadedGeneration = _technique->getLight()->generation;

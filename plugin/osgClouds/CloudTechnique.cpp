@@ -416,6 +416,63 @@ osg::Vec3 invSpacing(const VolumeGrid& g)
 
 // The back faces of the box [0, size]: outward faces wound counter-clockwise seen from outside,
 // so CullFace(FRONT) leaves the far side of the box.
+} // namespace
+
+// What the view pass's program did in each context: a program that failed to compile or link
+// (a broken override on OSG_FILE_PATH) is seen at its first draw, with its log.
+struct CloudTechnique::ProgramStatus : public osg::Referenced
+{
+    std::mutex mutex;
+    bool failed = false;
+    std::string log;
+};
+
+namespace
+{
+// Before drawing the box, asks whether the context's program (of the current defines) is in
+// use; a failure is recorded once, with the shaders' and the linker's logs, for the next update
+// to act on, and nothing is drawn.
+class ProgramCheck : public osg::Drawable::DrawCallback
+{
+public:
+    ProgramCheck(osg::Program* program, CloudTechnique::ProgramStatus* status) : _program(program), _status(status) {}
+
+    void drawImplementation(osg::RenderInfo& renderInfo, const osg::Drawable* drawable) const override
+    {
+        // osg::Program::apply leaves the linked program of the current defines as the last
+        // applied one, and none when it failed to link (falling back to fixed function).
+        osg::State& state = *renderInfo.getState();
+        if (!state.getLastAppliedProgramObject())
+        {
+            std::lock_guard<std::mutex> lock(_status->mutex);
+            if (!_status->failed)
+            {
+                _status->failed = true;
+                // Each shader's compiler output, then the linker's.
+                for (unsigned int i = 0; i < _program->getNumShaders(); ++i)
+                {
+                    const osg::Shader* shader = _program->getShader(i);
+                    osg::Shader::PerContextShader* pcs = shader->getPCS(state);
+                    std::string log;
+                    if (pcs && pcs->getInfoLog(log) && !log.empty())
+                        _status->log += std::string(shader->getTypename()) + " shader " +
+                                        shader->getName() + ":\n" + log + "\n";
+                }
+                std::string link;
+                osg::Program::PerContextProgram* pcp = _program->getPCP(state);
+                if (pcp && pcp->getInfoLog(link))
+                    _status->log += "link: " + link;
+            }
+            return; // no draw with a broken program
+        }
+        drawable->drawImplementation(renderInfo);
+    }
+
+private:
+    osg::ref_ptr<osg::Program> _program;
+    osg::ref_ptr<CloudTechnique::ProgramStatus> _status;
+};
+
 osg::ref_ptr<osg::Geometry> makeBox(const osg::Vec3d& size)
 {
     osg::ref_ptr<osg::Vec3Array> v = new osg::Vec3Array;
@@ -459,8 +516,29 @@ CloudTechnique::CloudTechnique(const CloudTechnique& rhs, const osg::CopyOp& cop
 
 CloudTechnique::~CloudTechnique() {}
 
+bool CloudTechnique::checkProgram()
+{
+    std::string log;
+    {
+        std::lock_guard<std::mutex> lock(_programStatus->mutex);
+        if (!_programStatus->failed || _programFailed)
+            return !_programFailed;
+        log = _programStatus->log;
+    }
+    // The clouds are switched off; the rest of the scene goes on rendering.
+    _programFailed = true;
+    _error = "the cloud shader (clouds_raycast.vert/.frag, embedded or overridden on OSG_FILE_PATH) failed to "
+             "compile or link; the clouds are off. " +
+             (log.empty() ? std::string("OSG gave no log.") : "Its log:\n" + log);
+    _programError = _error;
+    OSG_WARN << LC << _error << std::endl;
+    _transform->setNodeMask(0u);
+    return false;
+}
+
 void CloudTechnique::buildStateSet()
 {
+    _programStatus = new ProgramStatus;
     _stateSet = new osg::StateSet;
     // Uniforms and the light texture change in the update traversal while a draw thread may
     // still read the previous frame: DYNAMIC makes the viewer wait for the draw.
@@ -719,7 +797,7 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     _stateSet->removeTextureAttribute(UNIT_LIGHT_PREVIOUS, osg::StateAttribute::TEXTURE);
     _occupied = osg::BoundingBoxd();
     _boxSize = osg::Vec3d();
-    _error.clear();
+    _error = _programError; // a failed program stays failed
     if (!_volume.valid() || _volume->getGrid().voxelCount() == 0)
     {
         updateDefines();
@@ -764,7 +842,9 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     // distances within the scene.
     _transform->setMatrix(osg::Matrixd::translate(gridMinCorner(g)));
     osg::ref_ptr<osg::Geode> geode = new osg::Geode;
-    geode->addDrawable(makeBox(size).get());
+    osg::ref_ptr<osg::Geometry> proxy = makeBox(size);
+    proxy->setDrawCallback(new ProgramCheck(_program.get(), _programStatus.get()));
+    geode->addDrawable(proxy.get());
     geode->setStateSet(_stateSet.get());
     _transform->addChild(geode.get());
 
