@@ -342,12 +342,13 @@ if(TARGET osgclouds-headless)
         ARGS --size 96x54 --frames 8 --png-every 2 --time 10:00 --quiet --gif --out ${CMAKE_CURRENT_BINARY_DIR}/demo_gif
         JSON "gif=flight.gif|frames=8|gl_errors=0")
     # The windowed viewer in a virtual X server (Xvfb, GLX on Mesa): it opens its window, flies
-    # 40 frames and closes.
+    # 120 frames with the clouds lit and closes (normal relight priority here, so that the tests
+    # running beside it cannot starve the relight).
     find_program(OSGCLOUDS_XVFB_RUN xvfb-run)
     if(OSGCLOUDS_XVFB_RUN)
         add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -DBENCH=${OSGCLOUDS_XVFB_RUN}
-            "-DARGS=-a|-s|-screen 0 800x600x24|$<TARGET_FILE:osgclouds>|--frames|40|--size|320x180"
-            -DEXPECT_RC=0 "-DJSON_CHECKS=window=ON|frames=40" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
+            "-DARGS=-a|-s|-screen 0 800x600x24|$<TARGET_FILE:osgclouds>|--frames|120|--size|320x180|--time|10:00|--light-priority|normal"
+            -DEXPECT_RC=0 "-DJSON_CHECKS=window=ON|frames=120|lit=ON|relights>0" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
     else()
         add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -E false)
         message(WARNING "xvfb-run not found (Debian: xvfb): Demo.WindowUnderXvfb fails")

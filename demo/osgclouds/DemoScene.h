@@ -62,6 +62,9 @@ struct Options
     int pngEvery = 10;
     bool gif = false;
     bool costTable = false;
+    /** Relight priority (LightingEngine::WorkerPriority); -1: normal for a recording, background
+     *  (nice 10) for a window, where SCHED_IDLE relights starve behind a software renderer. */
+    int lightPriority = -1;
     /** Headless: before a frame whose drawn light is more than this many degrees from the sun,
      *  wait (rendering untimed frames) until the light catches up; 0: never wait (real time). */
     double maxLightAgeDeg = 4.0;
