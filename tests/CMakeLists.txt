@@ -323,6 +323,8 @@ if(TARGET osgclouds-headless)
         add_test(NAME Demo.${name} COMMAND ${CMAKE_COMMAND} -E env --unset=DISPLAY ${CMAKE_COMMAND}
             -DBENCH=$<TARGET_FILE:osgclouds> "-DARGS=${args}" -DEXPECT_RC=${rc} "-DEXPECT_ERR=${D_ERR}"
             "-DJSON_CHECKS=${D_JSON}" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
+        # One demo at a time: each keeps both cores busy.
+        set_tests_properties(Demo.${name} PROPERTIES RESOURCE_LOCK osgclouds_demo)
     endfunction()
     set(demo_small --size 160x90 --frames 24 --png-every 6 --flight-seconds 12 --quiet)
     # 09:00 to 15:00 in Nanjing in June: a morning and a noon frame, the lighting different.
@@ -349,6 +351,7 @@ if(TARGET osgclouds-headless)
         add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -DBENCH=${OSGCLOUDS_XVFB_RUN}
             "-DARGS=-a|-s|-screen 0 800x600x24|$<TARGET_FILE:osgclouds>|--frames|120|--size|320x180|--time|10:00|--light-priority|normal"
             -DEXPECT_RC=0 "-DJSON_CHECKS=window=ON|frames=120|lit=ON|relights>0" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
+        set_tests_properties(Demo.WindowUnderXvfb PROPERTIES RESOURCE_LOCK osgclouds_demo)
     else()
         add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -E false)
         message(WARNING "xvfb-run not found (Debian: xvfb): Demo.WindowUnderXvfb fails")
@@ -361,6 +364,7 @@ if(TARGET osgclouds-headless)
         "-DARGS=--size|96x54|--frames|6|--png-every|0|--quiet|--time|10:00|--out|${CMAKE_CURRENT_BINARY_DIR}/demo_broken"
         -DEXPECT_RC=0 "-DJSON_CHECKS=frames=6|gl_errors=0|clouds_error~failed to compile or link.*this_is_not_declared"
         -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
+    set_tests_properties(Demo.BrokenShaderOverrideLeavesTheSceneRendering PROPERTIES RESOURCE_LOCK osgclouds_demo)
     osgclouds_demo_test(RejectsBadSize 2 ARGS --headless --size 0x10 ERR "--size: '0x10'")
     osgclouds_demo_test(RejectsUnknownMode 2 ARGS --headless --mode fast ERR "unknown mode 'fast'")
     osgclouds_demo_test(RejectsBadDate 2 ARGS --headless --date 2026-02-30 ERR "day = 30")

@@ -480,33 +480,42 @@ TEST(CloudNode, IntersectionQueriesDoNotHitTheProxyBox)
     EXPECT_TRUE(node->getBound().valid()); // yet the node keeps the volume's bound for culling
 }
 
-TEST(CloudNode, AVolumeBeyondTheTextureLimitIsRefusedAndNothingIsDrawn)
+TEST(CloudNode, AVolumeBeyondTheTextureLimitIsCoarsenedWithANoticeAndDrawn)
 {
     // 4 x 4 x 3000 levels: valid as a volume, but longer than 2048 texels on one side.
     CloudVolume::Fields f;
-    f.grid = VolumeGrid::uniform(4, 4, 3000, osg::Vec3d(0, 0, 0), osg::Vec3d(100.0, 100.0, 1.0));
-    f.extinction.assign(f.grid.voxelCount(), 0.01f);
+    f.grid = VolumeGrid::uniform(4, 4, 3000, osg::Vec3d(-1200, -1200, 0), osg::Vec3d(600.0, 600.0, 1.0));
+    f.extinction.assign(f.grid.voxelCount(), 0.0f);
+    for (int k = 500; k < 2500; ++k)
+        for (int c = 0; c < 16; ++c)
+            f.extinction[std::size_t(k) * 16 + std::size_t(c)] = 0.002f * float(1 + (k % 7));
     f.albedo.assign(1, 0.9f);
     CloudVolume::Report report;
     osg::ref_ptr<CloudVolume> tall = CloudVolume::create(f, CloudVolume::REJECT, report);
     ASSERT_TRUE(tall.valid()) << report.error;
     osg::ref_ptr<CloudNode> node = makeNode(tall.get(), kSun);
-    const ReferenceCamera camera = outsideCamera();
-    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
-    ASSERT_TRUE(harness->valid()) << harness->getError();
-    harness->setSceneData(node.get());
-    for (int i = 0; i < 3; ++i)
-        ASSERT_TRUE(harness->renderFrame()); // the update traversal hands the volume over
-    const std::string error = node->getTechnique()->getError();
-    EXPECT_NE(error.find("3000"), std::string::npos) << error;
-    EXPECT_NE(error.find("2048"), std::string::npos) << error;
-    EXPECT_TRUE(allZero(readFrame(*harness)));
-    EXPECT_EQ(node->getLightingEngine()->getStats().started, 0u); // and it is not lit either
+    ReferenceCamera camera = outsideCamera();
+    camera.center = osg::Vec3d(0.0, 0.0, 1500.0);
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    // Drawn and lit at 4 x 4 x 1500 (every 2 levels averaged), the optical depth kept.
+    EXPECT_TRUE(node->getTechnique()->getError().empty()) << node->getTechnique()->getError();
+    EXPECT_EQ(node->getCoarsening(), osg::Vec3i(1, 1, 2));
+    ASSERT_NE(node->getDrawnVolume(), nullptr);
+    EXPECT_EQ(node->getDrawnVolume()->getGrid().nz, 1500);
+    const osg::Vec3d a(10.0, 10.0, -1.0), b(10.0, 10.0, 3001.0);
+    EXPECT_NEAR(node->getDrawnVolume()->opticalDepth(a, b), tall->opticalDepth(a, b), 1e-5 * tall->opticalDepth(a, b));
+    EXPECT_FALSE(allZero(readFrame(*harness)));
+    expectParity(*harness, *node, camera, "CloudNode, a coarsened volume");
     EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
-    // With a larger limit the same volume is accepted.
-    node->getTechnique()->setMaxTextureSize(4096);
-    node->getTechnique()->setVolume(tall.get());
-    EXPECT_TRUE(node->getTechnique()->getError().empty());
+    // The technique by itself still refuses what it cannot hold, and says why.
+    osg::ref_ptr<CloudTechnique> technique = new CloudTechnique;
+    technique->setVolume(tall.get());
+    EXPECT_NE(technique->getError().find("3000"), std::string::npos) << technique->getError();
+    EXPECT_NE(technique->getError().find("2048"), std::string::npos) << technique->getError();
+    technique->setMaxTextureSize(4096);
+    technique->setVolume(tall.get());
+    EXPECT_TRUE(technique->getError().empty());
 }
 
 TEST(CloudNode, TwoViewsShareOneRelight)

@@ -878,3 +878,67 @@ TEST(CloudVolume, ReportSummaryIsOneLine)
     r.error = "VolumeGrid: dx = 0 m is not in [1e-06, 1e+09] m";
     EXPECT_TRUE(contains(r.summary(), r.error));
 }
+
+TEST(CloudVolume, CoarseningKeepsTheOpticalMassAlbedoAndLobeShares)
+{
+    // 5 x 3 x 4 cells on non-uniform levels, coarsened 2 x 2 x 3: partial blocks on every axis.
+    CloudVolume::Fields f;
+    f.grid = VolumeGrid::uniform(5, 3, 4, osg::Vec3d(10.0, -20.0, 100.0), osg::Vec3d(50.0, 40.0, 1.0));
+    f.grid.zLevels = {0.0, 30.0, 90.0, 100.0, 250.0};
+    const std::size_t n = f.grid.voxelCount();
+    f.lobes = PhaseLobes::rayleighSchlick(0.8);
+    for (std::size_t c = 0; c < n; ++c)
+    {
+        f.extinction.push_back(c % 4 == 0 ? 0.0f : 0.001f * float(c));
+        f.albedo.push_back(0.5f + 0.4f * float(c % 3) / 2.0f);
+        f.phaseWeights.push_back(float(c % 5));
+        f.phaseWeights.push_back(1.0f);
+    }
+    CloudVolume::Report report;
+    osg::ref_ptr<CloudVolume> fine = CloudVolume::create(f, CloudVolume::REJECT, report);
+    ASSERT_TRUE(fine.valid()) << report.error;
+    std::string error;
+    osg::ref_ptr<CloudVolume> coarse = coarsenVolume(*fine, 2, 2, 3, error);
+    ASSERT_TRUE(coarse.valid()) << error;
+    const VolumeGrid& g = coarse->getGrid();
+    EXPECT_EQ(g.nx, 3);
+    EXPECT_EQ(g.ny, 2);
+    EXPECT_EQ(g.nz, 2);
+    EXPECT_EQ(g.zLevels, (std::vector<double>{0.0, 100.0, 250.0}));
+    EXPECT_DOUBLE_EQ(g.dx, 100.0);
+    // Optical mass (sigma * volume) and scattering (sigma * albedo * volume) summed: equal.
+    auto sums = [](const CloudVolume& v, double& mass, double& scatter, double& rayleigh) {
+        const VolumeGrid& vg = v.getGrid();
+        mass = scatter = rayleigh = 0.0;
+        for (int k = 0; k < vg.nz; ++k)
+            for (int j = 0; j < vg.ny; ++j)
+                for (int i = 0; i < vg.nx; ++i)
+                {
+                    const std::size_t c = vg.index(i, j, k);
+                    const double m = double(v.getExtinction()[c]) * vg.dx * vg.dy * vg.dz(k);
+                    const double s = m * double(v.getAlbedo()[c]);
+                    const double w0 = v.getPhaseWeights()[2 * c], w1 = v.getPhaseWeights()[2 * c + 1];
+                    mass += m;
+                    scatter += s;
+                    rayleigh += w0 + w1 > 0.0 ? s * w0 / (w0 + w1) : 0.0;
+                }
+    };
+    double m0, s0, r0, m1, s1, r1;
+    sums(*fine, m0, s0, r0);
+    sums(*coarse, m1, s1, r1);
+    EXPECT_NEAR(m1, m0, 1e-6 * m0);
+    EXPECT_NEAR(s1, s0, 1e-6 * s0);
+    EXPECT_NEAR(r1, r0, 1e-6 * r0) << "each lobe's share of the scattering";
+    // A vertical path through whole coarse cells keeps its optical depth.
+    const osg::Vec3d a(10.0 + 25.0, -20.0 + 20.0, 99.0), b(10.0 + 25.0, -20.0 + 20.0, 351.0);
+    double tauCoarse = coarse->opticalDepth(a, b), tauFine = 0.0;
+    for (int i = 0; i < 2; ++i)
+        for (int j = 0; j < 2; ++j)
+            tauFine += fine->opticalDepth(a + osg::Vec3d(50.0 * i, 40.0 * j, 0.0), b + osg::Vec3d(50.0 * i, 40.0 * j, 0.0));
+    EXPECT_NEAR(tauCoarse, 0.25 * tauFine, 1e-6 * tauFine) << "the mean of the four columns it covers";
+    EXPECT_FALSE(coarsenVolume(*fine, 0, 1, 1, error).valid());
+    EXPECT_NE(error.find("at least 1"), std::string::npos) << error;
+    osg::ref_ptr<CloudVolume> same = coarsenVolume(*fine, 1, 1, 1, error);
+    ASSERT_TRUE(same.valid());
+    EXPECT_EQ(same->getExtinction(), fine->getExtinction());
+}

@@ -185,6 +185,9 @@ TEST(LightingEngine, DestructionDuringARelightIsClean)
         auto start = std::chrono::steady_clock::now();
         {
             osg::ref_ptr<LightingEngine> engine = new LightingEngine();
+            // Normal priority: at SCHED_IDLE (the default) the worker may not run at all while
+            // the tests beside this one keep the cores busy, and its cancel would wait for them.
+            engine->setWorkerPriority(LightingEngine::PRIORITY_NORMAL);
             engine->setVolume(v.get());
             engine->requestSun(sunAt(25, 40));
             ASSERT_TRUE(waitStarted(*engine, 1));

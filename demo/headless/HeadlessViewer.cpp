@@ -291,6 +291,7 @@ bool HeadlessViewer::queryContext()
     if (_glMajor > 3 || (_glMajor == 3 && _glMinor >= 2))
         glGetIntegerv(GL_CONTEXT_PROFILE_MASK, &profile);
     _compatibilityProfile = (profile & GL_CONTEXT_COMPATIBILITY_PROFILE_BIT) != 0;
+    glGetIntegerv(GL_MAX_3D_TEXTURE_SIZE, &_max3DTextureSize);
     if (!_compatibilityProfile)
     {
         fail("OSMesa returned a core-profile context (" + _glVersion + "); OSG 3.6 needs compatibility");

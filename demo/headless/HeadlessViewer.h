@@ -103,6 +103,8 @@ public:
     /** GL_VERSION, e.g. "4.5 (Compatibility Profile) Mesa 22.3.6". */
     const std::string& getGLVersion() const { return _glVersion; }
     const std::string& getGLRenderer() const { return _glRenderer; }
+    /** GL_MAX_3D_TEXTURE_SIZE of the context (for CloudTechnique::setMaxTextureSize). */
+    int getMax3DTextureSize() const { return _max3DTextureSize; }
     int getGLMajor() const { return _glMajor; }
     int getGLMinor() const { return _glMinor; }
     /** True when GL_CONTEXT_PROFILE_MASK says compatibility profile. */
@@ -173,6 +175,7 @@ private:
 
     std::string _glVersion;
     std::string _glRenderer;
+    GLint _max3DTextureSize = 0;
     std::string _glLibrary;
     int _glMajor = 0;
     int _glMinor = 0;

@@ -266,6 +266,40 @@ void CloudNode::applyViewEffects()
     _technique->setSceneDepth(_effects.sceneDepth);
 }
 
+osg::ref_ptr<const CloudVolume> CloudNode::fitTextureLimits(const CloudVolume* volume)
+{
+    _coarsening = osg::Vec3i(1, 1, 1);
+    if (!volume || volume->getGrid().voxelCount() == 0)
+        return volume;
+    // The technique's limits: a side of at most getMaxTextureSize() texels, an image under 2 GiB
+    // (the lobe weights at up to 4 floats a cell).
+    const VolumeGrid& g = volume->getGrid();
+    const int limit = std::max(1, _technique->getMaxTextureSize());
+    int f[3] = {(g.nx + limit - 1) / limit, (g.ny + limit - 1) / limit, (g.nz + limit - 1) / limit};
+    auto bytes = [&]() {
+        return std::uint64_t((g.nx + f[0] - 1) / f[0]) * std::uint64_t((g.ny + f[1] - 1) / f[1]) *
+               std::uint64_t((g.nz + f[2] - 1) / f[2]) * 16u;
+    };
+    while (bytes() >= (std::uint64_t(1) << 31))
+        for (int& a : f)
+            a *= 2;
+    if (f[0] == 1 && f[1] == 1 && f[2] == 1)
+        return volume;
+    std::string error;
+    osg::ref_ptr<const CloudVolume> coarse = coarsenVolume(*volume, f[0], f[1], f[2], error).get();
+    if (!coarse)
+    {
+        OSG_WARN << LC << error << std::endl;
+        return volume; // the technique refuses it and says why
+    }
+    _coarsening = osg::Vec3i(f[0], f[1], f[2]);
+    OSG_NOTICE << LC << "the volume's " << g.nx << " x " << g.ny << " x " << g.nz
+               << " cells exceed the 3-D texture limits (" << limit << " texels a side, 2 GiB an image): drawn and lit at "
+               << coarse->getGrid().nx << " x " << coarse->getGrid().ny << " x " << coarse->getGrid().nz
+               << ", every " << f[0] << " x " << f[1] << " x " << f[2] << " cells averaged" << std::endl;
+    return coarse;
+}
+
 void CloudNode::update()
 {
     // Night: nothing to light; the sky part only. Day again: relight for the sun as it is now.
@@ -293,6 +327,7 @@ void CloudNode::update()
         // engine publishes only lights of its current volume, so anything newer than this
         // generation belongs to the new volume.
         _drawnVolume = _volume.valid() ? applyPhase(*_volume, _effects.phase) : nullptr;
+        _drawnVolume = fitTextureLimits(_drawnVolume.get());
         _technique->setVolume(_drawnVolume.get());
         _engine->setVolume(_technique->getError().empty() ? _drawnVolume.get() : nullptr);
         {
