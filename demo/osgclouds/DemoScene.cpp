@@ -266,7 +266,7 @@ void Options::describe(osg::ApplicationUsage& u)
     u.addCommandLineOption("--png-every <n>", "headless: write every n-th frame (default 10; 0: none)");
     u.addCommandLineOption("--gif", "headless: also an animated GIF of the flight (ImageMagick's convert)");
     u.addCommandLineOption("--max-light-age <deg>", "headless: wait for the lighting when the drawn light is further from the sun (default 4; 0: real time, never wait)");
-    u.addCommandLineOption("--light-priority <p>", "relights at idle, background or normal priority (default: normal headless, background in a window)");
+    u.addCommandLineOption("--light-priority <p>", "relights at idle, background (default: nice 10) or normal priority");
     u.addCommandLineOption("--cost-table", "headless: frame time with and without each effect, then exit");
     u.addCommandLineOption("--quiet", "no progress on stderr");
 }
@@ -385,15 +385,12 @@ DemoScene::DemoScene(const Options& options) : _options(options)
     _clouds = new osgClouds::CloudNode;
     _clouds->setName("clouds");
     _clouds->setVolume(volume.get());
-    // A window keeps frame time first (relights at SCHED_IDLE). A recording waits for its lights
-    // instead, and at SCHED_IDLE they would starve behind any other busy process on the machine
-    // (two recordings side by side never finished): normal priority.
-    // A window: background (nice 10), which still leaves the frame first but does not starve as
-    // SCHED_IDLE does behind a software renderer that keeps every core busy.
+    // Relights below the frame but never starved: at SCHED_IDLE (the kit's default) they stop
+    // behind a software renderer, or any busy process (two recordings side by side never
+    // finished); at normal priority they slow the timed frames of a recording.
     _clouds->getLightingEngine()->setWorkerPriority(
         _options.lightPriority >= 0 ? osgClouds::LightingEngine::WorkerPriority(_options.lightPriority)
-        : _options.headless        ? osgClouds::LightingEngine::PRIORITY_NORMAL
-                                   : osgClouds::LightingEngine::PRIORITY_BACKGROUND);
+                                    : osgClouds::LightingEngine::PRIORITY_BACKGROUND);
     setMode(_options.mode);
 
     _sunDir = new osg::Uniform("u_sunDirection", osg::Vec3(0.0f, 0.0f, 1.0f));

@@ -62,8 +62,8 @@ struct Options
     int pngEvery = 10;
     bool gif = false;
     bool costTable = false;
-    /** Relight priority (LightingEngine::WorkerPriority); -1: normal for a recording, background
-     *  (nice 10) for a window, where SCHED_IDLE relights starve behind a software renderer. */
+    /** Relight priority (LightingEngine::WorkerPriority); -1: background (nice 10). At SCHED_IDLE
+     *  relights starve behind a software renderer that keeps every core busy. */
     int lightPriority = -1;
     /** Headless: before a frame whose drawn light is more than this many degrees from the sun,
      *  wait (rendering untimed frames) until the light catches up; 0: never wait (real time). */

@@ -133,6 +133,8 @@ LightingProbe probeLighting(DemoScene& scene, headless::HeadlessViewer& viewer, 
         osgClouds::CloudNode* clouds = scene.getClouds();
         const auto start = std::chrono::steady_clock::now();
         bool lit = false;
+        // The probe's sun first (the flight may have ended at night), then frames until its light.
+        scene.update(0.0, viewer.getCamera(), true, 0.0, false);
         while (!lit && clouds->getTechnique()->getError().empty() && !clouds->isNight() &&
                std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 120.0)
         {
