@@ -25,13 +25,11 @@ namespace
 {
 using namespace demo;
 
-double median(std::vector<double> v)
+// The median as the frame statistics take it (the mean of the middle two for an even count; NaN
+// for none).
+double median(const std::vector<double>& v)
 {
-    if (v.empty())
-        return std::nan("");
-    std::sort(v.begin(), v.end());
-    const std::size_t n = v.size();
-    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+    return headless::summarizeFrameTimes(v).medianMs;
 }
 
 // A JSON string (null when empty), with quotes, backslashes and control characters escaped.

@@ -757,10 +757,7 @@ bool CloudTechnique::replaceVolume(const CloudVolume* volume)
     // occupied box and the empty-space grid rebuilt, and the light drawn stays until the next.
     if (!volume || !_volume.valid() || !_error.empty() || !_medium.valid())
         return false;
-    const VolumeGrid &a = _volume->getGrid(), &b = volume->getGrid();
-    const PhaseLobes &la = _volume->getLobes(), &lb = volume->getLobes();
-    if (a.nx != b.nx || a.ny != b.ny || a.nz != b.nz || a.origin != b.origin || a.dx != b.dx || a.dy != b.dy ||
-        a.zLevels != b.zLevels || la.count != lb.count || la.kind != lb.kind || la.param != lb.param)
+    if (!_volume->getGrid().sameAs(volume->getGrid()) || !_volume->getLobes().sameAs(volume->getLobes()))
         return false;
     _volume = volume;
     buildMedium();

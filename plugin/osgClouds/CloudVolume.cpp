@@ -189,6 +189,12 @@ osg::BoundingBoxd VolumeGrid::bounds() const
                              axes.axis[1].hi(), axes.axis[2].hi());
 }
 
+bool VolumeGrid::sameAs(const VolumeGrid& o) const
+{
+    return nx == o.nx && ny == o.ny && nz == o.nz && origin == o.origin && dx == o.dx && dy == o.dy &&
+           zLevels == o.zLevels;
+}
+
 std::string VolumeGrid::validate() const
 {
     const int dims[3] = {nx, ny, nz};
@@ -267,6 +273,11 @@ PhaseLobes PhaseLobes::single(int kind, double param)
     lobes.kind = glm::ivec4(kind, 0, 0, 0);
     lobes.param = glm::dvec4(param, 0.0, 0.0, 0.0);
     return lobes;
+}
+
+bool PhaseLobes::sameAs(const PhaseLobes& o) const
+{
+    return count == o.count && kind == o.kind && param == o.param;
 }
 
 std::string PhaseLobes::validate() const

@@ -14,25 +14,14 @@ namespace osgClouds
 
 namespace
 {
-bool sameGrid(const VolumeGrid& a, const VolumeGrid& b)
-{
-    return a.nx == b.nx && a.ny == b.ny && a.nz == b.nz && a.origin == b.origin && a.dx == b.dx && a.dy == b.dy &&
-           a.zLevels == b.zLevels;
-}
-
-bool sameLobes(const PhaseLobes& a, const PhaseLobes& b)
-{
-    return a.count == b.count && a.kind == b.kind && a.param == b.param;
-}
-
 std::string mismatch(const CloudVolume& a, const CloudVolume& b)
 {
-    if (!sameGrid(a.getGrid(), b.getGrid()))
+    if (!a.getGrid().sameAs(b.getGrid()))
         return "the volumes' grids differ (" + std::to_string(a.getGrid().nx) + " x " +
                std::to_string(a.getGrid().ny) + " x " + std::to_string(a.getGrid().nz) + " against " +
                std::to_string(b.getGrid().nx) + " x " + std::to_string(b.getGrid().ny) + " x " +
                std::to_string(b.getGrid().nz) + ", or their spacing or levels)";
-    if (!sameLobes(a.getLobes(), b.getLobes()))
+    if (!a.getLobes().sameAs(b.getLobes()))
         return "the volumes' phase lobes differ";
     return std::string();
 }
