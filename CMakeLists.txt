@@ -30,8 +30,31 @@ target_compile_options(osgclouds_warnings INTERFACE
 set(OSGCLOUDS_SANITIZE "" CACHE STRING "Sanitizers for the library, tests and tools (e.g. address,undefined or thread)")
 if(OSGCLOUDS_SANITIZE)
     message(STATUS "osgClouds: building with -fsanitize=${OSGCLOUDS_SANITIZE}")
-    target_compile_options(osgclouds_warnings INTERFACE -fsanitize=${OSGCLOUDS_SANITIZE} -fno-omit-frame-pointer)
-    target_link_options(osgclouds_warnings INTERFACE -fsanitize=${OSGCLOUDS_SANITIZE})
+    # A finding stops the process (undefined behaviour too), so a test cannot pass over one.
+    target_compile_options(osgclouds_warnings INTERFACE -fsanitize=${OSGCLOUDS_SANITIZE}
+        -fno-sanitize-recover=all -fno-omit-frame-pointer)
+    target_link_options(osgclouds_warnings INTERFACE -fsanitize=${OSGCLOUDS_SANITIZE} -fno-sanitize-recover=all)
+    # Programs we do not build (osgconv) load our instrumented plugin: they need the runtime
+    # preloaded, which tests set from this.
+    if(OSGCLOUDS_SANITIZE MATCHES "address")
+        set(_runtime libasan.so)
+    elseif(OSGCLOUDS_SANITIZE MATCHES "thread")
+        set(_runtime libtsan.so)
+    endif()
+    if(_runtime)
+        execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=${_runtime}
+            OUTPUT_VARIABLE OSGCLOUDS_SANITIZER_RUNTIME OUTPUT_STRIP_TRAILING_WHITESPACE)
+    endif()
+endif()
+
+# libFuzzer targets of the readers and parsers (clang only; scripts/run-fuzz): every part of the
+# kit is built with coverage instrumentation for the fuzzer, under ASan and UBSan.
+option(OSGCLOUDS_FUZZ "Build the fuzz targets for libFuzzer (needs clang)" OFF)
+if(OSGCLOUDS_FUZZ)
+    if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+        message(FATAL_ERROR "OSGCLOUDS_FUZZ needs clang (-DCMAKE_CXX_COMPILER=clang++)")
+    endif()
+    target_compile_options(osgclouds_warnings INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 
 # Where installed plugins go: OSG looks for them in osgPlugins-<version> next to libosg.
@@ -46,6 +69,8 @@ endif()
 if(OSGCLOUDS_BUILD_TESTS)
     enable_testing()
     add_subdirectory(tests)
+elseif(OSGCLOUDS_FUZZ)
+    add_subdirectory(tests/fuzz)
 endif()
 
 # Package config so that find_package(osgClouds) works for a user's project.

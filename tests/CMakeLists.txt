@@ -49,7 +49,8 @@ endif()
 # cmake --install, then find_package(osgClouds) from a separate user project.
 add_test(NAME InstallAndFindPackage
     COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
-            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
+            -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer "-DSANITIZE=${OSGCLOUDS_SANITIZE}"
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
 set_tests_properties(InstallAndFindPackage PROPERTIES TIMEOUT 300 PASS_REGULAR_EXPRESSION "consumer ok: 192 cells")
 
 # The osgDB plugin from the build tree.
@@ -138,6 +139,10 @@ if(OSGCLOUDS_BUILD_DEMO)
                     -DPLAIN=${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc
                     -DOUT=${CMAKE_CURRENT_BINARY_DIR}/osgconv_wrf.${format}
                     -P ${CMAKE_CURRENT_SOURCE_DIR}/osgconv_roundtrip.cmake)
+                if(OSGCLOUDS_SANITIZER_RUNTIME)
+                    set_tests_properties(Osgconv.RoundTripWrf_${format} PROPERTIES
+                        ENVIRONMENT "LD_PRELOAD=${OSGCLOUDS_SANITIZER_RUNTIME}")
+                endif()
             endforeach()
         else()
             add_test(NAME Osgconv.RoundTripWrf COMMAND ${CMAKE_COMMAND} -E false)
@@ -352,6 +357,11 @@ if(TARGET osgclouds-headless)
             "-DARGS=-a|-s|-screen 0 800x600x24|$<TARGET_FILE:osgclouds>|--frames|120|--size|320x180|--time|10:00|--light-priority|normal"
             -DEXPECT_RC=0 "-DJSON_CHECKS=window=ON|frames=120|lit=ON|relights>0" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
         set_tests_properties(Demo.WindowUnderXvfb PROPERTIES RESOURCE_LOCK osgclouds_demo)
+        if(OSGCLOUDS_SANITIZE MATCHES "address")
+            # Mesa's DRI driver is unloaded before the leak check runs, so its allocations have no
+            # module left to suppress them by; address and undefined-behaviour checks stay on.
+            set_tests_properties(Demo.WindowUnderXvfb PROPERTIES ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0")
+        endif()
     else()
         add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -E false)
         message(WARNING "xvfb-run not found (Debian: xvfb): Demo.WindowUnderXvfb fails")
@@ -375,3 +385,6 @@ if(TARGET osgclouds-headless)
         osgclouds_check_osmesa_link(osgclouds-headless)
     endif()
 endif()
+
+# The fuzz targets, replayed over their seeds and kept findings (tests/fuzz/CMakeLists.txt).
+add_subdirectory(fuzz)

@@ -1,5 +1,5 @@
 # osgdb_clouds: the osgDB plugin (the .clouds pseudo-loader).
-add_library(osgdb_clouds MODULE ReaderWriterClouds.cpp)
+add_library(osgdb_clouds MODULE ReaderWriterClouds.cpp PluginOptions.cpp)
 target_link_libraries(osgdb_clouds PRIVATE osgClouds::osgClouds osgclouds_warnings)
 # OSG looks for plugins as osgPlugins-<version>/osgdb_<ext>.so on its library path; the build
 # tree mirrors the installed layout so tests can point OSG_LIBRARY_PATH at build/lib.
