@@ -60,6 +60,11 @@ find_library(OSGCLOUDS_OPENVDB_LIBRARY NAMES openvdb REQUIRED)
 find_library(OSGCLOUDS_TBB_LIBRARY NAMES tbb REQUIRED)
 find_library(OSGCLOUDS_IMATH_LIBRARY NAMES Imath Imath-3_1 REQUIRED)
 target_include_directories(osgClouds PRIVATE ${OSGCLOUDS_OPENVDB_INCLUDE_DIR})
+if(OSGCLOUDS_SANITIZE MATCHES "undefined")
+    # TBB's headers (through OpenVDB's) break an alignment rule of their own: this file recovers
+    # from those two checks so that tests/sanitizers/ubsan.supp can name TBB's header alone.
+    set_source_files_properties(VdbReader.cpp PROPERTIES COMPILE_OPTIONS "-fsanitize-recover=alignment,vptr")
+endif()
 target_link_libraries(osgClouds
     PUBLIC ${OPENSCENEGRAPH_LIBRARIES} glm::glm Threads::Threads
     PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY} ${OSGCLOUDS_OPENVDB_LIBRARY} ${OSGCLOUDS_TBB_LIBRARY}

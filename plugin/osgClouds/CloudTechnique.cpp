@@ -13,6 +13,7 @@
 #include <osgUtil/CullVisitor>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdint>
 #include <cstring>
 #include <string>
@@ -209,28 +210,43 @@ namespace detail
 // applies it. A context with no texture object yet (first use, or after a release) allocates the
 // storage; the texture being drawn then gets the whole light at once, the one being filled gets
 // storage only and its slabs after. The light is held, not copied: a LightVolume is immutable.
+//
+// A context that stopped drawing (its view turned away from the clouds, or stopped) must not
+// hold back the others: complete() waits only for the contexts that applied the texture within
+// kStaleSeconds of the latest one. A drawn texture that a returning context does not have whole
+// is uploaded whole at its first apply, so no context ever draws part of a light.
 class LightSubload : public osg::Texture3D::SubloadCallback
 {
 public:
     LightSubload(int nx, int ny, int nz) : _nx(nx), _ny(ny), _nz(nz) {}
 
+    /** A context that has not applied the texture for this long before the latest one is not
+     *  waited for. */
+    static constexpr double kStaleSeconds = 1.0;
+
+    /** The next light (the texture is no longer drawn until it is made the front one). */
     void setLight(const LightVolume* light, int slabs)
     {
         std::lock_guard<std::mutex> lock(_mutex);
         _light = light;
         ++_generation;
+        _drawn = false;
         _levelsPerApply = std::max(1, (_nz + slabs - 1) / std::max(1, slabs));
     }
 
-    /** True when every context that applied this texture has all of the current light (false
-     *  before any has). */
+    /** True when every context that applied this texture lately (within kStaleSeconds of the
+     *  latest) has all of the current light; false before any has. */
     bool complete() const
     {
         std::lock_guard<std::mutex> lock(_mutex);
         if (_progress.empty() || !_light.valid())
             return false;
+        Clock::time_point latest = Clock::time_point::min();
         for (const auto& p : _progress)
-            if (p.second.generation != _generation || p.second.levels < _nz)
+            latest = std::max(latest, p.second.applied);
+        const auto stale = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(kStaleSeconds));
+        for (const auto& p : _progress)
+            if ((p.second.generation != _generation || p.second.levels < _nz) && latest - p.second.applied <= stale)
                 return false;
         return true;
     }
@@ -254,12 +270,14 @@ public:
         Progress& p = _progress[state.getContextID()];
         p.generation = _generation;
         p.levels = whole ? _nz : 0;
+        p.applied = Clock::now();
     }
 
     virtual void subload(const osg::Texture3D&, osg::State& state) const
     {
         std::lock_guard<std::mutex> lock(_mutex);
         Progress& p = _progress[state.getContextID()];
+        p.applied = Clock::now();
         if (p.generation != _generation)
         {
             p.generation = _generation;
@@ -267,7 +285,8 @@ public:
         }
         if (!_light.valid() || p.levels >= _nz)
             return;
-        const int levels = std::min(_levelsPerApply, _nz - p.levels);
+        // Drawn (a context returning after the others went on without it): all of it now.
+        const int levels = _drawn ? _nz - p.levels : std::min(_levelsPerApply, _nz - p.levels);
         const std::size_t slab = std::size_t(_nx) * std::size_t(_ny);
         glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
         state.get<osg::GLExtensions>()->glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, p.levels, _nx, _ny, levels, GL_RED,
@@ -288,10 +307,12 @@ public:
     }
 
 private:
+    using Clock = std::chrono::steady_clock;
     struct Progress
     {
         std::uint64_t generation = 0;
         int levels = 0;
+        Clock::time_point applied;
     };
     const int _nx, _ny, _nz;
     mutable std::mutex _mutex;
@@ -324,11 +345,12 @@ public:
     detail::LightSubload* back() { return _subload[1 - _front].get(); }
     osg::Texture3D* backTexture() { return _texture[1 - _front.load()].get(); }
     osg::Texture3D* frontTexture() { return _texture[_front].get(); }
+    /** The back one becomes the front one. The old front one stays drawn while it fades out
+     *  (until the next light is handed to it). */
     void swap()
     {
         _front = 1 - _front;
         _subload[_front]->setDrawn(true);
-        _subload[1 - _front]->setDrawn(false);
     }
 
     void resizeGLObjectBuffers(unsigned int maxSize)

@@ -32,6 +32,9 @@ endif()
 
 # The seed writer (netCDF and OpenVDB directly: a cropped real WRF file and a small VDB ball).
 add_executable(fuzz_seeds fuzz_seeds.cpp)
+if(OSGCLOUDS_SANITIZE MATCHES "undefined")
+    set_source_files_properties(fuzz_seeds.cpp PROPERTIES COMPILE_OPTIONS "-fsanitize-recover=alignment,vptr")
+endif()
 target_include_directories(fuzz_seeds PRIVATE ${OSGCLOUDS_OPENVDB_INCLUDE_DIR} ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
 target_link_libraries(fuzz_seeds PRIVATE ${OSGCLOUDS_OPENVDB_LIBRARY} ${OSGCLOUDS_TBB_LIBRARY}
     ${OSGCLOUDS_IMATH_LIBRARY} ${OSGCLOUDS_NETCDF_LIBRARY} osgclouds_warnings)
