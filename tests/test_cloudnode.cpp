@@ -21,6 +21,7 @@
 
 #include <osg/ColorMask>
 #include <osgViewer/CompositeViewer>
+#include <osg/GLExtensions>
 #include <osg/Geode>
 #include <osg/Geometry>
 #include <osg/Program>
@@ -522,6 +523,80 @@ TEST(CloudNode, AVolumeBeyondTheTextureLimitIsCoarsenedWithANoticeAndDrawn)
     technique->setMaxTextureSize(4096);
     technique->setVolume(tall.get());
     EXPECT_TRUE(technique->getError().empty());
+}
+
+TEST(CloudNode, AContextsOwn3DTextureLimitIsQueriedAndRespected)
+{
+    // The technique reads each context's GL_MAX_3D_TEXTURE_SIZE in cull (OSG asked the context
+    // when it was made current). A context that holds only 16 texels a side (set in its
+    // extensions here: llvmpipe itself holds 2048): the small cloud is not applied there until
+    // the node has coarsened it, then drawn at parity, with no GL error at any frame.
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    const VolumeGrid& g = volume->getGrid();
+    ASSERT_GT(std::max({g.nx, g.ny, g.nz}), 16);
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+    ASSERT_TRUE(harness->valid()) << harness->getError();
+    ASSERT_TRUE(harness->renderFrame()); // an empty frame: the context has been made current
+    const unsigned int contextID = harness->getCamera()->getGraphicsContext()->getState()->getContextID();
+    osg::GLExtensions* ext = osg::GLExtensions::Get(contextID, false);
+    ASSERT_NE(ext, nullptr) << "OSG had not queried the context";
+    EXPECT_EQ(ext->maxTexture3DSize, harness->getMax3DTextureSize());
+    ext->maxTexture3DSize = 16;
+    harness->setSceneData(node.get());
+    ASSERT_TRUE(renderUntilLit(*harness, *node, 1));
+    EXPECT_EQ(node->getTechnique()->getContextTextureLimit(), 16);
+    EXPECT_EQ(node->getTechnique()->getMaxTextureSize(), 16);
+    const VolumeGrid& drawn = node->getDrawnVolume()->getGrid();
+    EXPECT_LE(std::max({drawn.nx, drawn.ny, drawn.nz}), 16);
+    EXPECT_GT(node->getCoarsening().x() * node->getCoarsening().y() * node->getCoarsening().z(), 1);
+    EXPECT_TRUE(node->getError().empty()) << node->getError();
+    EXPECT_FALSE(allZero(readFrame(*harness)));
+    expectParity(*harness, *node, camera, "CloudNode, fitted to the context's texture limit");
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
+    ext->maxTexture3DSize = harness->getMax3DTextureSize();
+}
+
+TEST(CloudNode, AVolumeBeyondTheMemoryBudgetIsRefusedBeforeAnythingIsMadeForIt)
+{
+    // The budget one byte short of what the node needs for the small cloud: refused with the
+    // sizes named, no copy, no texture, no relight started, nothing drawn, no GL error. The
+    // budget raised to what it needs: drawn at parity. The default budget follows
+    // OSGCLOUDS_VOLUME_BUDGET_MB.
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    const std::uint64_t needed = node->memoryNeeded(*volume);
+    EXPECT_GT(needed, volume->getGrid().voxelCount() * 16u);
+    node->setMemoryBudget(needed - 1);
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+    ASSERT_TRUE(harness->valid()) << harness->getError();
+    harness->setSceneData(node.get());
+    for (int f = 0; f < 5; ++f)
+        ASSERT_TRUE(harness->renderFrame());
+    EXPECT_NE(node->getError().find("memory budget"), std::string::npos) << node->getError();
+    EXPECT_NE(node->getError().find("setMemoryBudget"), std::string::npos) << node->getError();
+    EXPECT_EQ(node->getDrawnVolume(), nullptr);
+    EXPECT_EQ(node->getTechnique()->getVolume(), nullptr);
+    EXPECT_EQ(node->getLightingEngine()->getStats().started, 0u);
+    EXPECT_TRUE(allZero(readFrame(*harness)));
+    EXPECT_DOUBLE_EQ(node->transmittance(camera.eye, camera.center), 1.0);
+
+    node->setMemoryBudget(needed);
+    ASSERT_TRUE(renderUntilLit(*harness, *node, 1));
+    EXPECT_TRUE(node->getError().empty()) << node->getError();
+    expectParity(*harness, *node, camera, "CloudNode, within its memory budget");
+
+    // The default: the environment's budget (0.1 MB here, below the small cloud's needs).
+    ASSERT_GT(needed, std::uint64_t(0.1 * 1048576.0));
+    setenv("OSGCLOUDS_VOLUME_BUDGET_MB", "0.1", 1);
+    node->setMemoryBudget(0);
+    ASSERT_TRUE(harness->renderFrame());
+    unsetenv("OSGCLOUDS_VOLUME_BUDGET_MB");
+    EXPECT_NE(node->getError().find("memory budget of 0.1 MB"), std::string::npos) << node->getError();
+    EXPECT_EQ(node->getDrawnVolume(), nullptr);
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
 }
 
 TEST(CloudNode, TwoViewsShareOneRelight)

@@ -284,6 +284,8 @@ std::string makeSyntheticWrf(const std::string& name)
     QC[(0 * 4 + 1) * 6 + 0] = 1e-3f;                                  // cloud, time 0, layer 1, column 0
     QC[(0 * 4 + 2) * 6 + 1] = std::numeric_limits<float>::quiet_NaN(); // a NaN
     QC[(0 * 4 + 2) * 6 + 2] = -1e-9f;                                 // slightly negative
+    QC[(0 * 4 + 3) * 6 + 3] = 2e30f;                                  // corrupt (found by fuzz_wrf)
+    T[(0 * 4 + 3) * 6 + 4] = -299.999f;                               // 0.001 K: an absurd air density
     nc_put_var_float(id, vP, P.data());
     nc_put_var_float(id, vPB, PB.data());
     nc_put_var_float(id, vT, T.data());
@@ -305,6 +307,9 @@ TEST(WrfReader, RealFileQuirksAreHandledAndCounted)
     ASSERT_TRUE(v.valid()) << error;
     EXPECT_EQ(report.nonFiniteValues, 1u);
     EXPECT_EQ(report.negativeMixingRatios, 1u);
+    EXPECT_EQ(report.implausibleValues, 2u);
+    EXPECT_NE(report.summary().find("2 implausible values"), std::string::npos) << report.summary();
+    EXPECT_LT(v->getMaxExtinction(), 1.0f) << "a corrupt value became cloud";
     for (const char* missing : {"QVAPOR", "QICE", "QSNOW", "QRAIN", "QGRAUP"})
         EXPECT_NE(std::find(report.missing.begin(), report.missing.end(), missing), report.missing.end()) << missing;
     EXPECT_EQ(report.times.size(), 2u); // no Times variable: indices

@@ -89,6 +89,7 @@ int runInfo(osg::ArgumentParser& args)
                 .field("time", wrf.times[std::size_t(o.timeStep)])
                 .field("negative_mixing_ratios", (long long)wrf.negativeMixingRatios)
                 .field("non_finite_values", (long long)wrf.nonFiniteValues)
+                .field("implausible_values", (long long)wrf.implausibleValues)
                 .field("variables_used", [&] {
                     std::string s;
                     for (const std::string& u : wrf.used)

@@ -6,6 +6,7 @@
 #include <osgUtil/GLObjectsVisitor>
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 
 #define LC "[osgClouds::CloudNode] "
@@ -266,14 +267,10 @@ void CloudNode::applyViewEffects()
     _technique->setSceneDepth(_effects.sceneDepth);
 }
 
-osg::ref_ptr<const CloudVolume> CloudNode::fitTextureLimits(const CloudVolume* volume)
+osg::Vec3i CloudNode::textureCoarsening(const VolumeGrid& g) const
 {
-    _coarsening = osg::Vec3i(1, 1, 1);
-    if (!volume || volume->getGrid().voxelCount() == 0)
-        return volume;
     // The technique's limits: a side of at most getMaxTextureSize() texels, an image under 2 GiB
     // (the lobe weights at up to 4 floats a cell).
-    const VolumeGrid& g = volume->getGrid();
     const int limit = std::max(1, _technique->getMaxTextureSize());
     int f[3] = {(g.nx + limit - 1) / limit, (g.ny + limit - 1) / limit, (g.nz + limit - 1) / limit};
     auto bytes = [&]() {
@@ -283,6 +280,52 @@ osg::ref_ptr<const CloudVolume> CloudNode::fitTextureLimits(const CloudVolume* v
     while (bytes() >= (std::uint64_t(1) << 31))
         for (int& a : f)
             a *= 2;
+    return osg::Vec3i(f[0], f[1], f[2]);
+}
+
+void CloudNode::setMemoryBudget(std::uint64_t bytes)
+{
+    _memoryBudget = bytes;
+    _volumeDirty = true;
+}
+
+std::uint64_t CloudNode::memoryNeeded(const CloudVolume& volume) const
+{
+    const VolumeGrid& g = volume.getGrid();
+    const osg::Vec3i f = textureCoarsening(g);
+    const int lobes = std::max(volume.getLobes().count, _effects.phase == CloudEffects::PHASE_VOLUME ? 0 : 2);
+    const double full = double(g.voxelCount());
+    const double drawn = double((g.nx + f.x() - 1) / f.x()) * double((g.ny + f.y() - 1) / f.y()) *
+                         double((g.nz + f.z() - 1) / f.z());
+    const double perCell = 8.0 + 4.0 * lobes; // extinction, albedo, lobe weights
+    double bytes = 0.0;
+    if (_effects.phase != CloudEffects::PHASE_VOLUME)
+        bytes += full * perCell; // the phase-converted copy
+    if (f.x() * f.y() * f.z() > 1)
+        bytes += drawn * perCell; // the coarsened copy
+    // Texture images: the medium (4 floats a cell), the lobe weights beyond two lobes.
+    bytes += drawn * (16.0 + (lobes > 2 ? 16.0 : 0.0));
+    // Light volumes: the engine's published and computing ones, the technique's drawn, fading
+    // and uploading ones (one float a light cell each), and the relight's work space (two more).
+    const double d = double(std::max(1, getEffectiveLightModel().downsample));
+    bytes += drawn / (d * d * d) * 4.0 * 6.0;
+    return bytes >= 1.8e19 ? std::numeric_limits<std::uint64_t>::max() : std::uint64_t(bytes);
+}
+
+std::string CloudNode::getError() const
+{
+    return _memoryError.empty() ? _technique->getError() : _memoryError;
+}
+
+osg::ref_ptr<const CloudVolume> CloudNode::fitTextureLimits(const CloudVolume* volume)
+{
+    _coarsening = osg::Vec3i(1, 1, 1);
+    if (!volume || volume->getGrid().voxelCount() == 0)
+        return volume;
+    const VolumeGrid& g = volume->getGrid();
+    const int limit = std::max(1, _technique->getMaxTextureSize());
+    const osg::Vec3i fv = textureCoarsening(g);
+    const int f[3] = {fv.x(), fv.y(), fv.z()};
     if (f[0] == 1 && f[1] == 1 && f[2] == 1)
         return volume;
     std::string error;
@@ -321,12 +364,33 @@ void CloudNode::update()
         _engine->setModel(getEffectiveLightModel());
         _modelDirty = false;
     }
+    // A context with a smaller 3-D texture limit than the volume was fitted to: fit it again.
+    if (_volume.valid() && _technique->getMaxTextureSize() != _fittedTextureLimit)
+        _volumeDirty = true;
     if (_volumeDirty)
     {
         // A volume the technique refuses (beyond the texture limits) is not lit either. The
         // engine publishes only lights of its current volume, so anything newer than this
-        // generation belongs to the new volume.
-        _drawnVolume = _volume.valid() ? applyPhase(*_volume, _effects.phase) : nullptr;
+        // generation belongs to the new volume. A volume beyond the memory budget is refused
+        // before any copy, texture or light of it is made.
+        _fittedTextureLimit = _technique->getMaxTextureSize();
+        _memoryError.clear();
+        if (_volume.valid())
+        {
+            const std::uint64_t budget = _memoryBudget > 0 ? _memoryBudget : defaultVolumeBudget();
+            const std::uint64_t needed = memoryNeeded(*_volume);
+            if (needed > budget)
+            {
+                const VolumeGrid& g = _volume->getGrid();
+                _memoryError = checkVolumeBudget("CloudNode: the volume, its textures and light", std::uint64_t(g.nx),
+                                                 std::uint64_t(g.ny), std::uint64_t(g.nz),
+                                                 double(needed) / double(std::max<std::size_t>(1, g.voxelCount())),
+                                                 budget) +
+                               "; not drawn (CloudNode::setMemoryBudget)";
+                OSG_WARN << LC << _memoryError << std::endl;
+            }
+        }
+        _drawnVolume = _volume.valid() && _memoryError.empty() ? applyPhase(*_volume, _effects.phase) : nullptr;
         _drawnVolume = fitTextureLimits(_drawnVolume.get());
         _technique->setVolume(_drawnVolume.get());
         _engine->setVolume(_technique->getError().empty() ? _drawnVolume.get() : nullptr);

@@ -5,6 +5,7 @@
 #include <osg/BlendFunc>
 #include <osg/CullFace>
 #include <osg/Depth>
+#include <osg/GLExtensions>
 #include <osg/Geode>
 #include <osg/Geometry>
 #include <osg/Notify>
@@ -824,14 +825,11 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     }
 
     const VolumeGrid& g = _volume->getGrid();
-    const std::size_t n = g.voxelCount();
-    // The largest image is the lobe weights at up to 4 floats a cell.
-    const std::uint64_t bytes = std::uint64_t(n) * 4u * sizeof(float);
-    if (std::max({g.nx, g.ny, g.nz}) > _maxTextureSize || bytes >= (std::uint64_t(1) << 31))
+    if (!fitsTextureLimits(g))
     {
         _error = "the volume's " + std::to_string(g.nx) + " x " + std::to_string(g.ny) + " x " +
                  std::to_string(g.nz) + " cells exceed the 3-D texture limit of " +
-                 std::to_string(_maxTextureSize) + " texels a side or 2 GiB an image; not drawn";
+                 std::to_string(getMaxTextureSize()) + " texels a side or 2 GiB an image; not drawn";
         OSG_WARN << "[osgClouds::CloudTechnique] " << _error << std::endl;
         _volume = nullptr;
         updateDefines();
@@ -1038,11 +1036,39 @@ CloudTechnique::ViewSlot& CloudTechnique::viewSlot(osgUtil::CullVisitor* cv)
     return view.slots[view.used++];
 }
 
+int CloudTechnique::getMaxTextureSize() const
+{
+    const int context = _contextTextureLimit.load();
+    return context > 0 ? std::min(_maxTextureSize, context) : _maxTextureSize;
+}
+
+bool CloudTechnique::fitsTextureLimits(const VolumeGrid& g) const
+{
+    // The largest image is the lobe weights at up to 4 floats a cell.
+    const std::uint64_t bytes = std::uint64_t(g.voxelCount()) * 4u * sizeof(float);
+    return std::max({g.nx, g.ny, g.nz}) <= getMaxTextureSize() && bytes < (std::uint64_t(1) << 31);
+}
+
 void CloudTechnique::cull(osgUtil::CullVisitor* cv)
 {
     // Nothing is drawn before the first light: a cloud lit by zeros would show as a dark
     // silhouette of ambient light only, which is not the cloud.
     if (!cv || !_transform->getNumChildren())
+        return;
+    // This context's 3-D texture limit (OSG queried it when the context was first made
+    // current). A volume beyond it applies nothing here, not even the light upload, until the
+    // node has fitted it to the new limit.
+    if (const osg::State* state = cv->getState())
+        if (const osg::GLExtensions* ext = osg::GLExtensions::Get(state->getContextID(), false))
+        {
+            const int limit = ext->maxTexture3DSize;
+            int known = _contextTextureLimit.load();
+            while (limit > 0 && (known == 0 || limit < known) &&
+                   !_contextTextureLimit.compare_exchange_weak(known, limit))
+            {
+            }
+        }
+    if (_volume.valid() && !fitsTextureLimits(_volume->getGrid()))
         return;
     // A light on its way reaches this view's context through the uploader, drawn or not.
     if (_pendingLight.valid() && _lightBuffers.valid())

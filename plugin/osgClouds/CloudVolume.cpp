@@ -132,8 +132,9 @@ std::string checkVolumeBudget(const std::string& what, std::uint64_t nx, std::ui
     if (bytes <= double(budget))
         return std::string();
     std::ostringstream out;
-    out << what << ": " << nx << " x " << ny << " x " << nz << " cells need " << formatNumber(bytes / 1048576.0)
-        << " MB, over the memory budget of " << formatNumber(double(budget) / 1048576.0)
+    out.precision(4);
+    out << what << ": " << nx << " x " << ny << " x " << nz << " cells need " << bytes / 1048576.0
+        << " MB, over the memory budget of " << double(budget) / 1048576.0
         << " MB (OSGCLOUDS_VOLUME_BUDGET_MB, or coarsen the grid)";
     return out.str();
 }

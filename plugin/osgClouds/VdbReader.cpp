@@ -85,13 +85,17 @@ osg::ref_ptr<CloudVolume> readVdb(const std::string& path, const VdbOptions& opt
     {
         openvdb::initialize();
         // Read as a stream: io::File reads a truncated file without a word (the missing values
-        // become zeros), a stream's failbit says the file ended before its grids did.
+        // become zeros), a stream's failbit says the file ended before its grids did. The stream
+        // throws at the first read past the end: OpenVDB would otherwise go on building the
+        // nodes a corrupt child mask names from a failed stream (2 GB for a 26 kB file, found by
+        // fuzz_vdb), so what it allocates stays bounded by what the file holds.
         std::ifstream in(path, std::ios::binary);
         if (!in)
         {
             error = where + "cannot open";
             return nullptr;
         }
+        in.exceptions(std::ios::failbit | std::ios::badbit);
         openvdb::io::Stream stream(in, false);
         const openvdb::GridPtrVecPtr grids = stream.getGrids();
         if (in.fail() || !grids)
@@ -246,6 +250,10 @@ osg::ref_ptr<CloudVolume> readVdb(const std::string& path, const VdbOptions& opt
         volume->setName(path);
         OSG_NOTICE << LC << report.summary() << std::endl;
         return volume;
+    }
+    catch (const std::ios_base::failure&)
+    {
+        error = where + "truncated or corrupt: the file ends before its grids do";
     }
     catch (const std::exception& e)
     {

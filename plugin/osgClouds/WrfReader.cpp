@@ -62,6 +62,10 @@ std::string WrfReport::summary() const
     }
     s << "; " << negativeMixingRatios << " negative and " << nonFiniteValues
       << " non-finite mixing ratios taken as 0";
+    if (implausibleValues > 0)
+        s << "; " << implausibleValues
+          << " implausible values (mixing ratio > 0.1 kg/kg, or air density from P, PB, T outside (0, 3] kg/m^3) "
+             "taken as no cloud";
     return s.str();
 }
 
@@ -69,6 +73,10 @@ namespace
 {
 const double kGravity = 9.81;
 const double kRd = 287.05;
+// Beyond these the file is corrupt, not weather: hydrometeor mixing ratios reach a few 10 g/kg
+// in the strongest convective cores, and air density stays under 1.5 kg/m^3 at the surface.
+const double kMaxMixingRatio = 0.1;
+const double kMaxAirDensity = 3.0;
 const double kRdOverCp = 0.2857;
 
 // An open netCDF file, closed on every way out.
@@ -326,7 +334,10 @@ bool readStep(const std::string& path, WrfFile& w, std::size_t t, const WrfOptio
         const double qv = hasQv && std::isfinite(QV[c]) ? std::max(0.0, double(QV[c])) : 0.0;
         const double tAir = theta * std::pow(std::max(p, 1.0) / 1e5, kRdOverCp);
         const double rho = p / (kRd * tAir * (1.0 + 0.608 * qv));
-        rhoAir[c] = std::isfinite(rho) && rho > 0.0 ? rho : 0.0;
+        if (std::isfinite(rho) && rho > 0.0 && rho <= kMaxAirDensity)
+            rhoAir[c] = rho;
+        else
+            ++report.implausibleValues; // a corrupt state: no cloud in the cell
     }
     int speciesRead = 0;
     std::vector<float> q;
@@ -357,6 +368,11 @@ bool readStep(const std::string& path, WrfFile& w, std::size_t t, const WrfOptio
             if (v < 0.0)
             {
                 ++report.negativeMixingRatios;
+                continue;
+            }
+            if (v > kMaxMixingRatio)
+            {
+                ++report.implausibleValues;
                 continue;
             }
             const double b = factor * rhoAir[c] * v;

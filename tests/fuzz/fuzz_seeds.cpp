@@ -1,7 +1,9 @@
 // Writes the small seed inputs of the fuzz targets into a directory (one sub-directory per
 // target): a cropped copy of the real WRF file (3 x 3 columns, two time steps, the variables the
-// reader uses), a small OpenVDB fog ball, and command lines and option strings that parse.
-//   fuzz_seeds <out dir> <wrfout file>
+// reader uses), a 16^3-voxel crop of the real OpenVDB cloud and a small fog ball, and command
+// lines and option strings that parse. Small seeds keep each fuzz execution quick; the whole
+// real files are replayed by CTest.
+//   fuzz_seeds <out dir> <wrfout file> <vdb file>
 #include <openvdb/openvdb.h>
 #include <netcdf.h>
 
@@ -113,6 +115,48 @@ bool cropWrf(const std::string& in, const std::string& out, std::string& error)
     return nc_close(dst) == NC_NOERR;
 }
 
+// The real cloud's float grid cut to 16^3 voxels around the centre of its active voxels.
+bool cropVdb(const std::string& in, const std::string& out, std::string& error)
+{
+    openvdb::initialize();
+    try
+    {
+        openvdb::io::File file(in);
+        file.open();
+        openvdb::GridBase::Ptr base = file.readGrid("density");
+        file.close();
+        openvdb::FloatGrid::Ptr grid = openvdb::gridPtrCast<openvdb::FloatGrid>(base);
+        if (!grid)
+            return (error = in + ": no float grid density"), false;
+        const openvdb::CoordBBox active = grid->evalActiveVoxelBoundingBox();
+        const openvdb::Coord lo = active.min(), hi = active.max();
+        const openvdb::Coord c((lo.x() + hi.x()) / 2, (lo.y() + hi.y()) / 2, (lo.z() + hi.z()) / 2);
+        openvdb::FloatGrid::Ptr cropped = openvdb::FloatGrid::create(0.0f);
+        cropped->setName("density");
+        cropped->setGridClass(openvdb::GRID_FOG_VOLUME);
+        cropped->setTransform(grid->transform().copy());
+        openvdb::FloatGrid::ConstAccessor from = grid->getConstAccessor();
+        openvdb::FloatGrid::Accessor to = cropped->getAccessor();
+        for (int i = -8; i < 8; ++i)
+            for (int j = -8; j < 8; ++j)
+                for (int k = -8; k < 8; ++k)
+                {
+                    const openvdb::Coord ijk(c.x() + i, c.y() + j, c.z() + k);
+                    if (from.isValueOn(ijk))
+                        to.setValue(ijk, from.getValue(ijk));
+                }
+        openvdb::io::File output(out);
+        output.write({cropped});
+        output.close();
+        return true;
+    }
+    catch (const std::exception& e)
+    {
+        error = in + ": " + e.what();
+        return false;
+    }
+}
+
 // A fog ball of radius 5 voxels, density 1 at the centre.
 void writeVdb(const std::string& path)
 {
@@ -139,13 +183,15 @@ void writeVdb(const std::string& path)
 int main(int argc, char** argv)
 {
     namespace fs = std::filesystem;
-    if (argc != 3)
-        return fail("usage: fuzz_seeds <out dir> <wrfout file>");
+    if (argc != 4)
+        return fail("usage: fuzz_seeds <out dir> <wrfout file> <vdb file>");
     const fs::path out(argv[1]);
     for (const char* t : {"fuzz_wrf", "fuzz_vdb", "fuzz_plugin_options", "fuzz_demo_args", "fuzz_bench_args"})
         fs::create_directories(out / t);
     std::string error;
     if (!cropWrf(argv[2], (out / "fuzz_wrf" / "cropped.nc").string(), error))
+        return fail(error);
+    if (!cropVdb(argv[3], (out / "fuzz_vdb" / "cropped.vdb").string(), error))
         return fail(error);
     writeVdb((out / "fuzz_vdb" / "ball.vdb").string());
     writeText(out / "fuzz_plugin_options" / "procedural", "seed=7 coverage=0.5 nx=20 ny=20 nz=8 peakExtinction=0.05");
