@@ -260,7 +260,7 @@ set_tests_properties(EmbedShaders.MissingIncludeFailsTheBuild PROPERTIES
 if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds_headless)
     # The headless OSMesa harness (demo/headless). osgclouds_headless comes first in the link line so
     # libOSMesa is the first NEEDED entry, and nothing here links libGL (the link trap).
-    add_executable(test_headless test_headless.cpp)
+    add_executable(test_headless test_headless.cpp support/NoGLErrors.cpp)
     target_link_libraries(test_headless PRIVATE osgclouds_headless GTest::gtest GTest::gtest_main osgclouds_warnings)
     target_compile_definitions(test_headless PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
     gtest_discover_tests(test_headless DISCOVERY_TIMEOUT 60)
@@ -289,7 +289,7 @@ if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds_headless)
     # libOSMesa named again right after it: the harness is a static archive, whose own dependencies
     # CMake would list after osgClouds, so libOSMesa must be put ahead of libosgClouds explicitly to
     # be the first NEEDED entry (before the libGL that osgClouds' libosg brings in).
-    add_executable(test_cloudnode test_cloudnode.cpp)
+    add_executable(test_cloudnode test_cloudnode.cpp support/NoGLErrors.cpp)
     target_link_libraries(test_cloudnode PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgClouds
         GTest::gtest GTest::gtest_main osgclouds_warnings)
     target_compile_definitions(test_cloudnode PRIVATE OSGCLOUDS_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"

@@ -544,4 +544,8 @@ TEST(Headless, CountsGLErrorsFromCompilingANewScene)
     EXPECT_GE(harness->getGLErrorCount(), 1u);
     EXPECT_NE(harness->getFirstGLError().find("after frame 1"), std::string::npos)
         << harness->getFirstGLError();
+    const unsigned int raised = harness->getGLErrorCount();
+    EXPECT_GE(headless::HeadlessViewer::getProcessGLErrorCount(), raised);
+    harness->resetGLErrors(); // raised on purpose: taken back, so the run's own check passes
+    EXPECT_EQ(headless::HeadlessViewer::getProcessGLErrorCount(), 0u);
 }

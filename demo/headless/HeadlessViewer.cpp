@@ -15,6 +15,7 @@
 #include <dlfcn.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -419,6 +420,11 @@ FrameStats HeadlessViewer::timeFrames(unsigned int warmup, unsigned int frames)
     return stats;
 }
 
+namespace
+{
+std::atomic<unsigned int> g_processGLErrors{0};
+}
+
 std::string HeadlessViewer::checkGLErrors(const std::string& when)
 {
     std::string first;
@@ -428,6 +434,7 @@ std::string HeadlessViewer::checkGLErrors(const std::string& when)
         if (error == GL_NO_ERROR)
             break;
         ++_glErrorCount;
+        ++g_processGLErrors;
         const std::string text = glErrorName(error) + " after " + when;
         if (first.empty())
             first = text;
@@ -440,8 +447,14 @@ std::string HeadlessViewer::checkGLErrors(const std::string& when)
     return first;
 }
 
+unsigned int HeadlessViewer::getProcessGLErrorCount()
+{
+    return g_processGLErrors.load();
+}
+
 void HeadlessViewer::resetGLErrors()
 {
+    g_processGLErrors -= _glErrorCount;
     _glErrorCount = 0;
     _firstGLError.clear();
 }

@@ -139,6 +139,10 @@ public:
 
     /** GL errors seen since construction (or resetGLErrors()), after setup and after each frame. */
     unsigned int getGLErrorCount() const { return _glErrorCount; }
+    /** GL errors seen by every harness of this process, less those that resetGLErrors() took
+     *  back (a test that raises errors on purpose resets them): the test suites fail a run that
+     *  ends with any (tests/support/NoGLErrors.cpp). */
+    static unsigned int getProcessGLErrorCount();
     /** The first of those, e.g. "GL_INVALID_ENUM (0x0500) after frame 3"; empty when none. */
     const std::string& getFirstGLError() const { return _firstGLError; }
     void resetGLErrors();

@@ -46,6 +46,16 @@ std::vector<std::string> words(const std::uint8_t* data, std::size_t size, std::
     return out;
 }
 
+CommandLine::CommandLine(const std::string& program, const std::vector<std::string>& words)
+{
+    _storage.push_back(program);
+    _storage.insert(_storage.end(), words.begin(), words.end());
+    for (std::string& s : _storage)
+        _argv.push_back(&s[0]);
+    _argv.push_back(nullptr);
+    _argc = int(_storage.size());
+}
+
 void checkVolume(const osgClouds::CloudVolume& volume, const std::string& what)
 {
     const osgClouds::VolumeGrid& g = volume.getGrid();

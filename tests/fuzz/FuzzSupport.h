@@ -23,6 +23,21 @@ std::string writeInput(const std::uint8_t* data, std::size_t size, const std::st
 /** The input as command-line words: split at NUL, newline, tab and space; at most maxWords. */
 std::vector<std::string> words(const std::uint8_t* data, std::size_t size, std::size_t maxWords = 64);
 
+/** A program name and words as the argc/argv an osg::ArgumentParser takes (which removes what it
+ *  reads from them). */
+class CommandLine
+{
+public:
+    CommandLine(const std::string& program, const std::vector<std::string>& words);
+    int& argc() { return _argc; }
+    char** argv() { return _argv.data(); }
+
+private:
+    std::vector<std::string> _storage;
+    std::vector<char*> _argv;
+    int _argc = 0;
+};
+
 /** Checks what every volume a reader returns must be: a valid grid and lobes, one finite value per
  *  cell of each field, extinction >= 0, albedo in [0, 1], weights >= 0, the maximum the largest
  *  extinction. what names the volume in a failure. */

@@ -38,15 +38,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const std::vector<std::string> words = fuzz::words(data, size);
     for (const std::string& w : words)
         checkQuoted(w);
-    std::vector<std::string> storage;
-    storage.push_back("osgclouds_bench");
-    storage.insert(storage.end(), words.begin(), words.end());
-    std::vector<char*> argv;
-    for (std::string& s : storage)
-        argv.push_back(&s[0]);
-    argv.push_back(nullptr);
-    int argc = int(storage.size());
-    osg::ArgumentParser args(&argc, argv.data());
+    fuzz::CommandLine line("osgclouds_bench", words);
+    osg::ArgumentParser args(&line.argc(), line.argv());
     try
     {
         std::string value;
