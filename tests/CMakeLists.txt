@@ -139,6 +139,7 @@ if(OSGCLOUDS_BUILD_DEMO)
                     -DPLAIN=${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc
                     -DOUT=${CMAKE_CURRENT_BINARY_DIR}/osgconv_wrf.${format}
                     -P ${CMAKE_CURRENT_SOURCE_DIR}/osgconv_roundtrip.cmake)
+                set_tests_properties(Osgconv.RoundTripWrf_${format} PROPERTIES TIMEOUT 300)
                 if(OSGCLOUDS_SANITIZER_RUNTIME)
                     set_tests_properties(Osgconv.RoundTripWrf_${format} PROPERTIES
                         ENVIRONMENT "LD_PRELOAD=${OSGCLOUDS_SANITIZER_RUNTIME}")

@@ -416,6 +416,28 @@ private:
     osg::ref_ptr<CloudTechnique::LightBuffers> _buffers;
 };
 
+// Reads its context's GL_MAX_3D_TEXTURE_SIZE (queried by OSG when the context was first made
+// current) in the draw thread, where the context is current and its extensions are built.
+class LimitProbe : public PassDrawable
+{
+public:
+    explicit LimitProbe(CloudTechnique::ContextLimits* limits) : PassDrawable("osgClouds::LimitProbe"), _limits(limits) {}
+    LimitProbe(const LimitProbe& rhs, const osg::CopyOp& copyop) : PassDrawable(rhs, copyop), _limits(rhs._limits) {}
+    LimitProbe() {}
+    META_Object(osgClouds, LimitProbe);
+
+    virtual void drawImplementation(osg::RenderInfo& renderInfo) const
+    {
+        osg::State& state = *renderInfo.getState();
+        const osg::GLExtensions* ext = state.get<osg::GLExtensions>();
+        if (_limits.valid() && ext)
+            _limits->note(state.getContextID(), ext->maxTexture3DSize);
+    }
+
+private:
+    osg::ref_ptr<CloudTechnique::ContextLimits> _limits;
+};
+
 // The local frame's origin: the grid's lowest corner, origin + (0, 0, zLevels[0]) (the first
 // level need not be at origin.z: heights above sea level). The shader's box is [0, u_boxSize] and
 // its uniform-z sampling assumes the grid starts at local z = 0.
@@ -522,6 +544,7 @@ osg::ref_ptr<osg::Geometry> makeBox(const osg::Vec3d& size)
 CloudTechnique::CloudTechnique()
 {
     _transform = new osg::MatrixTransform;
+    _limitProbe = new LimitProbe(_contextLimits.get());
     buildStateSet();
 }
 
@@ -531,6 +554,7 @@ CloudTechnique::CloudTechnique(const CloudTechnique& rhs, const osg::CopyOp& cop
     // GL objects are never shared between techniques: the copy builds its own from the same
     // (immutable) volume and light.
     _transform = new osg::MatrixTransform;
+    _limitProbe = new LimitProbe(_contextLimits.get());
     buildStateSet();
     setVolume(rhs._volume.get());
     if (rhs._light.valid())
@@ -1036,9 +1060,28 @@ CloudTechnique::ViewSlot& CloudTechnique::viewSlot(osgUtil::CullVisitor* cv)
     return view.slots[view.used++];
 }
 
+void CloudTechnique::ContextLimits::note(unsigned int contextID, int limit)
+{
+    std::lock_guard<std::mutex> lock(_mutex);
+    _limits[contextID] = limit;
+    if (limit > 0 && (_smallest.load() == 0 || limit < _smallest.load()))
+        _smallest.store(limit);
+}
+
+bool CloudTechnique::ContextLimits::known(unsigned int contextID) const
+{
+    std::lock_guard<std::mutex> lock(_mutex);
+    return _limits.count(contextID) > 0;
+}
+
+int CloudTechnique::getContextTextureLimit() const
+{
+    return _contextLimits->smallest();
+}
+
 int CloudTechnique::getMaxTextureSize() const
 {
-    const int context = _contextTextureLimit.load();
+    const int context = getContextTextureLimit();
     return context > 0 ? std::min(_maxTextureSize, context) : _maxTextureSize;
 }
 
@@ -1055,19 +1098,15 @@ void CloudTechnique::cull(osgUtil::CullVisitor* cv)
     // silhouette of ambient light only, which is not the cloud.
     if (!cv || !_transform->getNumChildren())
         return;
-    // This context's 3-D texture limit (OSG queried it when the context was first made
-    // current). A volume beyond it applies nothing here, not even the light upload, until the
-    // node has fitted it to the new limit.
-    if (const osg::State* state = cv->getState())
-        if (const osg::GLExtensions* ext = osg::GLExtensions::Get(state->getContextID(), false))
-        {
-            const int limit = ext->maxTexture3DSize;
-            int known = _contextTextureLimit.load();
-            while (limit > 0 && (known == 0 || limit < known) &&
-                   !_contextTextureLimit.compare_exchange_weak(known, limit))
-            {
-            }
-        }
+    // Nothing of the clouds is applied in a context before its 3-D texture limit is known (the
+    // probe reads it in that context's draw), nor while the volume exceeds it: the node fits the
+    // volume to the new limit in its next update traversal.
+    const unsigned int contextID = cv->getState() ? cv->getState()->getContextID() : 0u;
+    if (!_contextLimits->known(contextID))
+    {
+        _limitProbe->accept(*cv);
+        return;
+    }
     if (_volume.valid() && !fitsTextureLimits(_volume->getGrid()))
         return;
     // A light on its way reaches this view's context through the uploader, drawn or not.
