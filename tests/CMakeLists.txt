@@ -138,12 +138,10 @@ if(OSGCLOUDS_BUILD_DEMO)
                     -DSOURCE=${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc.clouds
                     -DPLAIN=${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc
                     -DOUT=${CMAKE_CURRENT_BINARY_DIR}/osgconv_wrf.${format}
+                    "-DPRELOAD=${OSGCLOUDS_SANITIZER_RUNTIME}"
                     -P ${CMAKE_CURRENT_SOURCE_DIR}/osgconv_roundtrip.cmake)
                 set_tests_properties(Osgconv.RoundTripWrf_${format} PROPERTIES TIMEOUT 300)
-                if(OSGCLOUDS_SANITIZER_RUNTIME)
-                    set_tests_properties(Osgconv.RoundTripWrf_${format} PROPERTIES
-                        ENVIRONMENT "LD_PRELOAD=${OSGCLOUDS_SANITIZER_RUNTIME}")
-                endif()
+
             endforeach()
         else()
             add_test(NAME Osgconv.RoundTripWrf COMMAND ${CMAKE_COMMAND} -E false)
@@ -354,14 +352,23 @@ if(TARGET osgclouds-headless)
     # running beside it cannot starve the relight).
     find_program(OSGCLOUDS_XVFB_RUN xvfb-run)
     if(OSGCLOUDS_XVFB_RUN)
+        # Under ThreadSanitizer a relight takes ten times as long: more frames for the first light.
+        set(window_frames 120)
+        if(OSGCLOUDS_SANITIZE MATCHES "thread")
+            set(window_frames 1200)
+        endif()
         add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -DBENCH=${OSGCLOUDS_XVFB_RUN}
-            "-DARGS=-a|-s|-screen 0 800x600x24|$<TARGET_FILE:osgclouds>|--frames|120|--size|320x180|--time|10:00|--light-priority|normal"
-            -DEXPECT_RC=0 "-DJSON_CHECKS=window=ON|frames=120|lit=ON|relights>0" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
+            "-DARGS=-a|-s|-screen 0 800x600x24|$<TARGET_FILE:osgclouds>|--frames|${window_frames}|--size|320x180|--time|10:00|--light-priority|normal"
+            -DEXPECT_RC=0 "-DJSON_CHECKS=window=ON|frames=${window_frames}|lit=ON|relights>0" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
         set_tests_properties(Demo.WindowUnderXvfb PROPERTIES RESOURCE_LOCK osgclouds_demo)
         if(OSGCLOUDS_SANITIZE MATCHES "address")
             # Mesa's DRI driver is unloaded before the leak check runs, so its allocations have no
             # module left to suppress them by; address and undefined-behaviour checks stay on.
             set_tests_properties(Demo.WindowUnderXvfb PROPERTIES ENVIRONMENT "ASAN_OPTIONS=detect_leaks=0")
+        elseif(OSGCLOUDS_SANITIZE MATCHES "thread")
+            # The X11 and GLX libraries' own mutex handling (see tests/sanitizers/tsan.supp).
+            set_tests_properties(Demo.WindowUnderXvfb PROPERTIES ENVIRONMENT
+                "TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/sanitizers/tsan.supp:halt_on_error=1:report_mutex_bugs=0")
         endif()
     else()
         add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -E false)

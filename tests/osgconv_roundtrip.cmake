@@ -4,12 +4,18 @@
 #   OSGCONV  the osgconv executable      BENCH   osgclouds_bench
 #   PLUGIN_DIR  the directory holding osgPlugins-<version>/   LIB_DIR  libosgClouds's directory
 #   SOURCE   what osgconv reads           PLAIN   the same source for info (without .clouds)
-#   OUT      the file osgconv writes
+#   OUT      the file osgconv writes      PRELOAD  a sanitizer runtime for osgconv (optional)
 set(ENV{OSG_LIBRARY_PATH} "${PLUGIN_DIR}")
 set(ENV{LD_LIBRARY_PATH} "${LIB_DIR}:$ENV{LD_LIBRARY_PATH}")
 set(ENV{OSG_NOTIFY_LEVEL} "WARN")
 file(REMOVE "${OUT}")
+# A sanitizer build: osgconv (not built by us) loads our instrumented plugin, so it gets the
+# runtime preloaded (osgconv only, not this cmake).
+if(PRELOAD)
+    set(ENV{LD_PRELOAD} "${PRELOAD}")
+endif()
 execute_process(COMMAND "${OSGCONV}" "${SOURCE}" "${OUT}" RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+unset(ENV{LD_PRELOAD})
 if(NOT rc EQUAL 0 OR NOT EXISTS "${OUT}")
     message(FATAL_ERROR "osgconv ${SOURCE} ${OUT}: exit status ${rc}\nstdout: ${out}\nstderr: ${err}")
 endif()
