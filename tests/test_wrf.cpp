@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -471,4 +472,35 @@ TEST(WrfReader, AGridBeyondTheMemoryBudgetIsRefusedBeforeReading)
     const std::string huge = checkVolumeBudget("grid", 1u << 31, 1u << 31, 1u << 31, 20.0, 1u << 30);
     EXPECT_NE(huge.find("2147483648 x 2147483648 x 2147483648"), std::string::npos) << huge;
     EXPECT_GT(defaultVolumeBudget(), std::uint64_t(1) << 24);
+}
+
+TEST(WrfReader, AHeaderDeclaringMoreThanTheFileHoldsIsRefusedBeforeTheLibraryAllocatesIt)
+{
+    // A classic netCDF header whose one global attribute declares 2^31 - 1 characters in a file of
+    // 40 bytes (libnetcdf would allocate them first: 2 GB, found by fuzz_wrf). Refused at once,
+    // naming the byte; a header declaring 2^30 dimensions likewise.
+    auto write = [](const std::string& name, const std::vector<unsigned char>& bytes) {
+        const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/" + name;
+        std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()),
+                                                    std::streamsize(bytes.size()));
+        return path;
+    };
+    const std::vector<unsigned char> attribute = {'C', 'D', 'F', 1, 0, 0, 0, 0, // numrecs
+                                                  0, 0, 0, 0, 0, 0, 0, 0,       // no dimensions
+                                                  0, 0, 0, 0x0C, 0, 0, 0, 1,    // one global attribute
+                                                  0, 0, 0, 1, 'A', 0, 0, 0,     // named A
+                                                  0, 0, 0, 2, 0x7F, 0xFF, 0xFF, 0xFF}; // NC_CHAR x 2^31-1
+    WrfReport report;
+    std::string error;
+    const auto t0 = std::chrono::steady_clock::now();
+    EXPECT_FALSE(readWrf(write("huge_attribute.nc", attribute), WrfOptions(), report, error).valid());
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    EXPECT_NE(error.find("corrupt netCDF header at byte 40"), std::string::npos) << error;
+    EXPECT_NE(error.find("2147483647"), std::string::npos) << error;
+    EXPECT_LT(ms, 1000.0) << "the header should be refused before anything is allocated";
+    const std::vector<unsigned char> dims = {'C', 'D', 'F', 1, 0, 0, 0, 0, 0, 0, 0, 0x0A, 0x40, 0, 0, 0, 0, 0, 0, 0};
+    EXPECT_FALSE(readWrf(write("huge_dimensions.nc", dims), WrfOptions(), report, error).valid());
+    EXPECT_NE(error.find("corrupt netCDF header"), std::string::npos) << error;
+    // The real file's header is sound.
+    EXPECT_TRUE(readWrf(kWrf, WrfOptions(), report, error).valid()) << error;
 }
