@@ -46,12 +46,22 @@ bool waitStarted(const LightingEngine& engine, std::uint64_t n)
     }
     return true;
 }
+// An engine at normal priority: at SCHED_IDLE (the default) the worker may not run at all while
+// the tests beside this one (or a sanitizer's, or a busy CI machine's load) keep the cores busy,
+// and the timed waits here would fail for want of a core, not of the logic they test.
+osg::ref_ptr<LightingEngine> makeEngine(const LightModel& model = LightModel())
+{
+    osg::ref_ptr<LightingEngine> engine = new LightingEngine(model);
+    EXPECT_EQ(engine->getWorkerPriority(), LightingEngine::PRIORITY_IDLE) << "the default";
+    engine->setWorkerPriority(LightingEngine::PRIORITY_NORMAL);
+    return engine;
+}
 } // namespace
 
 TEST(LightingEngine, PublishesTheRequestedSun)
 {
     osg::ref_ptr<CloudVolume> v = field(32, 10);
-    osg::ref_ptr<LightingEngine> engine = new LightingEngine();
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
     EXPECT_EQ(engine->getGeneration(), 0u);
     EXPECT_FALSE(engine->getLight().valid());
     engine->setVolume(v.get());
@@ -70,7 +80,7 @@ TEST(LightingEngine, PublishesTheRequestedSun)
 TEST(LightingEngine, RapidRequestsEndWithTheLatestSun)
 {
     osg::ref_ptr<CloudVolume> v = field(48, 12);
-    osg::ref_ptr<LightingEngine> engine = new LightingEngine();
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
     engine->setVolume(v.get());
     auto start = std::chrono::steady_clock::now();
     for (int i = 0; i < 200; ++i)
@@ -93,7 +103,7 @@ TEST(LightingEngine, RapidRequestsEndWithTheLatestSun)
 TEST(LightingEngine, SmallMotionsBelowTheThresholdDoNotRelight)
 {
     osg::ref_ptr<CloudVolume> v = field(16, 6);
-    osg::ref_ptr<LightingEngine> engine = new LightingEngine();
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
     engine->setVolume(v.get());
     engine->setThresholdDeg(0.5);
     EXPECT_TRUE(engine->requestSun(sunAt(30, 0)));
@@ -112,7 +122,7 @@ TEST(LightingEngine, AJumpCancelsTheRunningRelight)
     osg::ref_ptr<CloudVolume> v = field(160, 50);
     LightModel m;
     m.directions = 64;
-    osg::ref_ptr<LightingEngine> engine = new LightingEngine(m);
+    osg::ref_ptr<LightingEngine> engine = makeEngine(m);
     engine->setVolume(v.get());
     engine->requestSun(sunAt(10, 0));
     ASSERT_TRUE(waitStarted(*engine, 1));
@@ -133,7 +143,7 @@ TEST(LightingEngine, ASunThatJumpsEveryRequestStillGetsLight)
     osg::ref_ptr<CloudVolume> v = field(160, 50);
     LightModel m;
     m.directions = 64;
-    osg::ref_ptr<LightingEngine> engine = new LightingEngine(m);
+    osg::ref_ptr<LightingEngine> engine = makeEngine(m);
     engine->setVolume(v.get());
     for (int i = 0; i < 6; ++i)
     {
@@ -151,7 +161,7 @@ TEST(LightingEngine, ASunThatJumpsEveryRequestStillGetsLight)
 TEST(LightingEngine, ASmallMoveSupersedesWithoutCancelling)
 {
     osg::ref_ptr<CloudVolume> v = field(120, 40);
-    osg::ref_ptr<LightingEngine> engine = new LightingEngine();
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
     engine->setVolume(v.get());
     engine->requestSun(sunAt(30, 0));
     ASSERT_TRUE(waitStarted(*engine, 1));
@@ -166,7 +176,7 @@ TEST(LightingEngine, ASmallMoveSupersedesWithoutCancelling)
 TEST(LightingEngine, NewVolumeRelightsAndOldResultIsNotPublished)
 {
     osg::ref_ptr<CloudVolume> a = field(120, 40), b = field(24, 8);
-    osg::ref_ptr<LightingEngine> engine = new LightingEngine();
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
     engine->setVolume(a.get());
     engine->requestSun(sunAt(30, 0));
     engine->setVolume(b.get());
@@ -184,10 +194,7 @@ TEST(LightingEngine, DestructionDuringARelightIsClean)
     {
         auto start = std::chrono::steady_clock::now();
         {
-            osg::ref_ptr<LightingEngine> engine = new LightingEngine();
-            // Normal priority: at SCHED_IDLE (the default) the worker may not run at all while
-            // the tests beside this one keep the cores busy, and its cancel would wait for them.
-            engine->setWorkerPriority(LightingEngine::PRIORITY_NORMAL);
+            osg::ref_ptr<LightingEngine> engine = makeEngine();
             engine->setVolume(v.get());
             engine->requestSun(sunAt(25, 40));
             ASSERT_TRUE(waitStarted(*engine, 1));
@@ -200,7 +207,7 @@ TEST(LightingEngine, DestructionDuringARelightIsClean)
 TEST(LightingEngine, TheSameModelAgainDoesNotRelight)
 {
     osg::ref_ptr<CloudVolume> v = field(24, 8);
-    osg::ref_ptr<LightingEngine> engine = new LightingEngine();
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
     engine->setVolume(v.get());
     engine->requestSun(sunAt(30, 0));
     ASSERT_TRUE(engine->waitIdle(30000));
@@ -218,7 +225,7 @@ TEST(LightingEngine, TheSameModelAgainDoesNotRelight)
 
 TEST(LightingEngine, NoVolumeMeansNoWork)
 {
-    osg::ref_ptr<LightingEngine> engine = new LightingEngine();
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
     EXPECT_TRUE(engine->requestSun(sunAt(30, 0)));
     EXPECT_FALSE(engine->isBusy());
     EXPECT_TRUE(engine->waitIdle(10));
@@ -231,7 +238,7 @@ TEST(LightingEngine, APacedRelightGoesOnOnlyFrameByFrame)
     // waits for frame(): without frames it does not finish; with frames it does; a cancel wakes a
     // waiting relight, and destroying the engine never hangs on one.
     osg::ref_ptr<CloudVolume> v = field(48, 24);
-    osg::ref_ptr<LightingEngine> engine = new LightingEngine();
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
     engine->setFrameBudgetMs(0.01);
     engine->setVolume(v.get());
     ASSERT_TRUE(engine->requestSun(sunAt(40.0, 0.0)));
