@@ -112,6 +112,9 @@ osg::ref_ptr<CloudNode> makeNode(const CloudVolume* volume, const osg::Vec3d& su
     node->setVolume(volume);
     node->setSunDirection(sun);
     node->setRenderSettings(viewSettings());
+    // Normal priority: a SCHED_IDLE worker (the default) may get no core while other tests, or a
+    // sanitizer's load, keep both busy, and the bounded waits for a light would fail for that.
+    node->getLightingEngine()->setWorkerPriority(LightingEngine::PRIORITY_NORMAL);
     return node;
 }
 
@@ -1536,7 +1539,10 @@ TEST(CloudNode, ABrokenShaderIsLoggedTheCloudsGoOffAndTheSceneRendersOn)
     osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
     ASSERT_TRUE(harness->valid()) << harness->getError();
     harness->setSceneData(root.get());
-    for (int f = 0; f < 200 && !node->getTechnique()->hasProgramFailed(); ++f)
+    // The program is first used at the first draw, after the first light: bounded in time.
+    const auto start = std::chrono::steady_clock::now();
+    while (!node->getTechnique()->hasProgramFailed() &&
+           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 30.0)
     {
         ASSERT_TRUE(harness->renderFrame());
         std::this_thread::sleep_for(std::chrono::milliseconds(2));
