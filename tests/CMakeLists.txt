@@ -141,7 +141,6 @@ if(OSGCLOUDS_BUILD_DEMO)
                     "-DPRELOAD=${OSGCLOUDS_SANITIZER_RUNTIME}"
                     -P ${CMAKE_CURRENT_SOURCE_DIR}/osgconv_roundtrip.cmake)
                 set_tests_properties(Osgconv.RoundTripWrf_${format} PROPERTIES TIMEOUT 300)
-
             endforeach()
         else()
             add_test(NAME Osgconv.RoundTripWrf COMMAND ${CMAKE_COMMAND} -E false)

@@ -103,7 +103,7 @@ public:
     /** GL_VERSION, e.g. "4.5 (Compatibility Profile) Mesa 22.3.6". */
     const std::string& getGLVersion() const { return _glVersion; }
     const std::string& getGLRenderer() const { return _glRenderer; }
-    /** GL_MAX_3D_TEXTURE_SIZE of the context (for CloudTechnique::setMaxTextureSize). */
+    /** GL_MAX_3D_TEXTURE_SIZE of the context (what CloudTechnique reads in its draw). */
     int getMax3DTextureSize() const { return _max3DTextureSize; }
     int getGLMajor() const { return _glMajor; }
     int getGLMinor() const { return _glMinor; }

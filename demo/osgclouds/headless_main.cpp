@@ -72,9 +72,6 @@ osg::ref_ptr<headless::HeadlessViewer> makeViewer(DemoScene& scene, const Option
     camera->setComputeNearFarMode(osg::CullSettings::DO_NOT_COMPUTE_NEAR_FAR);
     camera->setProjectionMatrix(scene.projection(double(o.width) / double(o.height)));
     camera->setClearColor(osg::Vec4(0.0f, 0.0f, 0.0f, 1.0f));
-    // The context's own 3-D texture limit: a larger volume is drawn coarsened, with a notice.
-    if (viewer->getMax3DTextureSize() > 0)
-        scene.getClouds()->getTechnique()->setMaxTextureSize(viewer->getMax3DTextureSize());
     viewer->setSceneData(scene.getRoot());
     return viewer;
 }

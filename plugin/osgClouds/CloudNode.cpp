@@ -267,20 +267,24 @@ void CloudNode::applyViewEffects()
     _technique->setSceneDepth(_effects.sceneDepth);
 }
 
+namespace
+{
+// Cells of g after averaging blocks of f (coarsenVolume's sizes: a partial last block counts).
+osg::Vec3i coarsenedCells(const VolumeGrid& g, const osg::Vec3i& f)
+{
+    return osg::Vec3i((g.nx + f.x() - 1) / f.x(), (g.ny + f.y() - 1) / f.y(), (g.nz + f.z() - 1) / f.z());
+}
+} // namespace
+
 osg::Vec3i CloudNode::textureCoarsening(const VolumeGrid& g) const
 {
-    // The technique's limits: a side of at most getMaxTextureSize() texels, an image under 2 GiB
-    // (the lobe weights at up to 4 floats a cell).
+    // Each side within the technique's limit, then all of them doubled until the images fit too.
     const int limit = std::max(1, _technique->getMaxTextureSize());
-    int f[3] = {(g.nx + limit - 1) / limit, (g.ny + limit - 1) / limit, (g.nz + limit - 1) / limit};
-    auto bytes = [&]() {
-        return std::uint64_t((g.nx + f[0] - 1) / f[0]) * std::uint64_t((g.ny + f[1] - 1) / f[1]) *
-               std::uint64_t((g.nz + f[2] - 1) / f[2]) * 16u;
-    };
-    while (bytes() >= (std::uint64_t(1) << 31))
-        for (int& a : f)
-            a *= 2;
-    return osg::Vec3i(f[0], f[1], f[2]);
+    osg::Vec3i f((g.nx + limit - 1) / limit, (g.ny + limit - 1) / limit, (g.nz + limit - 1) / limit);
+    for (osg::Vec3i c = coarsenedCells(g, f); !_technique->fitsTextureLimits(c.x(), c.y(), c.z());
+         c = coarsenedCells(g, f))
+        f = osg::Vec3i(2 * f.x(), 2 * f.y(), 2 * f.z());
+    return f;
 }
 
 void CloudNode::setMemoryBudget(std::uint64_t bytes)
@@ -295,8 +299,8 @@ std::uint64_t CloudNode::memoryNeeded(const CloudVolume& volume) const
     const osg::Vec3i f = textureCoarsening(g);
     const int lobes = std::max(volume.getLobes().count, _effects.phase == CloudEffects::PHASE_VOLUME ? 0 : 2);
     const double full = double(g.voxelCount());
-    const double drawn = double((g.nx + f.x() - 1) / f.x()) * double((g.ny + f.y() - 1) / f.y()) *
-                         double((g.nz + f.z() - 1) / f.z());
+    const osg::Vec3i c = coarsenedCells(g, f);
+    const double drawn = double(c.x()) * double(c.y()) * double(c.z());
     const double perCell = 8.0 + 4.0 * lobes; // extinction, albedo, lobe weights
     double bytes = 0.0;
     if (_effects.phase != CloudEffects::PHASE_VOLUME)
@@ -323,23 +327,21 @@ osg::ref_ptr<const CloudVolume> CloudNode::fitTextureLimits(const CloudVolume* v
     if (!volume || volume->getGrid().voxelCount() == 0)
         return volume;
     const VolumeGrid& g = volume->getGrid();
-    const int limit = std::max(1, _technique->getMaxTextureSize());
-    const osg::Vec3i fv = textureCoarsening(g);
-    const int f[3] = {fv.x(), fv.y(), fv.z()};
-    if (f[0] == 1 && f[1] == 1 && f[2] == 1)
+    const osg::Vec3i f = textureCoarsening(g);
+    if (f == osg::Vec3i(1, 1, 1))
         return volume;
     std::string error;
-    osg::ref_ptr<const CloudVolume> coarse = coarsenVolume(*volume, f[0], f[1], f[2], error).get();
+    osg::ref_ptr<const CloudVolume> coarse = coarsenVolume(*volume, f.x(), f.y(), f.z(), error).get();
     if (!coarse)
     {
         OSG_WARN << LC << error << std::endl;
         return volume; // the technique refuses it and says why
     }
-    _coarsening = osg::Vec3i(f[0], f[1], f[2]);
-    OSG_NOTICE << LC << "the volume's " << g.nx << " x " << g.ny << " x " << g.nz
-               << " cells exceed the 3-D texture limits (" << limit << " texels a side, 2 GiB an image): drawn and lit at "
+    _coarsening = f;
+    OSG_NOTICE << LC << "the volume's " << g.nx << " x " << g.ny << " x " << g.nz << " cells exceed the 3-D texture limits ("
+               << _technique->getMaxTextureSize() << " texels a side, 2 GiB an image): drawn and lit at "
                << coarse->getGrid().nx << " x " << coarse->getGrid().ny << " x " << coarse->getGrid().nz
-               << ", every " << f[0] << " x " << f[1] << " x " << f[2] << " cells averaged" << std::endl;
+               << ", every " << f.x() << " x " << f.y() << " x " << f.z() << " cells averaged" << std::endl;
     return coarse;
 }
 

@@ -1085,11 +1085,11 @@ int CloudTechnique::getMaxTextureSize() const
     return context > 0 ? std::min(_maxTextureSize, context) : _maxTextureSize;
 }
 
-bool CloudTechnique::fitsTextureLimits(const VolumeGrid& g) const
+bool CloudTechnique::fitsTextureLimits(int nx, int ny, int nz) const
 {
     // The largest image is the lobe weights at up to 4 floats a cell.
-    const std::uint64_t bytes = std::uint64_t(g.voxelCount()) * 4u * sizeof(float);
-    return std::max({g.nx, g.ny, g.nz}) <= getMaxTextureSize() && bytes < (std::uint64_t(1) << 31);
+    const std::uint64_t bytes = std::uint64_t(nx) * std::uint64_t(ny) * std::uint64_t(nz) * 4u * sizeof(float);
+    return std::max({nx, ny, nz}) <= getMaxTextureSize() && bytes < (std::uint64_t(1) << 31);
 }
 
 void CloudTechnique::cull(osgUtil::CullVisitor* cv)

@@ -85,10 +85,10 @@ osg::ref_ptr<CloudVolume> readVdb(const std::string& path, const VdbOptions& opt
     {
         openvdb::initialize();
         // Read as a stream: io::File reads a truncated file without a word (the missing values
-        // become zeros), a stream's failbit says the file ended before its grids did. The stream
-        // throws at the first read past the end: OpenVDB would otherwise go on building the
-        // nodes a corrupt child mask names from a failed stream (2 GB for a 26 kB file, found by
-        // fuzz_vdb), so what it allocates stays bounded by what the file holds.
+        // become zeros). The stream throws at the first read past the end (caught below as a
+        // truncation): OpenVDB would otherwise go on building the nodes a corrupt child mask
+        // names from a failed stream (2 GB for a 26 kB file, found by fuzz_vdb), so what it
+        // allocates stays bounded by what the file holds.
         std::ifstream in(path, std::ios::binary);
         if (!in)
         {
@@ -98,7 +98,7 @@ osg::ref_ptr<CloudVolume> readVdb(const std::string& path, const VdbOptions& opt
         in.exceptions(std::ios::failbit | std::ios::badbit);
         openvdb::io::Stream stream(in, false);
         const openvdb::GridPtrVecPtr grids = stream.getGrids();
-        if (in.fail() || !grids)
+        if (!grids)
         {
             error = where + "truncated: the file ends before its grids do";
             return nullptr;

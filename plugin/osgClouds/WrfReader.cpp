@@ -93,6 +93,9 @@ public:
     /** bytes: the start of a file of fileSize bytes. */
     ClassicHeader(std::vector<unsigned char> bytes, std::uint64_t fileSize) : _b(std::move(bytes)), _size(fileSize) {}
 
+    /** True when check() ran out of the bytes given before the header's end. */
+    bool stopped() const { return _stopped; }
+
     std::string check()
     {
         if (_b.size() < 4 || _b[0] != 'C' || _b[1] != 'D' || _b[2] != 'F')
@@ -131,11 +134,11 @@ private:
         _error = "corrupt netCDF header at byte " + std::to_string(_pos) + ": " + what;
         return false;
     }
-    // The walk reached the end of the bytes read, short of the file's end: the rest of the header
-    // is the library's to read (sound so far).
+    // The walk reached the end of the bytes read, short of the file's end: sound so far.
     bool stop()
     {
         _error.clear();
+        _stopped = true;
         return false;
     }
     bool word(std::uint64_t& v)
@@ -217,30 +220,39 @@ private:
     std::uint64_t _size = 0;
     std::size_t _pos = 0;
     bool _wide = false;
+    bool _stopped = false;
     std::string _error;
 };
 
-// Only the header is read: it ends before the first variable's data, well within the first
-// megabytes of any file (the real WRF sample's is 38 kB); a longer header is walked as far as it
-// goes, up to this.
-const std::size_t kHeaderBytes = std::size_t(16) << 20;
+// Only the header is read: it ends before the first variable's data (the real WRF sample's is
+// 38 kB). The first megabyte, and up to 16 MB when the header goes on past it; a longer header is
+// walked as far as that and the rest left to the library.
+const std::size_t kHeaderBytes[] = {std::size_t(1) << 20, std::size_t(16) << 20};
 
 std::string checkClassicHeader(const std::string& path)
 {
     std::FILE* f = std::fopen(path.c_str(), "rb");
     if (!f)
         return std::string(); // nc_open says why
-    std::vector<unsigned char> bytes(kHeaderBytes);
-    const std::size_t got = std::fread(bytes.data(), 1, bytes.size(), f);
-    std::uint64_t size = got;
-    if (got == kHeaderBytes && std::fseek(f, 0, SEEK_END) == 0)
+    std::uint64_t size = 0;
+    if (std::fseek(f, 0, SEEK_END) == 0)
     {
         const long end = std::ftell(f);
-        size = end > 0 ? std::uint64_t(end) : got;
+        size = end > 0 ? std::uint64_t(end) : 0;
+    }
+    std::string result;
+    for (std::size_t limit : kHeaderBytes)
+    {
+        std::vector<unsigned char> bytes(std::size_t(std::min<std::uint64_t>(size, limit)));
+        std::rewind(f);
+        bytes.resize(std::fread(bytes.data(), 1, bytes.size(), f));
+        ClassicHeader header(std::move(bytes), size);
+        result = header.check();
+        if (!header.stopped())
+            break;
     }
     std::fclose(f);
-    bytes.resize(got);
-    return ClassicHeader(std::move(bytes), size).check();
+    return result;
 }
 
 // An open netCDF file, closed on every way out.
