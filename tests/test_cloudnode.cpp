@@ -614,6 +614,19 @@ TEST(CloudNode, AVolumeBeyondTheMemoryBudgetIsRefusedBeforeAnythingIsMadeForIt)
     EXPECT_TRUE(node->getError().empty()) << node->getError();
     expectParity(*harness, *node, camera, "CloudNode, within its memory budget");
 
+    // A budget set again on the lit node: the same volume is set again (its own phase, not
+    // coarsened). The technique builds it anew and the node draws the engine's light of it
+    // again, with no relight (it once drew nothing from then on).
+    const std::uint64_t lit = node->getUploadedGeneration();
+    const std::uint64_t started = node->getLightingEngine()->getStats().started;
+    node->setMemoryBudget(2 * needed);
+    ASSERT_TRUE(harness->renderFrame());
+    EXPECT_EQ(node->getDrawnVolume(), volume.get());
+    ASSERT_TRUE(renderUntilLit(*harness, *node, lit, 10.0)) << "the light is not drawn again";
+    EXPECT_EQ(node->getUploadedGeneration(), lit);
+    EXPECT_EQ(node->getLightingEngine()->getStats().started, started);
+    expectParity(*harness, *node, camera, "CloudNode, its budget set again");
+
     // The default: the environment's budget (0.1 MB here, below the small cloud's needs).
     ASSERT_GT(needed, std::uint64_t(0.1 * 1048576.0));
     setenv("OSGCLOUDS_VOLUME_BUDGET_MB", "0.1", 1);
@@ -1239,10 +1252,6 @@ TEST(CloudNode, EvolvingWeatherKeepsTheLightDrawnUntilTheNextAndEndsAtParity)
     ASSERT_TRUE(sequence->addStep(3600.0, b.get(), error)) << error;
 
     osg::ref_ptr<CloudNode> node = makeNode(a.get(), kSun);
-    // The kit's default priority here: at normal priority the new volume's light can be
-    // published before the in-place replacement has been taken, and this test then waits for it
-    // in vain (seen, not yet understood; noted on issue 7).
-    node->getLightingEngine()->setWorkerPriority(LightingEngine::PRIORITY_IDLE);
     osg::ref_ptr<CloudWeatherCallback> weather = new CloudWeatherCallback(sequence.get());
     weather->setSpeed(0.0);
     weather->setUpdateInterval(60.0);

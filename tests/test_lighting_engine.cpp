@@ -187,6 +187,36 @@ TEST(LightingEngine, NewVolumeRelightsAndOldResultIsNotPublished)
     EXPECT_EQ(l->getRadiance().size(), b->getGrid().voxelCount());
 }
 
+TEST(LightingEngine, SetVolumeNamesTheGenerationAfterWhichEveryLightIsTheNewVolumes)
+{
+    // Volumes so small that their relight can complete between setVolume() and a
+    // getGeneration() read after it: CloudNode took that read as the new volume's start, and
+    // then dropped the new volume's only light and waited for it forever (it freed the old
+    // volume's copies in between; 16 of 20 runs of the 3-D texture limit test). setVolume()
+    // returns it under the engine's lock: each volume's one light is exactly the next one.
+    osg::ref_ptr<CloudVolume> a = field(6, 3), b = field(4, 2);
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
+    engine->setVolume(a.get());
+    engine->requestSun(sunAt(30, 0));
+    ASSERT_TRUE(engine->waitIdle(30000));
+    for (int i = 0; i < 200; ++i)
+    {
+        const CloudVolume* v = (i % 2) ? a.get() : b.get();
+        const std::uint64_t before = engine->setVolume(v);
+        ASSERT_TRUE(engine->waitIdle(30000));
+        osg::ref_ptr<const LightVolume> light = engine->getLight();
+        ASSERT_TRUE(light.valid());
+        ASSERT_EQ(light->generation, before + 1) << "switch " << i;
+        ASSERT_EQ(light->getGrid().nx, v->getGrid().nx) << "switch " << i;
+        // The same volume again: nothing new, the same first generation.
+        const std::uint64_t started = engine->getStats().started;
+        EXPECT_EQ(engine->setVolume(v), before);
+        ASSERT_TRUE(engine->waitIdle(30000));
+        EXPECT_EQ(engine->getStats().started, started);
+    }
+    EXPECT_EQ(engine->setVolume(nullptr), engine->getGeneration());
+}
+
 TEST(LightingEngine, DestructionDuringARelightIsClean)
 {
     osg::ref_ptr<CloudVolume> v = field(200, 50);

@@ -372,8 +372,8 @@ void CloudNode::update()
     if (_volumeDirty)
     {
         // A volume the technique refuses (beyond the texture limits) is not lit either. The
-        // engine publishes only lights of its current volume, so anything newer than this
-        // generation belongs to the new volume. A volume beyond the memory budget is refused
+        // engine publishes only lights of its current volume, so anything newer than the
+        // generation its setVolume returns belongs to the new volume. A volume beyond the memory budget is refused
         // before any copy, texture or light of it is made.
         _fittedTextureLimit = _technique->getMaxTextureSize();
         _memoryError.clear();
@@ -395,12 +395,11 @@ void CloudNode::update()
         _drawnVolume = _volume.valid() && _memoryError.empty() ? applyPhase(*_volume, _effects.phase) : nullptr;
         _drawnVolume = fitTextureLimits(_drawnVolume.get());
         _technique->setVolume(_drawnVolume.get());
-        _engine->setVolume(_technique->getError().empty() ? _drawnVolume.get() : nullptr);
+        _generationAtVolume = _engine->setVolume(_technique->getError().empty() ? _drawnVolume.get() : nullptr);
         {
             std::lock_guard<std::mutex> lock(_queryMutex);
             _queryVolume = _technique->getError().empty() ? _drawnVolume : nullptr;
         }
-        _generationAtVolume = _engine->getGeneration();
         // Replaced in place (the same grid: weather moving on), the light drawn stays until the
         // new volume's replaces it; otherwise nothing is drawn until then.
         if (!_technique->isReplacedInPlace())

@@ -61,12 +61,14 @@ void LightingEngine::setCancelAngleDeg(double degrees)
     _cancelCos = std::cos(std::max(0.0, degrees) * M_PI / 180.0);
 }
 
-void LightingEngine::setVolume(const CloudVolume* volume)
+std::uint64_t LightingEngine::setVolume(const CloudVolume* volume)
 {
     std::lock_guard<std::mutex> lock(_mutex);
     if (_volume.get() == volume)
-        return;
+        return _generationAtVolume;
     _volume = volume;
+    // Lights are published under this lock, only for the volume current then.
+    _generationAtVolume = _generation.load();
     if (_volume.valid())
         startLocked();
     if (_running)
@@ -76,6 +78,7 @@ void LightingEngine::setVolume(const CloudVolume* volume)
     }
     if (_hasScheduledSun)
         scheduleLocked();
+    return _generationAtVolume;
 }
 
 void LightingEngine::setModel(const LightModel& model)
