@@ -338,10 +338,11 @@ if(TARGET osgclouds-headless)
     osgclouds_demo_test(NoReceiverNoShadowPass 0
         ARGS ${demo_small} --time 10:00 --no-shadows --visibility 0 --png-every 0 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_noshadow
         JSON "effects_run.shadows=OFF|effects_run.shadow_passes=0|effects_run.shadow_receivers=0|effects_run.haze=OFF|gl_errors=0")
-    # Night: the sun below the horizon all along, no lighting work, the sky part only.
+    # Night: the sun below the horizon all along, no sun lighting, the sky part only: one dark
+    # light (zeros, no sweep) so that the clouds are drawn from the first frames.
     osgclouds_demo_test(NightDoesNoSunLighting 0
         ARGS ${demo_small} --time 23:30 --sun-speed 0 --png-every 0 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_night
-        JSON "relights=0|relights_started=0|effects_run.night_frames=24|effects_run.sun_lighting=OFF|effects_run.shadows=OFF|gl_errors=0|lighting_probe.dawn_elevation>7.9|lighting_probe.noon_elevation>80|lighting_probe.difference>0.02")
+        JSON "relights=1|relights_started=1|effects_run.dark_lights=1|effects_run.clouds_drawn_frames~^[1-9]|effects_run.night_frames=24|effects_run.sun_lighting=OFF|effects_run.shadows=OFF|gl_errors=0|lighting_probe.dawn_elevation>7.9|lighting_probe.noon_elevation>80|lighting_probe.difference>0.02")
     # --gif: ImageMagick assembles the written frames.
     osgclouds_demo_test(FlightGif 0
         ARGS --size 96x54 --frames 8 --png-every 2 --time 10:00 --quiet --gif --out ${CMAKE_CURRENT_BINARY_DIR}/demo_gif

@@ -615,14 +615,17 @@ TEST(CloudNode, AVolumeBeyondTheMemoryBudgetIsRefusedBeforeAnythingIsMadeForIt)
     expectParity(*harness, *node, camera, "CloudNode, within its memory budget");
 
     // A budget set again on the lit node: the same volume is set again (its own phase, not
-    // coarsened). The technique builds it anew and the node draws the engine's light of it
-    // again, with no relight (it once drew nothing from then on).
+    // coarsened). Nothing changes: the light drawn stays, no frame goes blank, no relight (it
+    // once drew nothing from then on).
     const std::uint64_t lit = node->getUploadedGeneration();
     const std::uint64_t started = node->getLightingEngine()->getStats().started;
     node->setMemoryBudget(2 * needed);
     ASSERT_TRUE(harness->renderFrame());
     EXPECT_EQ(node->getDrawnVolume(), volume.get());
-    ASSERT_TRUE(renderUntilLit(*harness, *node, lit, 10.0)) << "the light is not drawn again";
+    EXPECT_TRUE(node->getTechnique()->isReplacedInPlace());
+    EXPECT_TRUE(node->getTechnique()->hasLight());
+    EXPECT_FALSE(allZero(readFrame(*harness))) << "a blank frame";
+    ASSERT_TRUE(renderUntilLit(*harness, *node, lit, 10.0)) << "the light is not drawn";
     EXPECT_EQ(node->getUploadedGeneration(), lit);
     EXPECT_EQ(node->getLightingEngine()->getStats().started, started);
     expectParity(*harness, *node, camera, "CloudNode, its budget set again");
@@ -1378,6 +1381,37 @@ TEST(CloudNode, ColoursArePerChannelResultsAndNightShowsTheSkyPartWithoutLightin
     EXPECT_EQ(node->getTechnique()->getSunColor(), osg::Vec3d(1.0, 1.0, 1.0));
     expectParity(*harness, *node, camera, "CloudNode after the night");
     EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
+}
+
+TEST(CloudNode, ANodeThatStartsAtNightDrawsItsSkyPartAndIsLitAtDawn)
+{
+    // The night began before the node's first light: one dark light (the zeros of a sun below the
+    // horizon, no sweep), so that the clouds' sky part is drawn from the first frames (they were
+    // not drawn at all until dawn); nothing else is lit at night; at dawn a real relight.
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), osg::Vec3d(0.5, 0.3, -0.2));
+    node->setColors(osg::Vec3d(1.0, 1.0, 1.0), osg::Vec3d(1.0, 1.0, 1.0));
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    EXPECT_TRUE(node->isNight());
+    EXPECT_EQ(node->getTechnique()->getSunColor(), osg::Vec3d(0.0, 0.0, 0.0));
+    const LightingEngine::Stats night = node->getLightingEngine()->getStats();
+    EXPECT_EQ(night.completed, 1u);
+    EXPECT_EQ(night.dark, 1u);
+    const std::vector<float>& radiance = node->getTechnique()->getLight()->getRadiance();
+    EXPECT_TRUE(std::all_of(radiance.begin(), radiance.end(), [](float v) { return v == 0.0f; }));
+    EXPECT_FALSE(allZero(readFrame(*harness))) << "the sky part is not drawn";
+    expectParity(*harness, *node, camera, "CloudNode, a night start (the sky part)");
+    for (int f = 0; f < 20; ++f)
+        ASSERT_TRUE(harness->renderFrame());
+    EXPECT_EQ(node->getLightingEngine()->getStats().started, night.started) << "more lighting work at night";
+
+    node->setSunDirection(kSun);
+    ASSERT_TRUE(renderUntilSun(*harness, *node, kSun, 30.0));
+    EXPECT_FALSE(node->isNight());
+    EXPECT_EQ(node->getLightingEngine()->getStats().dark, 1u);
+    expectParity(*harness, *node, camera, "CloudNode, the dawn after a night start");
 }
 
 TEST(CloudNode, TheVisibilityQueryAgreesWithThePathTracerWhileRenderingRuns)

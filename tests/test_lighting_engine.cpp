@@ -13,13 +13,13 @@ using namespace osgClouds;
 
 namespace
 {
-osg::ref_ptr<CloudVolume> field(int n, int nz)
+osg::ref_ptr<CloudVolume> field(int n, int nz, unsigned int seed = 11)
 {
     ProceduralCumulusParams p;
     p.nx = p.ny = n;
     p.nz = nz;
     p.sizeX = p.sizeY = n * 1000.0;
-    p.seed = 11;
+    p.seed = seed;
     return makeProceduralCumulus(p);
 }
 
@@ -217,6 +217,50 @@ TEST(LightingEngine, SetVolumeNamesTheGenerationAfterWhichEveryLightIsTheNewVolu
     EXPECT_EQ(engine->setVolume(nullptr), engine->getGeneration());
 }
 
+TEST(LightingEngine, WeatherMovingOnFasterThanARelightStillGetsLight)
+{
+    // A new step of the same layout (weather moving on) arrives while every relight runs. The
+    // relight after a cancelled one finishes for its step and is published (its light fits the
+    // textures drawn and is newer than theirs), as after a sun jump; before, every one was
+    // cancelled and nothing was lit until the weather stopped. Paced relights (a frame budget,
+    // frames only between the steps) make "while it runs" certain: one waits for frames.
+    osg::ref_ptr<CloudVolume> steps[3] = {field(48, 24, 11), field(48, 24, 12), field(48, 24, 13)};
+    ASSERT_TRUE(steps[0]->sameLayout(*steps[1]));
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
+    engine->setFrameBudgetMs(0.01);
+    engine->setVolume(steps[0].get());
+    engine->requestSun(sunAt(30, 0));
+    ASSERT_TRUE(engine->waitIdle(60000)); // the first light is not paced
+    ASSERT_TRUE(engine->requestSun(sunAt(30, 10)));
+    const int switches = 6;
+    for (int i = 1; i <= switches; ++i)
+    {
+        ASSERT_TRUE(waitStarted(*engine, std::uint64_t(1 + i)));
+        EXPECT_FALSE(engine->waitIdle(20.0)) << "relight " << 1 + i << " did not wait for frames";
+        engine->setVolume(steps[i % 3].get()); // while relight 1 + i waits for frames
+        // Frames until the next relight starts: this one cancelled, or finished.
+        const auto start = std::chrono::steady_clock::now();
+        while (engine->getStats().started < std::uint64_t(2 + i) && msSince(start) < 60000.0)
+        {
+            engine->frame();
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        }
+    }
+    const LightingEngine::Stats during = engine->getStats();
+    const auto start = std::chrono::steady_clock::now();
+    while (engine->isBusy() && msSince(start) < 60000.0)
+    {
+        engine->frame();
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    const LightingEngine::Stats s = engine->getStats();
+    // Every other one finishes (3 of the 6 relights the steps met), then the last step's own.
+    EXPECT_EQ(during.completed, 1u + 3u) << "the moving weather got no light";
+    EXPECT_EQ(s.cancelled, 3u);
+    EXPECT_EQ(s.completed, 1u + 3u + 1u);
+    EXPECT_EQ(engine->getLight()->getGrid().nx, 48);
+}
+
 TEST(LightingEngine, DestructionDuringARelightIsClean)
 {
     osg::ref_ptr<CloudVolume> v = field(200, 50);
@@ -300,10 +344,33 @@ TEST(LightingEngine, APacedRelightGoesOnOnlyFrameByFrame)
     EXPECT_TRUE(engine->waitIdle(60000.0));
     EXPECT_EQ(engine->getGeneration(), 3u);
 
+    // The first light of another grid: nothing of it is drawn, so it is not paced. The next step
+    // of the same layout is (the light drawn stays meanwhile), and the first light of another
+    // light grid (downsample) is not.
+    osg::ref_ptr<CloudVolume> other = field(40, 20), step = field(40, 20, 12);
+    engine->setFrameBudgetMs(0.01);
+    engine->setVolume(other.get());
+    EXPECT_TRUE(engine->waitIdle(60000.0)) << "the first light of a new grid waited for frames";
+    EXPECT_EQ(engine->getGeneration(), 4u);
+    engine->setVolume(step.get());
+    EXPECT_FALSE(engine->waitIdle(300.0)) << "the next weather step finished without frames";
+    const auto stepStart = std::chrono::steady_clock::now();
+    while (engine->isBusy() && msSince(stepStart) < 60000.0)
+    {
+        engine->frame();
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    EXPECT_EQ(engine->getGeneration(), 5u);
+    LightModel coarser = engine->getModel();
+    coarser.downsample = 2;
+    engine->setModel(coarser);
+    EXPECT_TRUE(engine->waitIdle(60000.0)) << "the first light of a new light grid waited for frames";
+    EXPECT_EQ(engine->getGeneration(), 6u);
+
     // Destruction while a paced relight waits.
     engine->setFrameBudgetMs(0.01);
     ASSERT_TRUE(engine->requestSun(sunAt(45.0, 60.0)));
-    ASSERT_TRUE(waitStarted(*engine, 5));
+    ASSERT_TRUE(waitStarted(*engine, 8));
     engine = nullptr; // joins the worker: must not hang
     SUCCEED();
 }

@@ -746,6 +746,8 @@ void DemoScene::update(double t, osg::Camera* camera, bool flyCamera, double fra
         ++_counters.frames;
         if (_clouds->isNight())
             ++_counters.nightFrames;
+        if (_clouds->getTechnique()->hasLight())
+            ++_counters.cloudsDrawnFrames;
     }
     const osgClouds::LightingEngine::Stats stats = _clouds->getLightingEngine()->getStats();
     if (stats.completed > _counters.lastCompleted)

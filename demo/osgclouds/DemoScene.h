@@ -84,6 +84,7 @@ struct RunCounters
 {
     unsigned int frames = 0;
     unsigned int nightFrames = 0;
+    unsigned int cloudsDrawnFrames = 0; // frames with a light drawn (the clouds are on screen)
     unsigned int inCloudFrames = 0;
     unsigned int belowFrames = 0, insideLayerFrames = 0, aboveFrames = 0;
     std::vector<double> relightMs;

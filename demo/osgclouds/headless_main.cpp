@@ -165,8 +165,8 @@ double waitForFirstLight(DemoScene& scene, headless::HeadlessViewer& viewer, con
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         if (scene.getClouds()->getUploadedGeneration() > 0 && !scene.getClouds()->getTechnique()->isBlendingLight())
             return s * 1000.0;
-        if (scene.getClouds()->isNight() || !scene.getClouds()->getTechnique()->getError().empty())
-            return s * 1000.0; // nothing to light (night), or nothing to draw (the clouds are off)
+        if (!scene.getClouds()->getTechnique()->getError().empty())
+            return s * 1000.0; // nothing to draw (the clouds are off); a night has its dark light
         if (!o.quiet && s - last >= 1.0)
         {
             std::fprintf(stderr, "osgclouds: computing the first light... %.0f s\n", s);
@@ -291,7 +291,8 @@ int runFlight(const Options& o)
       << ",\"shadow_passes\":" << ls.shadowPasses << ",\"shadow_receivers\":"
       << receivers << ",\"haze\":" << (scene.getHaze() ? "true" : "false")
       << ",\"in_cloud\":" << (c.inCloudFrames > 0 ? "true" : "false") << ",\"in_cloud_frames\":" << c.inCloudFrames
-      << ",\"night_frames\":" << c.nightFrames << ",\"sun_lighting\":" << (c.nightFrames < c.frames ? "true" : "false")
+      << ",\"night_frames\":" << c.nightFrames << ",\"clouds_drawn_frames\":" << c.cloudsDrawnFrames
+      << ",\"dark_lights\":" << ls.dark << ",\"sun_lighting\":" << (c.nightFrames < c.frames ? "true" : "false")
       << "}"
       << ",\"lighting_probe\":{\"dawn_png\":\"dawn.png\",\"dawn_local_h\":" << number(probe.dawnHours)
       << ",\"dawn_elevation\":" << number(probe.dawnElevation) << ",\"noon_png\":\"noon.png\",\"noon_local_h\":"

@@ -416,6 +416,12 @@ void CloudNode::update()
         _engine->requestSun(_sunDirection);
         _sunDirty = false;
     }
+    // Night over a volume with no light of it yet (the night began first): one dark light, the
+    // zeros computeLight gives a sun below the horizon without a sweep, so that its sky part is
+    // drawn. Nothing else is lit at night.
+    if (_night && _drawnVolume.valid() && _technique->getError().empty() && _uploadedGeneration == 0 &&
+        _queuedGeneration == 0 && _engine->getGeneration() <= _generationAtVolume)
+        _engine->requestSun(osg::Vec3d(0.0, 0.0, -1.0));
 
     // One atomic load a frame; the light is taken only when a new one is published and the
     // technique is not still uploading (or fading in) the one before: the technique uploads it

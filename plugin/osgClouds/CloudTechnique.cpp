@@ -804,7 +804,7 @@ bool CloudTechnique::replaceVolume(const CloudVolume* volume)
     // occupied box and the empty-space grid rebuilt, and the light drawn stays until the next.
     if (!volume || !_volume.valid() || !_error.empty() || !_medium.valid())
         return false;
-    if (!_volume->getGrid().sameAs(volume->getGrid()) || !_volume->getLobes().sameAs(volume->getLobes()))
+    if (!_volume->sameLayout(*volume))
         return false;
     _volume = volume;
     buildMedium();
@@ -817,6 +817,13 @@ bool CloudTechnique::replaceVolume(const CloudVolume* volume)
 
 void CloudTechnique::setVolume(const CloudVolume* volume)
 {
+    // The volume drawn now, set again (its textures still fit): nothing changes, the light
+    // drawn stays.
+    if (volume && volume == _volume.get() && _error.empty() && _medium.valid() && fitsTextureLimits(volume->getGrid()))
+    {
+        _replacedInPlace = true;
+        return;
+    }
     _replacedInPlace = volume && volume != _volume.get() && replaceVolume(volume);
     if (_replacedInPlace)
         return;

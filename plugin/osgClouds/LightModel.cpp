@@ -147,6 +147,26 @@ struct LightInputs
 
 // Averages over blocks of downsample^3 cells: extinction by volume, albedo by extinction,
 // lobe weights by scattering (so the block scatters what its cells scatter).
+// The light grid of density grid g at downsample f: blocks of f x f x f cells (a partial last
+// block counts), the levels every f-th of g's.
+VolumeGrid lightGrid(const VolumeGrid& g, int f)
+{
+    if (f == 1)
+        return g;
+    VolumeGrid c;
+    c.nx = (g.nx + f - 1) / f;
+    c.ny = (g.ny + f - 1) / f;
+    c.nz = (g.nz + f - 1) / f;
+    c.origin = g.origin;
+    c.dx = g.dx * g.nx / c.nx;
+    c.dy = g.dy * g.ny / c.ny;
+    c.zLevels.clear();
+    for (int k = 0; k < c.nz; ++k)
+        c.zLevels.push_back(g.zLevels[std::size_t(k) * f]);
+    c.zLevels.push_back(g.zLevels[g.nz]);
+    return c;
+}
+
 void prepareInputs(const CloudVolume& volume, int f, LightInputs& in)
 {
     const VolumeGrid& g = volume.getGrid();
@@ -166,17 +186,8 @@ void prepareInputs(const CloudVolume& volume, int f, LightInputs& in)
         in.weights = hasWeights ? volume.getPhaseWeights().data() : nullptr;
         return;
     }
-    VolumeGrid& c = in.grid;
-    c.nx = (g.nx + f - 1) / f;
-    c.ny = (g.ny + f - 1) / f;
-    c.nz = (g.nz + f - 1) / f;
-    c.origin = g.origin;
-    c.dx = g.dx * g.nx / c.nx;
-    c.dy = g.dy * g.ny / c.ny;
-    c.zLevels.clear();
-    for (int k = 0; k < c.nz; ++k)
-        c.zLevels.push_back(g.zLevels[std::size_t(k) * f]);
-    c.zLevels.push_back(g.zLevels[g.nz]);
+    in.grid = lightGrid(g, f);
+    const VolumeGrid& c = in.grid;
 
     const std::size_t n = c.voxelCount();
     std::vector<double> vol(n, 0.0), ext(n, 0.0), sca(n, 0.0), w(n * in.lobes, 0.0),
@@ -536,6 +547,21 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     }
     osg::Vec3d sun = sunDirection / sunDirection.length();
 
+    auto finish = [&](const VolumeGrid& grid, std::vector<float>& radiance)
+    {
+        result.light = new LightVolume(grid, std::move(radiance), sun, model);
+        result.light->computeMs = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
+        return result;
+    };
+    // The sun below the horizon: no direct light (the ambient sky is the renderer's), zeros on
+    // the light grid, nothing of the volume read.
+    if (sun.z() < 0.0)
+    {
+        const VolumeGrid grid = lightGrid(volume.getGrid(), model.downsample);
+        std::vector<float> zeros(grid.voxelCount(), 0.0f);
+        return finish(grid, zeros);
+    }
+
     // A paced computation starts inside a slice of its caller's frame, preparation included.
     if (pacer)
         pacer->beforeSlab();
@@ -543,16 +569,8 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     prepareInputs(volume, model.downsample, in);
     const VolumeGrid& g = in.grid;
     std::vector<float> radiance(g.voxelCount(), 0.0f);
-
-    auto finish = [&]()
-    {
-        result.light = new LightVolume(g, std::move(radiance), sun, model);
-        result.light->computeMs = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
-        return result;
-    };
-    // No cells, or the sun below the horizon (no direct light: the ambient sky is the renderer's).
-    if (g.voxelCount() == 0 || sun.z() < 0.0)
-        return finish();
+    if (g.voxelCount() == 0)
+        return finish(g, radiance);
 
     const osg::Vec3d d = -sun; // propagation direction of the sunlight
     Axis axes[3] = {makeAxis(g, 0), makeAxis(g, 1), makeAxis(g, 2)};
@@ -730,7 +748,7 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
         std::swap(prevSig, curSig);
         std::swap(prevEff, curEff);
     }
-    return finish();
+    return finish(g, radiance);
 }
 
 } // namespace osgClouds

@@ -66,12 +66,18 @@ std::uint64_t LightingEngine::setVolume(const CloudVolume* volume)
     std::lock_guard<std::mutex> lock(_mutex);
     if (_volume.get() == volume)
         return _generationAtVolume;
+    const bool sameLayout = volume && _volume.valid() && volume->sameLayout(*_volume);
+    _volumeLit = _volumeLit && sameLayout;
     _volume = volume;
-    // Lights are published under this lock, only for the volume current then.
+    // Lights are published under this lock, only for the volume current then (or one of its
+    // layout that it replaced).
     _generationAtVolume = _generation.load();
     if (_volume.valid())
         startLocked();
-    if (_running)
+    // Weather moving on faster than a relight: the relight after a cancelled one finishes for
+    // its step (its light fits, and is newer than the one drawn), as after a sun jump.
+    const bool keep = _runningProtected && volume && _runningVolume.valid() && volume->sameLayout(*_runningVolume);
+    if (_running && !keep)
     {
         _cancel.store(true);
         wakePacer();
@@ -86,6 +92,9 @@ void LightingEngine::setModel(const LightModel& model)
     std::lock_guard<std::mutex> lock(_mutex);
     if (model == _model)
         return;
+    // Another light grid: what is drawn goes, so the next light is a first one.
+    if (model.downsample != _model.downsample)
+        _volumeLit = false;
     _model = model;
     if (_running)
     {
@@ -279,7 +288,9 @@ void LightingEngine::run()
         _hasPending = false;
         _running = true;
         _runningSun = sun;
+        _runningVolume = volume;
         _runningProtected = _lastCancelled;
+        const bool paced = _volumeLit; // something of this layout is drawn already
         ++_stats.started;
         _cancel.store(false);
         lock.unlock();
@@ -287,11 +298,19 @@ void LightingEngine::run()
         applyWorkerPriority(_workerPriority.load(), appliedPriority);
         {
             std::lock_guard<std::mutex> pace(_paceMutex);
-            _pacing = _generation.load() > 0;
+            _pacing = paced;
             _usedMs = 0.0;
         }
         Pacer pacer(*this);
         LightResult result = computeLight(*volume, sun, model, &_cancel, &pacer);
+        {
+            // The relight's sweep is over (the shadow table is not paced): a frame waiting on
+            // its slice goes on.
+            std::lock_guard<std::mutex> pace(_paceMutex);
+            _pacing = false;
+            _sliceOpen = false;
+        }
+        _sliceDone.notify_all();
         // The shadow table of the same sun, published with the light; a cancel drops both.
         const int shadowTexels = _shadowTexels.load();
         bool shadowed = false;
@@ -308,16 +327,9 @@ void LightingEngine::run()
             else if (!shadowed)
                 OSG_WARN << LC << shadowError << std::endl;
         }
-        {
-            // The relight is over: a frame waiting on its slice goes on.
-            std::lock_guard<std::mutex> pace(_paceMutex);
-            _pacing = false;
-            _sliceOpen = false;
-        }
-        _sliceDone.notify_all();
-
         lock.lock();
         _running = false;
+        _runningVolume = nullptr;
         _lastCancelled = result.cancelled;
         if (result.cancelled)
             ++_stats.cancelled;
@@ -326,14 +338,21 @@ void LightingEngine::run()
             ++_stats.failed;
             OSG_WARN << LC << result.error << std::endl;
         }
-        else if (volume == _volume)
+        else if (!(model == _model))
+            ++_stats.cancelled; // finished for a model that has been replaced
+        else if (volume == _volume || (_volume.valid() && volume->sameLayout(*_volume)))
         {
+            // Its own volume's, or the previous weather step's (the same layout: it fits what is
+            // drawn, and is newer than it).
+            _volumeLit = true;
             result.light->generation = _generation.load() + 1;
             _light = result.light;
             _stats.lastMs = result.light->computeMs;
             ++_stats.completed;
             if (shadowed)
                 ++_stats.shadowPasses;
+            if (sun.z() < 0.0)
+                ++_stats.dark;
             _generation.store(result.light->generation, std::memory_order_release);
         }
         else
