@@ -1488,14 +1488,11 @@ TEST(CloudNode, TheVisibilityQueryAgreesWithThePathTracerWhileRenderingRuns)
     EXPECT_EQ(wrong.load(), 0);
 }
 
-TEST(CloudNode, ShadowsDarkenTheTerrainUnderACloudAndCostNothingWithoutAReceiver)
+namespace
 {
-    // A ground plane 2 km below the grid, drawn with cloudsShadow(worldPos) as its colour, seen
-    // from under the clouds looking down.
-    osg::ref_ptr<CloudVolume> volume = smallCloud();
-    const osg::Vec3d sun(0.3, 0.2, 1.0);
-    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), sun);
-    const double groundZ = -2000.0;
+// A ground plane 40 km wide at groundZ, drawn with cloudsShadow(worldPos) as its colour.
+osg::ref_ptr<osg::Geode> shadowGround(double groundZ)
+{
     osg::ref_ptr<osg::Geometry> quad = osg::createTexturedQuadGeometry(
         osg::Vec3(-20000.0f, -20000.0f, float(groundZ)), osg::Vec3(40000.0f, 0.0f, 0.0f), osg::Vec3(0.0f, 40000.0f, 0.0f));
     osg::ref_ptr<osg::Geode> ground = new osg::Geode;
@@ -1510,6 +1507,19 @@ float cloudsShadow(vec3 worldPos);
 void main() { gl_FragColor = vec4(vec3(cloudsShadow(v_world)), 1.0); })"));
     program->addShader(CloudNode::getShadowShader());
     ground->getOrCreateStateSet()->setAttributeAndModes(program.get());
+    return ground;
+}
+} // namespace
+
+TEST(CloudNode, ShadowsDarkenTheTerrainUnderACloudAndCostNothingWithoutAReceiver)
+{
+    // A ground plane 2 km below the grid, drawn with cloudsShadow(worldPos) as its colour, seen
+    // from under the clouds looking down.
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    const osg::Vec3d sun(0.3, 0.2, 1.0);
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), sun);
+    const double groundZ = -2000.0;
+    osg::ref_ptr<osg::Geode> ground = shadowGround(groundZ);
     node->addShadowReceiver(ground.get());
     osg::ref_ptr<osg::Group> root = new osg::Group;
     root->addChild(ground.get());
@@ -1559,6 +1569,21 @@ void main() { gl_FragColor = vec4(vec3(cloudsShadow(v_world)), 1.0); })"));
     }
     EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
 
+    // The view turned to the ground 15 km away, the clouds out of it: the shadows still follow
+    // the sun (the light and its table are no longer held back for a view that draws no cloud).
+    const osg::Matrixd under = harness->getCamera()->getViewMatrix();
+    harness->getCamera()->setViewMatrix(
+        osg::Matrixd::lookAt(osg::Vec3d(15000.0, 0.0, -1500.0), osg::Vec3d(15000.0, 0.0, groundZ), osg::Vec3d(0.0, 1.0, 0.0)));
+    for (int f = 0; f < 3; ++f)
+        ASSERT_TRUE(harness->renderFrame());
+    const osg::Vec3d away(-0.2, 0.4, 1.0);
+    node->setSunDirection(away);
+    ASSERT_TRUE(renderUntilSun(*harness, *node, away, 30.0)) << "the light is held back while no view draws the clouds";
+    osg::Vec3d tableSun = node->getShadowMap()->sunDirection;
+    tableSun.normalize();
+    EXPECT_LT((tableSun - osg::Vec3d(away) / away.length()).length(), 1e-9) << "the shadows froze";
+    harness->getCamera()->setViewMatrix(under);
+
     // The receiver removed from the scene: the next relights compute no table.
     root->removeChild(ground.get());
     const std::uint64_t passes = node->getLightingEngine()->getStats().shadowPasses;
@@ -1567,6 +1592,68 @@ void main() { gl_FragColor = vec4(vec3(cloudsShadow(v_world)), 1.0); })"));
     EXPECT_EQ(node->getNumActiveShadowReceivers(), 0u);
     EXPECT_EQ(node->getLightingEngine()->getShadowMapTexels(), 0);
     EXPECT_EQ(node->getLightingEngine()->getStats().shadowPasses, passes) << "a shadow pass without a receiver";
+}
+
+TEST(CloudNode, ShadowsFallBeforeTheCloudsAreFirstSeen)
+{
+    // A view of the ground 15 km from the clouds from the first frame on: the clouds are never
+    // drawn, and their shadows are there all the same, from the first light's table, and follow
+    // the sun.
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    const double groundZ = -2000.0;
+    osg::ref_ptr<osg::Geode> ground = shadowGround(groundZ);
+    node->addShadowReceiver(ground.get());
+    osg::ref_ptr<osg::Group> root = new osg::Group;
+    root->addChild(ground.get());
+    root->addChild(node.get());
+    ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
+    ASSERT_TRUE(harness->valid()) << harness->getError();
+    harness->getCamera()->setViewMatrix(
+        osg::Matrixd::lookAt(osg::Vec3d(15000.0, 0.0, -1500.0), osg::Vec3d(15000.0, 0.0, groundZ), osg::Vec3d(0.0, 1.0, 0.0)));
+    harness->setSceneData(root.get());
+    const auto start = std::chrono::steady_clock::now();
+    while (!node->getShadowMap() && std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 30.0)
+        ASSERT_TRUE(harness->renderFrame());
+    ASSERT_NE(node->getShadowMap(), nullptr) << "no shadows until the clouds are seen";
+    EXPECT_FALSE(node->getTechnique()->hasLight()) << "the clouds were drawn";
+    osg::Vec3d tableSun = node->getShadowMap()->sunDirection, sun = kSun;
+    tableSun.normalize();
+    sun.normalize();
+    EXPECT_LT((tableSun - sun).length(), 1e-9);
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
+}
+
+TEST(CloudNode, LightsTakenWhileNoViewDrawsTheCloudsAreDrawnWholeWhenOneDoesAgain)
+{
+    // The view turned away (the clouds culled) between lights: the lights are not held back for
+    // it (nothing waits for a view that draws no cloud), and the first frame that draws the
+    // clouds again has the newest light whole, at parity. (The first light waits for a first
+    // view of the clouds.)
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    const osg::Matrixd toward = harness->getCamera()->getViewMatrix();
+    // 20 km back, looking further away: the node's bounding sphere is behind the view.
+    osg::Vec3d back = camera.eye - camera.center;
+    back.normalize();
+    const osg::Matrixd awayView =
+        osg::Matrixd::lookAt(camera.eye + back * 20000.0, camera.eye + back * 40000.0, camera.up);
+    for (const osg::Vec3d& sun : {kOtherSun, osg::Vec3d(-0.2, 0.4, 1.0)})
+    {
+        harness->getCamera()->setViewMatrix(awayView);
+        ASSERT_TRUE(harness->renderFrame());
+        EXPECT_TRUE(allZero(readFrame(*harness))) << "the clouds are in the view turned away";
+        node->setSunDirection(sun);
+        ASSERT_TRUE(renderUntilSun(*harness, *node, sun, 30.0)) << "the light is held back for no view";
+        harness->getCamera()->setViewMatrix(toward);
+        ASSERT_TRUE(harness->renderFrame());
+        expectParity(*harness, *node, camera, "CloudNode, a light drawn after no view drew it");
+    }
+    EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
 }
 
 TEST(CloudNode, ABrokenShaderIsLoggedTheCloudsGoOffAndTheSceneRendersOn)

@@ -147,7 +147,7 @@ double CloudNode::extinctionAt(const osg::Vec3d& p) const
     return double(volume->extinction(i, j, k));
 }
 
-osg::Shader* CloudNode::getShadowShader()
+osg::ref_ptr<osg::Shader> CloudNode::getShadowShader()
 {
     return cloudsShadowShader();
 }
@@ -437,6 +437,10 @@ void CloudNode::update()
         {
             _technique->setLight(light.get());
             _queuedGeneration = light->generation;
+            // No light of the clouds drawn yet (none seen so far): nothing for the shadows to
+            // agree with, so they need not wait for the first view of the clouds.
+            if (!_technique->hasLight() && !_shadowReceivers.empty())
+                applyShadowMap(light->shadowMap.get());
         }
     }
     if (!_technique->checkProgram())

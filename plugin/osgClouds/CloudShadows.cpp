@@ -6,7 +6,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <mutex>
 
 namespace osgClouds
 {
@@ -92,12 +91,9 @@ osg::ref_ptr<CloudShadowMap> computeShadowMap(const CloudVolume& volume, const o
     return map;
 }
 
-osg::Shader* cloudsShadowShader()
+osg::ref_ptr<osg::Shader> cloudsShadowShader()
 {
-    static osg::ref_ptr<osg::Shader> shader;
-    static std::once_flag once;
-    std::call_once(once, [] {
-        shader = new osg::Shader(osg::Shader::FRAGMENT, R"(
+    static const char* const source = R"(
 // osgClouds: the clouds' transmittance toward the sun at a world position (1 without clouds).
 uniform sampler2D u_cloudsShadowMap;
 uniform vec4 u_cloudsShadowArea; // origin.xy, 1 / size.xy of the table
@@ -112,10 +108,10 @@ float cloudsShadow(vec3 worldPos)
         return 1.0;
     return texture2D(u_cloudsShadowMap, st).r;
 }
-)");
-        shader->setName("osgClouds::cloudsShadow");
-    });
-    return shader.get();
+)";
+    osg::ref_ptr<osg::Shader> shader = new osg::Shader(osg::Shader::FRAGMENT, source);
+    shader->setName("osgClouds::cloudsShadow");
+    return shader;
 }
 
 } // namespace osgClouds

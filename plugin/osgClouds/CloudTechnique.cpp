@@ -213,16 +213,16 @@ namespace detail
 // storage only and its slabs after. The light is held, not copied: a LightVolume is immutable.
 //
 // A context that stopped drawing (its view turned away from the clouds, or stopped) must not
-// hold back the others: complete() waits only for the contexts that applied the texture within
-// kStaleSeconds of the latest one. A drawn texture that a returning context does not have whole
-// is uploaded whole at its first apply, so no context ever draws part of a light.
+// hold back the others, nor the light (and the cloud shadows that come with it) when no view
+// sees the clouds: complete() waits only for the contexts that applied the texture within the
+// last kStaleSeconds. A drawn texture that a context does not have whole (a returning one) is
+// uploaded whole at its first apply, so no context ever draws part of a light.
 class LightSubload : public osg::Texture3D::SubloadCallback
 {
 public:
     LightSubload(int nx, int ny, int nz) : _nx(nx), _ny(ny), _nz(nz) {}
 
-    /** A context that has not applied the texture for this long before the latest one is not
-     *  waited for. */
+    /** A context that has not applied the texture for this long is not waited for. */
     static constexpr double kStaleSeconds = 1.0;
 
     /** The next light (the texture is no longer drawn until it is made the front one). */
@@ -235,19 +235,18 @@ public:
         _levelsPerApply = std::max(1, (_nz + slabs - 1) / std::max(1, slabs));
     }
 
-    /** True when every context that applied this texture lately (within kStaleSeconds of the
-     *  latest) has all of the current light; false before any has. */
+    /** True when every context that applied this texture lately (within kStaleSeconds) has all
+     *  of the current light, or none did (no view draws the clouds now); false before any
+     *  context has applied it (the first light waits for its first view). */
     bool complete() const
     {
         std::lock_guard<std::mutex> lock(_mutex);
         if (_progress.empty() || !_light.valid())
             return false;
-        Clock::time_point latest = Clock::time_point::min();
-        for (const auto& p : _progress)
-            latest = std::max(latest, p.second.applied);
+        const Clock::time_point now = Clock::now();
         const auto stale = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(kStaleSeconds));
         for (const auto& p : _progress)
-            if ((p.second.generation != _generation || p.second.levels < _nz) && latest - p.second.applied <= stale)
+            if ((p.second.generation != _generation || p.second.levels < _nz) && now - p.second.applied <= stale)
                 return false;
         return true;
     }
