@@ -1058,6 +1058,14 @@ TEST(CloudNode, ANewLightFadesInOverTheOldOneAndNoFrameMixesUploads)
     ASSERT_TRUE(harness.valid());
     const Frame a = readFrame(*harness);
     const std::uint64_t first = node->getUploadedGeneration();
+    // Drawn for over a second before the next light (as a slow relight does): the back texture
+    // was last applied long ago, but the context draws the clouds, so the upload waits for it.
+    const auto drawn = std::chrono::steady_clock::now();
+    while (std::chrono::duration<double>(std::chrono::steady_clock::now() - drawn).count() < 1.3)
+    {
+        ASSERT_TRUE(harness->renderFrame());
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
 
     node->setSunDirection(kOtherSun);
     int uploadFrames = 0, fadeFrames = 0;

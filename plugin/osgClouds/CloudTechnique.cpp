@@ -17,7 +17,10 @@
 #include <chrono>
 #include <cstdint>
 #include <cstring>
+#include <map>
+#include <mutex>
 #include <string>
+#include <vector>
 
 #define LC "[osgClouds::CloudTechnique] "
 
@@ -214,15 +217,55 @@ namespace detail
 //
 // A context that stopped drawing (its view turned away from the clouds, or stopped) must not
 // hold back the others, nor the light (and the cloud shadows that come with it) when no view
-// sees the clouds: complete() waits only for the contexts that applied the texture within the
-// last kStaleSeconds. A drawn texture that a context does not have whole (a returning one) is
-// uploaded whole at its first apply, so no context ever draws part of a light.
+// sees the clouds: complete() waits only for the contexts that applied either light texture
+// within the last kStaleSeconds (ContextActivity, shared by the pair). A drawn texture that a
+// context does not have whole (a returning one) is uploaded whole at its first apply, so no
+// context ever draws part of a light.
+using Clock = std::chrono::steady_clock;
+
+/** When each context last applied a light texture of one pair. */
+class ContextActivity : public osg::Referenced
+{
+public:
+    void note(unsigned int contextID)
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        _applied[contextID] = Clock::now();
+    }
+    /** The contexts that applied one within the last seconds; false when none ever did. */
+    bool active(double seconds, std::vector<unsigned int>& out) const
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        const Clock::time_point now = Clock::now();
+        const auto span = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
+        out.clear();
+        for (const auto& a : _applied)
+            if (now - a.second <= span)
+                out.push_back(a.first);
+        return !_applied.empty();
+    }
+    void forget(unsigned int contextID)
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        _applied.erase(contextID);
+    }
+    void forgetAll()
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        _applied.clear();
+    }
+
+private:
+    mutable std::mutex _mutex;
+    std::map<unsigned int, Clock::time_point> _applied;
+};
+
 class LightSubload : public osg::Texture3D::SubloadCallback
 {
 public:
-    LightSubload(int nx, int ny, int nz) : _nx(nx), _ny(ny), _nz(nz) {}
+    LightSubload(int nx, int ny, int nz, ContextActivity* activity) : _nx(nx), _ny(ny), _nz(nz), _activity(activity) {}
 
-    /** A context that has not applied the texture for this long is not waited for. */
+    /** A context that has applied neither texture of the pair for this long is not waited for. */
     static constexpr double kStaleSeconds = 1.0;
 
     /** The next light (the texture is no longer drawn until it is made the front one). */
@@ -235,19 +278,24 @@ public:
         _levelsPerApply = std::max(1, (_nz + slabs - 1) / std::max(1, slabs));
     }
 
-    /** True when every context that applied this texture lately (within kStaleSeconds) has all
-     *  of the current light, or none did (no view draws the clouds now); false before any
-     *  context has applied it (the first light waits for its first view). */
+    /** True when every context that drew the clouds lately (applied a texture of the pair
+     *  within kStaleSeconds) has all of the current light in this one, or none did (no view
+     *  draws the clouds now); false before any context has applied either (the first light
+     *  waits for its first view). */
     bool complete() const
     {
         std::lock_guard<std::mutex> lock(_mutex);
-        if (_progress.empty() || !_light.valid())
+        if (!_light.valid())
             return false;
-        const Clock::time_point now = Clock::now();
-        const auto stale = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(kStaleSeconds));
-        for (const auto& p : _progress)
-            if ((p.second.generation != _generation || p.second.levels < _nz) && now - p.second.applied <= stale)
+        std::vector<unsigned int> active;
+        if (!_activity->active(kStaleSeconds, active))
+            return false;
+        for (unsigned int contextID : active)
+        {
+            const auto p = _progress.find(contextID);
+            if (p == _progress.end() || p->second.generation != _generation || p->second.levels < _nz)
                 return false;
+        }
         return true;
     }
 
@@ -270,14 +318,14 @@ public:
         Progress& p = _progress[state.getContextID()];
         p.generation = _generation;
         p.levels = whole ? _nz : 0;
-        p.applied = Clock::now();
+        _activity->note(state.getContextID());
     }
 
     virtual void subload(const osg::Texture3D&, osg::State& state) const
     {
         std::lock_guard<std::mutex> lock(_mutex);
         Progress& p = _progress[state.getContextID()];
-        p.applied = Clock::now();
+        _activity->note(state.getContextID());
         if (p.generation != _generation)
         {
             p.generation = _generation;
@@ -307,14 +355,13 @@ public:
     }
 
 private:
-    using Clock = std::chrono::steady_clock;
     struct Progress
     {
         std::uint64_t generation = 0;
         int levels = 0;
-        Clock::time_point applied;
     };
     const int _nx, _ny, _nz;
+    const osg::ref_ptr<ContextActivity> _activity;
     mutable std::mutex _mutex;
     osg::ref_ptr<const LightVolume> _light;
     std::uint64_t _generation = 0;
@@ -330,11 +377,11 @@ private:
 class CloudTechnique::LightBuffers : public osg::Referenced
 {
 public:
-    LightBuffers(int nx, int ny, int nz) : _nx(nx), _ny(ny), _nz(nz)
+    LightBuffers(int nx, int ny, int nz) : _nx(nx), _ny(ny), _nz(nz), _activity(new detail::ContextActivity)
     {
         for (int i = 0; i < 2; ++i)
         {
-            _subload[i] = new detail::LightSubload(nx, ny, nz);
+            _subload[i] = new detail::LightSubload(nx, ny, nz, _activity.get());
             _texture[i] = new osg::Texture3D;
             _texture[i]->setTextureSize(nx, ny, nz);
             configureTexture3D(*_texture[i], GL_R32F, GL_RED);
@@ -368,10 +415,15 @@ public:
             else
                 _subload[i]->forgetAll();
         }
+        if (state)
+            _activity->forget(state->getContextID());
+        else
+            _activity->forgetAll();
     }
 
 private:
     const int _nx, _ny, _nz;
+    const osg::ref_ptr<detail::ContextActivity> _activity;
     std::atomic<int> _front{0};
     osg::ref_ptr<osg::Texture3D> _texture[2];
     osg::ref_ptr<detail::LightSubload> _subload[2];
