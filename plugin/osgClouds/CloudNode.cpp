@@ -371,10 +371,10 @@ void CloudNode::update()
         _volumeDirty = true;
     if (_volumeDirty)
     {
-        // A volume the technique refuses (beyond the texture limits) is not lit either. The
-        // engine publishes only lights of its current volume, so anything newer than the
-        // generation its setVolume returns belongs to the new volume. A volume beyond the memory budget is refused
-        // before any copy, texture or light of it is made.
+        // A volume the technique refuses (beyond the texture limits) is not lit either. Every
+        // light newer than the generation the engine's setVolume returns is of the new volume
+        // (or of the step it replaced in place, which fits the textures drawn). A volume beyond
+        // the memory budget is refused before any copy, texture or light of it is made.
         _fittedTextureLimit = _technique->getMaxTextureSize();
         _memoryError.clear();
         if (_volume.valid())
