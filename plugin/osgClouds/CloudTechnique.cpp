@@ -853,8 +853,11 @@ bool CloudTechnique::replaceVolume(const CloudVolume* volume)
 {
     // The same grid and lobes: only the medium's contents change. The textures are refilled, the
     // occupied box and the empty-space grid rebuilt, and the light drawn stays until the next.
+    // The volume drawn now, set again (its textures still fit): nothing changes.
     if (!volume || !_volume.valid() || !_error.empty() || !_medium.valid())
         return false;
+    if (volume == _volume.get())
+        return fitsTextureLimits(volume->getGrid());
     if (!_volume->sameLayout(*volume))
         return false;
     _volume = volume;
@@ -868,14 +871,7 @@ bool CloudTechnique::replaceVolume(const CloudVolume* volume)
 
 void CloudTechnique::setVolume(const CloudVolume* volume)
 {
-    // The volume drawn now, set again (its textures still fit): nothing changes, the light
-    // drawn stays.
-    if (volume && volume == _volume.get() && _error.empty() && _medium.valid() && fitsTextureLimits(volume->getGrid()))
-    {
-        _replacedInPlace = true;
-        return;
-    }
-    _replacedInPlace = volume && volume != _volume.get() && replaceVolume(volume);
+    _replacedInPlace = replaceVolume(volume);
     if (_replacedInPlace)
         return;
     _volume = volume;

@@ -145,8 +145,6 @@ struct LightInputs
     std::vector<float> ownSigma, ownAlbedo, ownWeights;
 };
 
-// Averages over blocks of downsample^3 cells: extinction by volume, albedo by extinction,
-// lobe weights by scattering (so the block scatters what its cells scatter).
 // The light grid of density grid g at downsample f: blocks of f x f x f cells (a partial last
 // block counts), the levels every f-th of g's.
 VolumeGrid lightGrid(const VolumeGrid& g, int f)
@@ -167,6 +165,8 @@ VolumeGrid lightGrid(const VolumeGrid& g, int f)
     return c;
 }
 
+// Averages over blocks of downsample^3 cells: extinction by volume, albedo by extinction,
+// lobe weights by scattering (so the block scatters what its cells scatter).
 void prepareInputs(const CloudVolume& volume, int f, LightInputs& in)
 {
     const VolumeGrid& g = volume.getGrid();
