@@ -2,8 +2,9 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# Directory of the real input files (shared/data next to the project checkout).
-set(OSGCLOUDS_TEST_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Real input files for the tests")
+# The real input files the tests read, kept in the repository with their provenance and licences
+# (tests/data/README.md): a clone at any path passes its tests with nothing beside it.
+set(OSGCLOUDS_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 # osgclouds_add_test(<name> <sources>...): one GoogleTest executable; each TEST is its own CTest case.
 function(osgclouds_add_test name)
@@ -56,8 +57,7 @@ set_tests_properties(InstallAndFindPackage PROPERTIES TIMEOUT 300 PASS_REGULAR_E
 # The osgDB plugin from the build tree.
 osgclouds_add_test(test_plugin test_plugin.cpp)
 target_link_libraries(test_plugin PRIVATE ${OPENSCENEGRAPH_LIBRARIES})
-target_compile_definitions(test_plugin PRIVATE OSGCLOUDS_PLUGIN_PARENT_DIR="${PROJECT_BINARY_DIR}/lib"
-    OSGCLOUDS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
+target_compile_definitions(test_plugin PRIVATE OSGCLOUDS_PLUGIN_PARENT_DIR="${PROJECT_BINARY_DIR}/lib")
 add_dependencies(test_plugin osgdb_clouds)
 
 # The bench's command line: results of the documented commands, and clear errors for bad ones.
@@ -98,13 +98,13 @@ if(OSGCLOUDS_BUILD_DEMO)
     osgclouds_bench_test(RejectsUnknownCommand 2 ARGS render-everything ERR "unknown subcommand")
     osgclouds_bench_test(RejectsNegativeBeta 2 ARGS sampling --phase mix --beta-rayleigh -1 ERR ">= 0")
     osgclouds_bench_test(RejectsBadMinTime 2 ARGS phase --min-time 0 ERR "--min-time")
-    osgclouds_bench_test(InfoWrfJson 0 ARGS info ${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc --time 0 --json
+    osgclouds_bench_test(InfoWrfJson 0 ARGS info ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --time 0 --json
         JSON "source=wrf|nx=10|ny=8|time_steps=4|time=2005-09-21_00:00:00|variables_missing=|variables_used~QCLOUD,QICE,QSNOW,QRAIN,QGRAUP|cloudy_columns~^[1-9]|column_optical_depth.1~^[0-9]")
     osgclouds_bench_test(InfoProcedural 0 ARGS info procedural.clouds --json JSON "source=plugin|nx=400|nz=50")
     # The plugin is found where the build puts it (an installed one is found next to libosg).
     set_tests_properties(Bench.InfoProcedural PROPERTIES ENVIRONMENT "OSG_LIBRARY_PATH=${PROJECT_BINARY_DIR}/lib")
     osgclouds_bench_test(InfoRejectsNotWrf 1 ARGS info ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt.nc ERR "cannot open as netCDF")
-    osgclouds_bench_test(InfoRejectsLateTime 1 ARGS info ${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc --time 9 ERR "time step 9")
+    osgclouds_bench_test(InfoRejectsLateTime 1 ARGS info ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --time 9 ERR "time step 9")
     if(TARGET osgclouds_headless)
         # render on a small field and a small frame: the JSON's shape, every mode drawn, the
         # sun run caught up, no GL error (the figures themselves come from the full run).
@@ -114,20 +114,20 @@ if(OSGCLOUDS_BUILD_DEMO)
             JSON "modes.0.mode=naive|modes.1.mode=default|modes.2.mode=rtrc|modes.3.mode=cvvr|modes.4.mode=paper|modes.0.samples_per_pixel=128|modes.4.finite~ON|modes.4.pt_image_error~^[0-9]|paper_table1.2.fps~^25.8|gl_errors=0|sun_changes.caught_up~ON|sun_changes.changes=5")
         # A real file: the WRF sample drawn in the default mode, written as PNG.
         osgclouds_bench_test(RenderWrfVolume 0
-            ARGS render --volume ${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc --size 160x120
+            ARGS render --volume ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --size 160x120
                  --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet --json
                  --out ${CMAKE_CURRENT_BINARY_DIR}/render_wrf
             JSON "modes.0.mode=default|modes.0.finite~ON|modes.0.coverage~^0[.][0-9]*[1-9]|modes.0.png~render_default.png|gl_errors=0")
         osgclouds_bench_test(RenderVdbVolume 0
-            ARGS render --volume ${PROJECT_SOURCE_DIR}/../shared/data/wdas_cloud_sixteenth.vdb --size 160x120
+            ARGS render --volume ${OSGCLOUDS_TEST_DATA_DIR}/wdas_cloud_sixteenth.vdb --size 160x120
                  --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet --json
                  --out ${CMAKE_CURRENT_BINARY_DIR}/render_vdb
             JSON "modes.0.mode=default|modes.0.finite~ON|modes.0.coverage~^0[.][0-9]*[1-9]|modes.0.png~render_default.png|gl_errors=0")
         osgclouds_bench_test(InfoVdbJson 0
-            ARGS info ${PROJECT_SOURCE_DIR}/../shared/data/wdas_cloud_sixteenth.vdb --json
+            ARGS info ${OSGCLOUDS_TEST_DATA_DIR}/wdas_cloud_sixteenth.vdb --json
             JSON "source=openvdb|grid=density|active_voxels=415642|nx=126|ny=154|nz=86|max_extinction~^0.05|negative_densities=0")
         osgclouds_bench_test(InfoMissingVdb 1
-            ARGS info ${PROJECT_SOURCE_DIR}/../shared/data/missing.vdb ERR "missing.vdb: cannot open")
+            ARGS info ${OSGCLOUDS_TEST_DATA_DIR}/missing.vdb ERR "missing.vdb: cannot open")
         # osgconv itself (Debian's openscenegraph package), both formats.
         find_program(OSGCLOUDS_OSGCONV osgconv)
         if(OSGCLOUDS_OSGCONV)
@@ -135,8 +135,8 @@ if(OSGCLOUDS_BUILD_DEMO)
                 add_test(NAME Osgconv.RoundTripWrf_${format} COMMAND ${CMAKE_COMMAND}
                     -DOSGCONV=${OSGCLOUDS_OSGCONV} -DBENCH=$<TARGET_FILE:osgclouds_bench>
                     -DPLUGIN_DIR=${PROJECT_BINARY_DIR}/lib -DLIB_DIR=$<TARGET_FILE_DIR:osgClouds>
-                    -DSOURCE=${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc.clouds
-                    -DPLAIN=${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc
+                    -DSOURCE=${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc.clouds
+                    -DPLAIN=${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc
                     -DOUT=${CMAKE_CURRENT_BINARY_DIR}/osgconv_wrf.${format}
                     "-DPRELOAD=${OSGCLOUDS_SANITIZER_RUNTIME}"
                     -P ${CMAKE_CURRENT_SOURCE_DIR}/osgconv_roundtrip.cmake)
@@ -182,19 +182,16 @@ osgclouds_add_test(test_cloudeffects test_cloudeffects.cpp)
 # the plugin, written and read back (what osgconv storm.nc.clouds storm.osgt does).
 osgclouds_add_test(test_serializers test_serializers.cpp)
 target_compile_definitions(test_serializers PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}"
-    OSGCLOUDS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
     OSGCLOUDS_PLUGIN_PARENT_DIR="${PROJECT_BINARY_DIR}/lib")
 
-# The WRF reader on ../shared/data's sample, and on broken files it writes here.
+# The WRF reader on the sample in tests/data, and on broken files it writes here.
 osgclouds_add_test(test_solar test_solar.cpp)
 osgclouds_add_test(test_vdb test_vdb.cpp)
-target_compile_definitions(test_vdb PRIVATE OSGCLOUDS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
-    OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+target_compile_definitions(test_vdb PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 osgclouds_add_test(test_wrf test_wrf.cpp)
 target_include_directories(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
 target_link_libraries(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY})
-target_compile_definitions(test_wrf PRIVATE OSGCLOUDS_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
-    OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+target_compile_definitions(test_wrf PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 if(OSGCLOUDS_BUILD_DEMO)
     # The physics table (lighting modes against the path tracer), at tiny settings, and bad arguments.
     osgclouds_bench_test(PhysicsTinyJson 0
@@ -290,7 +287,7 @@ if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds_headless)
     add_executable(test_cloudnode test_cloudnode.cpp support/NoGLErrors.cpp)
     target_link_libraries(test_cloudnode PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgClouds
         GTest::gtest GTest::gtest_main osgclouds_warnings)
-    target_compile_definitions(test_cloudnode PRIVATE OSGCLOUDS_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+    target_compile_definitions(test_cloudnode PRIVATE OSGCLOUDS_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}" OSGCLOUDS_TEST_DATA_DIR="${OSGCLOUDS_TEST_DATA_DIR}"
         OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
     target_include_directories(test_cloudnode PRIVATE ${OSGCLOUDS_OSMESA_INCLUDE_DIR})
     gtest_discover_tests(test_cloudnode DISCOVERY_TIMEOUT 60)
@@ -310,7 +307,18 @@ if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds_headless)
             "-Wl,--push-state,--no-as-needed" ${OSGCLOUDS_LIBGL_LIBRARY} "-Wl,--pop-state" osgclouds_headless
             GTest::gtest GTest::gtest_main osgclouds_warnings)
         gtest_discover_tests(test_headless_link_trap DISCOVERY_TIMEOUT 60)
-        osgclouds_check_osmesa_link(test_headless_link_trap EXPECT "link trap: .*libGL[.]so")
+        osgclouds_check_osmesa_link(test_headless_link_trap EXPECT "-- link trap: libGL[.]so[^ ]* is NEEDED")
+        # The same verdict from a path longer than any line CMake leaves unwrapped: the regex
+        # must not depend on where the checkout is.
+        if(OSGCLOUDS_READELF)
+            string(REPEAT "a_directory_name_that_makes_the_path_long_" 6 long_dir)
+            add_test(NAME OSMesaLinkOrder.test_headless_link_trap_long_path
+                COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:test_headless_link_trap> -DREADELF=${OSGCLOUDS_READELF}
+                        -DCOPY_DIR=${CMAKE_CURRENT_BINARY_DIR}/${long_dir}/${long_dir}
+                        -P ${CMAKE_CURRENT_SOURCE_DIR}/check_osmesa_link.cmake)
+            set_tests_properties(OSMesaLinkOrder.test_headless_link_trap_long_path PROPERTIES
+                PASS_REGULAR_EXPRESSION "-- link trap: libGL[.]so[^ ]* is NEEDED")
+        endif()
     endif()
 endif()
 if(TARGET test_glsl_raycast AND COMMAND osgclouds_check_osmesa_link)

@@ -1184,25 +1184,25 @@ void drawRealVolume(const CloudVolume& volume, const osg::Vec3d& eyeOffset, floa
 
 TEST(CloudNode, DrawsTheRealWrfFileHeadless)
 {
-    // The WRF V3.3.1 sample (../shared/data), from above and to the south.
-    const std::string wrf = std::string(OSGCLOUDS_TEST_SOURCE_DIR) + "/../../shared/data/wrfout_salem_d01_cropped.nc";
+    // The WRF V3.3.1 sample (tests/data), from above and to the south.
+    const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
     WrfReport report;
     std::string error;
     osg::ref_ptr<CloudVolume> volume = readWrf(wrf, WrfOptions(), report, error);
-    ASSERT_TRUE(volume.valid()) << "the WRF sample (../shared/data): " << error;
+    ASSERT_TRUE(volume.valid()) << "the WRF sample (tests/data): " << error;
     drawRealVolume(*volume, osg::Vec3d(0.2, -1.1, 1.5), 0.05f, 100, "cloudnode_wrf.png", "CloudNode, the WRF sample");
 }
 
 TEST(CloudNode, DrawsDisneysCloudHeadless)
 {
-    // Disney's cloud in OpenVDB (../shared/data), at half resolution, from the side.
-    const std::string vdb = std::string(OSGCLOUDS_TEST_SOURCE_DIR) + "/../../shared/data/wdas_cloud_sixteenth.vdb";
+    // Disney's cloud in OpenVDB (tests/data), at half resolution, from the side.
+    const std::string vdb = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wdas_cloud_sixteenth.vdb";
     VdbOptions o;
     o.downsample = 2;
     VdbReport report;
     std::string error;
     osg::ref_ptr<CloudVolume> volume = readVdb(vdb, o, report, error);
-    ASSERT_TRUE(volume.valid()) << "Disney's cloud (../shared/data): " << error;
+    ASSERT_TRUE(volume.valid()) << "Disney's cloud (tests/data): " << error;
     drawRealVolume(*volume, osg::Vec3d(0.3, -1.6, 0.4), 0.5f, 1000, "cloudnode_vdb.png", "CloudNode, Disney's cloud");
 }
 

@@ -71,10 +71,10 @@ TEST_F(Plugin, UnknownSourcesAreNotHandledAndMissingFilesNotFound)
 
 TEST_F(Plugin, ReadsOpenVdbWithOptions)
 {
-    const std::string vdb = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wdas_cloud_sixteenth.vdb";
+    const std::string vdb = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wdas_cloud_sixteenth.vdb";
     osgDB::ReaderWriter::ReadResult r =
         read(vdb + ".clouds", "downsample=2 extinctionScale=0.02 metresPerUnit=5 baseAltitude=1500 up=z");
-    ASSERT_TRUE(r.success()) << "Disney's cloud (../shared/data): " << r.message();
+    ASSERT_TRUE(r.success()) << "Disney's cloud (tests/data): " << r.message();
     osg::ref_ptr<osgClouds::CloudVolume> v = dynamic_cast<osgClouds::CloudVolume*>(r.getObject());
     ASSERT_TRUE(v.valid());
     EXPECT_EQ(v->getGrid().nx, 63);
@@ -94,7 +94,7 @@ TEST_F(Plugin, ReadsOpenVdbWithOptions)
 
 TEST_F(Plugin, WrfTimeStepsInterpolatedOrPlayed)
 {
-    const std::string wrf = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
+    const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
     // A fractional step: the interpolated volume, on the grid of all steps.
     osgDB::ReaderWriter::ReadResult r = read(wrf + ".clouds", "time=1.5");
     ASSERT_TRUE(r.success()) << r.message();
@@ -140,9 +140,9 @@ TEST_F(Plugin, ReadAsAnObjectItIsACloudNodeAsOsgconvNeeds)
 
 TEST_F(Plugin, ReadsWrfOutput)
 {
-    const std::string wrf = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
+    const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
     osgDB::ReaderWriter::ReadResult r = read(wrf + ".clouds", "time=1 levels=30");
-    ASSERT_TRUE(r.success()) << "the WRF sample (../shared/data): " << r.message();
+    ASSERT_TRUE(r.success()) << "the WRF sample (tests/data): " << r.message();
     osg::ref_ptr<osgClouds::CloudVolume> v = dynamic_cast<osgClouds::CloudVolume*>(r.getObject());
     ASSERT_TRUE(v.valid());
     EXPECT_EQ(v->getGrid().nz, 30);

@@ -125,9 +125,9 @@ TEST(Serializers, TheWrfSampleAsANodeRoundTripsThroughOsgt)
     // these serializers, and the file read back holds a volume equal to the reader's, value for
     // value, and a default node's settings.
     osgDB::Registry::instance()->getLibraryFilePathList().push_front(OSGCLOUDS_PLUGIN_PARENT_DIR);
-    const std::string wrf = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
+    const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
     osg::ref_ptr<osg::Node> loaded = osgDB::readRefNodeFile(wrf + ".clouds");
-    ASSERT_TRUE(loaded.valid()) << "the WRF sample through the plugin (../shared/data)";
+    ASSERT_TRUE(loaded.valid()) << "the WRF sample through the plugin (tests/data)";
     const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/wrf_sample.osgt";
     ASSERT_TRUE(osgDB::writeNodeFile(*loaded, path));
     osg::ref_ptr<osg::Node> read = osgDB::readRefNodeFile(path);
@@ -157,10 +157,10 @@ TEST(Serializers, AnAnimatedWeatherNodeRoundTripsWithItsSequence)
     // time=all: the node plays all time steps through a CloudWeatherCallback; written and read
     // back, the callback, its settings and every step (time and values) are there.
     osgDB::Registry::instance()->getLibraryFilePathList().push_front(OSGCLOUDS_PLUGIN_PARENT_DIR);
-    const std::string wrf = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
+    const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
     osg::ref_ptr<osgDB::Options> options = new osgDB::Options("time=all weatherSpeed=120 levels=20");
     osg::ref_ptr<osg::Node> loaded = osgDB::readRefNodeFile(wrf + ".clouds", options.get());
-    ASSERT_TRUE(loaded.valid()) << "the WRF sample through the plugin (../shared/data)";
+    ASSERT_TRUE(loaded.valid()) << "the WRF sample through the plugin (tests/data)";
     CloudWeatherCallback* original = dynamic_cast<CloudWeatherCallback*>(loaded->getUpdateCallback());
     ASSERT_NE(original, nullptr);
     original->setUpdateInterval(300.0);

@@ -1,4 +1,4 @@
-// The OpenVDB reader on Disney's cloud (../shared/data, 1/16 resolution, one float grid
+// The OpenVDB reader on Disney's cloud (tests/data, 1/16 resolution, one float grid
 // "density", 415,642 active voxels, index box (-66,-21,-90)-(59,64,63)) and on broken inputs.
 #include <osgClouds/VdbReader>
 
@@ -17,7 +17,7 @@ using namespace osgClouds;
 
 namespace
 {
-const std::string kVdb = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wdas_cloud_sixteenth.vdb";
+const std::string kVdb = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wdas_cloud_sixteenth.vdb";
 
 bool haveFile(const std::string& path)
 {
@@ -44,7 +44,7 @@ std::string truncatedCopy(std::size_t bytes)
 
 TEST(VdbReader, ReadsDisneysCloud)
 {
-    ASSERT_TRUE(haveFile(kVdb)) << "Disney's cloud is missing: " << kVdb << " (../shared/data)";
+    ASSERT_TRUE(haveFile(kVdb)) << "Disney's cloud is missing: " << kVdb << " (tests/data)";
     VdbReport report;
     std::string error;
     osg::ref_ptr<CloudVolume> v = readVdb(kVdb, VdbOptions(), report, error);

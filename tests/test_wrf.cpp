@@ -1,4 +1,4 @@
-// The WRF reader on the real file in ../shared/data (WRF V3.3.1, Thompson microphysics, 4 time
+// The WRF reader on the real file in tests/data (WRF V3.3.1, Thompson microphysics, 4 time
 // steps, XLAT/XLONG/HGT without a Time dimension) and on broken inputs made here.
 #include <osgClouds/WrfReader>
 
@@ -18,7 +18,7 @@ using namespace osgClouds;
 
 namespace
 {
-const std::string kWrf = std::string(OSGCLOUDS_SHARED_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
+const std::string kWrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
 
 bool haveFile(const std::string& path)
 {
@@ -74,7 +74,7 @@ std::string makeNetcdf(const std::string& name, const std::vector<std::pair<std:
 
 TEST(WrfReader, ReadsTheRealFile)
 {
-    ASSERT_TRUE(haveFile(kWrf)) << "the WRF sample is missing: " << kWrf << " (../shared/data)";
+    ASSERT_TRUE(haveFile(kWrf)) << "the WRF sample is missing: " << kWrf << " (tests/data)";
     WrfReport report;
     std::string error;
     osg::ref_ptr<CloudVolume> v = readWrf(kWrf, WrfOptions(), report, error);
@@ -351,7 +351,7 @@ double totalDepth(const CloudVolume& v)
 
 TEST(WrfSequence, EveryTimeStepOnOneGridAtItsTime)
 {
-    ASSERT_TRUE(haveFile(kWrf)) << "the WRF sample is missing: " << kWrf << " (../shared/data)";
+    ASSERT_TRUE(haveFile(kWrf)) << "the WRF sample is missing: " << kWrf << " (tests/data)";
     WrfReport report;
     std::string error;
     osg::ref_ptr<CloudVolumeSequence> seq = readWrfSequence(kWrf, WrfOptions(), report, error);

@@ -41,15 +41,15 @@ target_link_libraries(fuzz_seeds PRIVATE ${OSGCLOUDS_OPENVDB_LIBRARY} ${OSGCLOUD
 
 if(NOT OSGCLOUDS_FUZZ AND OSGCLOUDS_BUILD_TESTS)
     set(seeds ${CMAKE_CURRENT_BINARY_DIR}/seeds)
-    add_test(NAME Fuzz.WriteSeeds COMMAND fuzz_seeds ${seeds} ${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc
-        ${PROJECT_SOURCE_DIR}/../shared/data/wdas_cloud_sixteenth.vdb)
+    add_test(NAME Fuzz.WriteSeeds COMMAND fuzz_seeds ${seeds} ${PROJECT_SOURCE_DIR}/tests/data/wrfout_salem_d01_cropped.nc
+        ${PROJECT_SOURCE_DIR}/tests/data/wdas_cloud_sixteenth.vdb)
     set_tests_properties(Fuzz.WriteSeeds PROPERTIES FIXTURES_SETUP osgclouds_fuzz_seeds)
     foreach(target ${OSGCLOUDS_FUZZ_TARGETS})
         set(inputs ${seeds}/${target} ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${target})
         if(target STREQUAL "fuzz_wrf")
-            list(APPEND inputs ${PROJECT_SOURCE_DIR}/../shared/data/wrfout_salem_d01_cropped.nc)
+            list(APPEND inputs ${PROJECT_SOURCE_DIR}/tests/data/wrfout_salem_d01_cropped.nc)
         elseif(target STREQUAL "fuzz_vdb")
-            list(APPEND inputs ${PROJECT_SOURCE_DIR}/../shared/data/wdas_cloud_sixteenth.vdb)
+            list(APPEND inputs ${PROJECT_SOURCE_DIR}/tests/data/wdas_cloud_sixteenth.vdb)
         endif()
         add_test(NAME Fuzz.${target}.SeedsAndRegressions COMMAND ${target} ${inputs})
         set_tests_properties(Fuzz.${target}.SeedsAndRegressions PROPERTIES FIXTURES_REQUIRED osgclouds_fuzz_seeds
