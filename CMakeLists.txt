@@ -21,6 +21,19 @@ find_package(Threads REQUIRED)
 find_package(OpenSceneGraph 3.6 REQUIRED COMPONENTS osgDB osgUtil)
 find_package(glm REQUIRED)
 
+# OSG as one target: FindOpenSceneGraph gives variables (absolute paths), so the libraries and
+# headers it found are wrapped in an imported target here, and the package config makes the same
+# target from the host's own find_dependency(OpenSceneGraph): an installed osgClouds links the OSG
+# its host finds, not the paths of the machine it was built on.
+add_library(osgClouds::OpenSceneGraph INTERFACE IMPORTED)
+set_target_properties(osgClouds::OpenSceneGraph PROPERTIES
+    INTERFACE_LINK_LIBRARIES "${OPENSCENEGRAPH_LIBRARIES}"
+    INTERFACE_INCLUDE_DIRECTORIES "${OPENSCENEGRAPH_INCLUDE_DIRS}")
+
+# Installed programs and the plugin find libosgClouds relative to themselves (the prefix can be
+# moved): bin/ -> lib/, lib/osgPlugins-<version>/ -> lib/.
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+
 # Warnings live in an interface target, never as directory-wide flags.
 add_library(osgclouds_warnings INTERFACE)
 target_compile_options(osgclouds_warnings INTERFACE

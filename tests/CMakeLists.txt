@@ -47,12 +47,17 @@ else()
     message(SEND_ERROR "OSMesa not found (Debian: libosmesa6-dev): the GLSL optics test cannot be built")
 endif()
 
-# cmake --install, then find_package(osgClouds) from a separate user project.
+# cmake --install, then find_package(osgClouds) from a separate user project that loads
+# procedural.clouds and draws it headless (lit as the default preset), and the installed bench,
+# demo and plugin (through osgconv) run with no LD_LIBRARY_PATH.
+find_program(OSGCLOUDS_OSGCONV osgconv)
 add_test(NAME InstallAndFindPackage
     COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
             -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer "-DSANITIZE=${OSGCLOUDS_SANITIZE}"
+            "-DOSGCONV=${OSGCLOUDS_OSGCONV}" "-DPRELOAD=${OSGCLOUDS_SANITIZER_RUNTIME}"
             -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
-set_tests_properties(InstallAndFindPackage PROPERTIES TIMEOUT 300 PASS_REGULAR_EXPRESSION "consumer ok: 192 cells")
+set_tests_properties(InstallAndFindPackage PROPERTIES TIMEOUT 600 RESOURCE_LOCK osgclouds_demo
+    PASS_REGULAR_EXPRESSION "consumer ok: 192 cells.*consumer lit ok.*installed kit ok")
 
 # The osgDB plugin from the build tree.
 osgclouds_add_test(test_plugin test_plugin.cpp)
@@ -142,6 +147,36 @@ if(OSGCLOUDS_BUILD_DEMO)
                     -P ${CMAKE_CURRENT_SOURCE_DIR}/osgconv_roundtrip.cmake)
                 set_tests_properties(Osgconv.RoundTripWrf_${format} PROPERTIES TIMEOUT 300)
             endforeach()
+            # osgconv_expect(<name> <rc|nonzero> <regex> [BUDGET_MB mb] ARGS ...): osgconv must end so.
+            function(osgconv_expect name rc expect)
+                cmake_parse_arguments(C "" "BUDGET_MB" "ARGS" ${ARGN})
+                string(REPLACE ";" "|" args "${C_ARGS}")
+                add_test(NAME Osgconv.${name} COMMAND ${CMAKE_COMMAND} -DOSGCONV=${OSGCLOUDS_OSGCONV}
+                    "-DARGS=${args}" -DEXPECT_RC=${rc} "-DEXPECT=${expect}" "-DBUDGET_MB=${C_BUDGET_MB}"
+                    -DPLUGIN_DIR=${PROJECT_BINARY_DIR}/lib -DLIB_DIR=$<TARGET_FILE_DIR:osgClouds>
+                    -DWORK=${CMAKE_CURRENT_BINARY_DIR}/osgconv_${name} "-DPRELOAD=${OSGCLOUDS_SANITIZER_RUNTIME}"
+                    -P ${CMAKE_CURRENT_SOURCE_DIR}/osgconv_expect.cmake)
+                set_tests_properties(Osgconv.${name} PROPERTIES TIMEOUT 300)
+            endfunction()
+            # The bare volume: osgconv writes nodes only (it crashed, rc 139): refused with the way out.
+            osgconv_expect(VolumeOptionIsRefusedNotACrash nonzero "osgconv cannot write.*convert without it"
+                ARGS -O "volume nx=20 ny=20 nz=5" procedural.clouds x.osgt)
+            # The procedural field over the memory budget: refused before it allocates (it grew to 4.4 GB).
+            osgconv_expect(ProceduralFieldHeldToTheBudget nonzero "4096 x 4096 x 16 cells need 4096 MB, over the memory budget of 500 MB"
+                BUDGET_MB 500 ARGS -O "nx=4096 ny=4096 nz=16" procedural.clouds o.osgb)
+            # Formats that cannot hold a CloudNode (.osg wrote 0 bytes, .ive a bare Group).
+            foreach(format osg ive)
+                osgconv_expect(Refuses_${format} 0 "[.]${format} cannot hold a CloudNode"
+                    ARGS -O "nx=20 ny=20 nz=5" procedural.clouds x.${format})
+            endforeach()
+            osgconv_expect(RefusesUnknownOption nonzero "has no option 'foo' [(]its options: nx, ny"
+                ARGS -O "nx=20 ny=20 nz=5 foo=bar" procedural.clouds x.osgt)
+            # A damaged scene file fails the conversion, with the reason (it wrote Volume { NULL }).
+            add_test(NAME Osgconv.DamagedOsgtFails COMMAND ${CMAKE_COMMAND} -DOSGCONV=${OSGCLOUDS_OSGCONV}
+                -DPLUGIN_DIR=${PROJECT_BINARY_DIR}/lib -DLIB_DIR=$<TARGET_FILE_DIR:osgClouds>
+                -DWORK=${CMAKE_CURRENT_BINARY_DIR}/osgconv_damaged "-DPRELOAD=${OSGCLOUDS_SANITIZER_RUNTIME}"
+                -P ${CMAKE_CURRENT_SOURCE_DIR}/osgconv_damaged.cmake)
+            set_tests_properties(Osgconv.DamagedOsgtFails PROPERTIES TIMEOUT 300)
         else()
             add_test(NAME Osgconv.RoundTripWrf COMMAND ${CMAKE_COMMAND} -E false)
             message(WARNING "osgconv not found (Debian package openscenegraph): Osgconv.RoundTripWrf fails")

@@ -2,11 +2,14 @@
 #include <osgClouds/CloudNode>
 #include <osgClouds/CloudVolume>
 #include <osgClouds/CloudVolumeSequence>
+#include <osgClouds/VolumeFile>
 
 #include <osgDB/ReadFile>
 #include <osgDB/Registry>
 
 #include <gtest/gtest.h>
+
+#include <cstdlib>
 
 namespace
 {
@@ -187,4 +190,114 @@ TEST_F(Plugin, ReadAsANodeItIsACloudNode)
     ASSERT_NE(node, nullptr);
     ASSERT_NE(node->getVolume(), nullptr);
     EXPECT_EQ(node->getVolume()->getGrid().nx, 20);
+}
+
+namespace
+{
+bool sameMode(const osgClouds::CloudNode& node, const osgClouds::CloudMode& mode)
+{
+    const osgClouds::ReferenceRenderSettings &s = node.getRenderSettings(), &m = mode.renderSettings;
+    return node.getLightModel() == mode.lightModel && node.getEffects() == mode.effects && s.steps == m.steps &&
+           s.stepCells == m.stepCells && s.skipEmpty == m.skipEmpty && s.tightBounds == m.tightBounds &&
+           s.jitter == m.jitter && s.ambient == m.ambient && s.msOctaves == m.msOctaves &&
+           s.earlyExitTransmittance == m.earlyExitTransmittance;
+}
+} // namespace
+
+TEST_F(Plugin, TheNodeIsInTheDefaultModeOrTheOneModeNames)
+{
+    // The README's first example: the node as the plugin gives it draws the kit's own lighting
+    // (a bare CloudNode's settings are the 128-step march without the octaves: near black).
+    osgClouds::CloudMode preset;
+    ASSERT_TRUE(osgClouds::CloudMode::preset("default", preset));
+    osg::ref_ptr<osgDB::Options> o = new osgDB::Options("nx=16 ny=12 nz=6");
+    osg::ref_ptr<osgClouds::CloudNode> node =
+        dynamic_cast<osgClouds::CloudNode*>(osgDB::readRefNodeFile("procedural.clouds", o.get()).get());
+    ASSERT_TRUE(node.valid());
+    EXPECT_TRUE(sameMode(*node, preset)) << "steps " << node->getRenderSettings().steps << ", octaves "
+                                         << node->getRenderSettings().msOctaves;
+    osg::ref_ptr<osgClouds::CloudNode> bare = new osgClouds::CloudNode;
+    EXPECT_FALSE(sameMode(*bare, preset)) << "the test must tell the preset from a bare node";
+    // The same through readObject, as osgconv reads, and for a WRF file.
+    osg::ref_ptr<osgClouds::CloudNode> asObject =
+        dynamic_cast<osgClouds::CloudNode*>(osgDB::readRefObjectFile("procedural.clouds", o.get()).get());
+    ASSERT_TRUE(asObject.valid());
+    EXPECT_TRUE(sameMode(*asObject, preset));
+    const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc.clouds";
+    for (const char* time : {"time=1", "time=all"})
+    {
+        osg::ref_ptr<osgDB::Options> w = new osgDB::Options(time);
+        osg::ref_ptr<osgClouds::CloudNode> weather =
+            dynamic_cast<osgClouds::CloudNode*>(osgDB::readRefNodeFile(wrf, w.get()).get());
+        ASSERT_TRUE(weather.valid()) << time;
+        EXPECT_TRUE(sameMode(*weather, preset)) << time;
+    }
+    // mode= names any preset; an unknown one is refused, naming the presets.
+    for (const std::string& name : osgClouds::CloudMode::presetNames())
+    {
+        osgClouds::CloudMode m;
+        ASSERT_TRUE(osgClouds::CloudMode::preset(name, m));
+        osg::ref_ptr<osgDB::Options> p = new osgDB::Options("nx=16 ny=12 nz=6 mode=" + name);
+        osg::ref_ptr<osgClouds::CloudNode> n =
+            dynamic_cast<osgClouds::CloudNode*>(osgDB::readRefNodeFile("procedural.clouds", p.get()).get());
+        ASSERT_TRUE(n.valid()) << name;
+        EXPECT_TRUE(sameMode(*n, m)) << name;
+    }
+    osgDB::ReaderWriter::ReadResult bad = read("procedural.clouds", "mode=fast");
+    EXPECT_EQ(bad.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+    EXPECT_NE(bad.message().find("mode=fast is not a mode: naive, default, rtrc, cvvr, paper"), std::string::npos)
+        << bad.message();
+}
+
+TEST_F(Plugin, UnknownAndRepeatedOptionsAreRefusedNamingTheKnownOnes)
+{
+    osgDB::ReaderWriter::ReadResult foo = read("procedural.clouds", "nx=8 ny=8 nz=4 foo=bar");
+    EXPECT_EQ(foo.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+    EXPECT_NE(foo.message().find("foo=bar: procedural.clouds has no option 'foo' (its options: nx, ny, nz,"),
+              std::string::npos)
+        << foo.message();
+    EXPECT_NE(foo.message().find("seed, mode)"), std::string::npos) << foo.message();
+    // An option of another source is unknown to this one.
+    osgDB::ReaderWriter::ReadResult time = read("procedural.clouds", "time=1");
+    EXPECT_NE(time.message().find("has no option 'time'"), std::string::npos) << time.message();
+    const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc.clouds";
+    osgDB::ReaderWriter::ReadResult seed = read(wrf, "seed=3");
+    EXPECT_NE(seed.message().find("a WRF file (.nc.clouds) has no option 'seed' (its options: time, levels,"),
+              std::string::npos)
+        << seed.message();
+    osgDB::ReaderWriter::ReadResult twice = read("procedural.clouds", "nx=8 ny=8 nz=4 nx=16");
+    EXPECT_EQ(twice.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+    EXPECT_NE(twice.message().find("option nx=16: 'nx' is given more than once"), std::string::npos)
+        << twice.message();
+    // Bare words are other plugins' flags and pass.
+    EXPECT_TRUE(read("procedural.clouds", "nx=8 ny=8 nz=4 noTriStripPolygons").success());
+}
+
+TEST_F(Plugin, TheProceduralFieldIsHeldToTheMemoryBudgetBeforeAllocating)
+{
+    // 4096 x 4096 x 16 cells need 4 GB; with a 500 MB budget the read is refused at once.
+    setenv("OSGCLOUDS_VOLUME_BUDGET_MB", "500", 1);
+    osgDB::ReaderWriter::ReadResult r = read("procedural.clouds", "nx=4096 ny=4096 nz=16");
+    unsetenv("OSGCLOUDS_VOLUME_BUDGET_MB");
+    EXPECT_EQ(r.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+    EXPECT_NE(r.message().find("4096 x 4096 x 16 cells need 4096 MB, over the memory budget of 500 MB"),
+              std::string::npos)
+        << r.message();
+}
+
+TEST_F(Plugin, WrfFractionalTimeIsTheSameEverywhere)
+{
+    // The plugin's time=1.5 and readWrfAtTime (what osgclouds_bench info --time 1.5 reads) agree.
+    const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc";
+    osgDB::ReaderWriter::ReadResult r = read(wrf + ".clouds", "time=1.5");
+    ASSERT_TRUE(r.success()) << r.message();
+    osg::ref_ptr<osgClouds::CloudVolume> plugin = dynamic_cast<osgClouds::CloudVolume*>(r.getObject());
+    osgClouds::WrfReport report;
+    std::string error;
+    osg::ref_ptr<osgClouds::CloudVolume> direct =
+        osgClouds::readWrfAtTime(wrf, osgClouds::WrfOptions(), 1.5, report, error);
+    ASSERT_TRUE(plugin.valid() && direct.valid()) << error;
+    EXPECT_EQ(plugin->getExtinction(), direct->getExtinction());
+    EXPECT_FALSE(osgClouds::readWrfAtTime(wrf, osgClouds::WrfOptions(), -0.5, report, error).valid());
+    EXPECT_NE(error.find("time -0.5 is not a time step index"), std::string::npos) << error;
 }

@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <functional>
 #include <numeric>
 #include <sstream>
 #include <string>
@@ -94,7 +95,7 @@ TEST(Serializers, ACloudNodeRoundTripsThroughOsgtAndOsgb)
 TEST(Serializers, ADamagedVolumeIsRefused)
 {
     // The text file with one extinction value made negative: REJECT refuses the volume, so the
-    // node comes back without one instead of with a repaired or a wrong one.
+    // read fails instead of giving a repaired or a wrong one.
     osg::ref_ptr<CloudNode> node = configuredNode();
     const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/damaged.osgt";
     ASSERT_TRUE(osgDB::writeNodeFile(*node, path));
@@ -112,10 +113,104 @@ TEST(Serializers, ADamagedVolumeIsRefused)
     const std::size_t value = s.find_first_of("0123456789", at);
     s.insert(value, "-1");
     std::ofstream(path) << s;
-    osg::ref_ptr<osg::Node> read = osgDB::readRefNodeFile(path);
-    osg::ref_ptr<CloudNode> back = dynamic_cast<CloudNode*>(read.get());
+    // The read fails, with the reason: not a node without its clouds (osgconv wrote that and
+    // exited 0).
+    osgDB::ReaderWriter::ReadResult r = osgDB::Registry::instance()->readNode(path, nullptr);
+    EXPECT_FALSE(r.validNode());
+    EXPECT_NE(r.message().find("osgClouds::CloudVolume refused (a damaged file): "), std::string::npos)
+        << r.message();
+    EXPECT_NE(r.message().find("negative"), std::string::npos) << r.message();
+}
+
+namespace
+{
+/** The text of a written .osgt of configuredNode() with edit applied, written to name. */
+std::string damagedFile(const std::string& name, const std::function<void(std::string&)>& edit)
+{
+    const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/" + name;
+    EXPECT_TRUE(osgDB::writeNodeFile(*configuredNode(), path));
+    std::ifstream in(path);
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string s = text.str();
+    edit(s);
+    std::ofstream(path) << s;
+    return path;
+}
+} // namespace
+
+TEST(Serializers, AnAbsurdGridOrArrayCountFailsTheReadWithTheReason)
+{
+    const std::string grid = damagedFile("absurd_grid.osgt", [](std::string& s) {
+        const std::size_t at = s.find("Fields");
+        ASSERT_NE(at, std::string::npos);
+        const std::size_t end = s.find('\n', at);
+        s.replace(at, end - at, "Fields 100000 100000 100000");
+    });
+    osgDB::ReaderWriter::ReadResult r = osgDB::Registry::instance()->readNode(grid, nullptr);
+    EXPECT_FALSE(r.validNode());
+    EXPECT_NE(r.message().find("a grid of 100000 x 100000 x 100000 cells"), std::string::npos) << r.message();
+
+    const std::string count = damagedFile("absurd_count.osgt", [](std::string& s) {
+        // The extinction array's count: the second array after Fields.
+        std::size_t at = s.find("Fields");
+        for (int arrays = 0; arrays < 2; ++arrays)
+            at = s.find('{', at + 1);
+        ASSERT_NE(at, std::string::npos);
+        std::size_t start = s.rfind(' ', at - 2) + 1;
+        s.replace(start, at - 1 - start, "999999999");
+    });
+    r = osgDB::Registry::instance()->readNode(count, nullptr);
+    EXPECT_FALSE(r.validNode());
+    EXPECT_NE(r.message().find("an array of 999999999 values where at most"), std::string::npos) << r.message();
+}
+
+TEST(Serializers, FormatsThatCannotHoldCloudsAreRefused)
+{
+    // .osg wrote 0 bytes and .ive a bare Group, both "successfully"; .osgx was written but read
+    // back with the node's defaults: refused with the reason, in a group too, and a bare volume.
+    osg::ref_ptr<CloudNode> node = configuredNode();
+    osg::ref_ptr<osg::Group> group = new osg::Group;
+    group->addChild(node.get());
+    for (const char* ext : {"osg", "ive", "osgx"})
+    {
+        const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/refused." + ext;
+        for (osg::Node* n : {static_cast<osg::Node*>(node.get()), static_cast<osg::Node*>(group.get())})
+        {
+            osgDB::ReaderWriter::WriteResult w = osgDB::Registry::instance()->writeNode(*n, path, nullptr);
+            EXPECT_FALSE(w.success()) << ext;
+            EXPECT_NE(w.message().find(std::string(".") + ext + " cannot hold a CloudNode"), std::string::npos)
+                << w.message();
+        }
+        osgDB::ReaderWriter::WriteResult v =
+            osgDB::Registry::instance()->writeObject(*node->getVolume(), path, nullptr);
+        EXPECT_FALSE(v.success()) << ext;
+        EXPECT_NE(v.message().find("cannot hold an osgClouds::CloudVolume"), std::string::npos) << v.message();
+    }
+    // A graph without clouds still goes to .osg.
+    osg::ref_ptr<osg::Group> plain = new osg::Group;
+    EXPECT_TRUE(osgDB::writeNodeFile(*plain, std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/plain.osg"));
+}
+
+TEST(Serializers, ThePluginsNodeKeepsItsModeThroughOsgt)
+{
+    osgDB::Registry::instance()->getLibraryFilePathList().push_front(OSGCLOUDS_PLUGIN_PARENT_DIR);
+    osg::ref_ptr<osgDB::Options> o = new osgDB::Options("nx=16 ny=12 nz=6");
+    osg::ref_ptr<CloudNode> node = dynamic_cast<CloudNode*>(osgDB::readRefNodeFile("procedural.clouds", o.get()).get());
+    ASSERT_TRUE(node.valid());
+    const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/plugin_node.osgt";
+    ASSERT_TRUE(osgDB::writeNodeFile(*node, path));
+    osg::ref_ptr<CloudNode> back = dynamic_cast<CloudNode*>(osgDB::readRefNodeFile(path).get());
     ASSERT_TRUE(back.valid());
-    EXPECT_EQ(back->getVolume(), nullptr);
+    CloudMode preset;
+    ASSERT_TRUE(CloudMode::preset("default", preset));
+    EXPECT_TRUE(back->getLightModel() == preset.lightModel);
+    EXPECT_TRUE(back->getEffects() == preset.effects);
+    EXPECT_EQ(back->getRenderSettings().steps, preset.renderSettings.steps);
+    EXPECT_EQ(back->getRenderSettings().stepCells, preset.renderSettings.stepCells);
+    EXPECT_EQ(back->getRenderSettings().msOctaves, preset.renderSettings.msOctaves);
+    EXPECT_EQ(back->getRenderSettings().ambient, preset.renderSettings.ambient);
+    EXPECT_EQ(back->getRenderSettings().skipEmpty, preset.renderSettings.skipEmpty);
 }
 
 TEST(Serializers, TheWrfSampleAsANodeRoundTripsThroughOsgt)
@@ -147,9 +242,12 @@ TEST(Serializers, TheWrfSampleAsANodeRoundTripsThroughOsgt)
     EXPECT_EQ(v.getMaxExtinction(), direct->getMaxExtinction());
     EXPECT_EQ(v.getExtinction(), direct->getExtinction());
     EXPECT_EQ(v.getPhaseWeights(), direct->getPhaseWeights());
-    osg::ref_ptr<CloudNode> fresh = new CloudNode;
-    EXPECT_TRUE(node->getLightModel() == fresh->getLightModel());
-    EXPECT_TRUE(node->getEffects() == fresh->getEffects());
+    // The plugin's node is in the default mode, and the file keeps it.
+    CloudMode preset;
+    ASSERT_TRUE(CloudMode::preset("default", preset));
+    EXPECT_TRUE(node->getLightModel() == preset.lightModel);
+    EXPECT_TRUE(node->getEffects() == preset.effects);
+    EXPECT_EQ(node->getRenderSettings().msOctaves, preset.renderSettings.msOctaves);
 }
 
 TEST(Serializers, AnAnimatedWeatherNodeRoundTripsWithItsSequence)

@@ -34,6 +34,7 @@ add_library(osgClouds SHARED
     SolarPosition.cpp
     VolumeFile.cpp
     Serializers.cpp
+    PluginPath.cpp
 )
 add_library(osgClouds::osgClouds ALIAS osgClouds)
 
@@ -43,12 +44,13 @@ include("${PROJECT_SOURCE_DIR}/cmake/EmbedShaders.cmake")
 osgclouds_embed_shaders(osgClouds "${PROJECT_SOURCE_DIR}/shaders" "${CMAKE_CURRENT_BINARY_DIR}/EmbeddedShaders.cpp")
 # The generated file includes the private EmbeddedShaders.h from this directory.
 target_include_directories(osgClouds PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
-target_compile_definitions(osgClouds PRIVATE OSGCLOUDS_LIBRARY)
+file(RELATIVE_PATH OSGCLOUDS_PLUGIN_DIR_FROM_LIB "/prefix/${CMAKE_INSTALL_LIBDIR}" "/prefix/${OSGCLOUDS_PLUGIN_DIR}")
+target_compile_definitions(osgClouds PRIVATE OSGCLOUDS_LIBRARY
+    OSGCLOUDS_PLUGIN_DIR_FROM_LIB="${OSGCLOUDS_PLUGIN_DIR_FROM_LIB}")
 target_include_directories(osgClouds PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
     $<BUILD_INTERFACE:${OSGCLOUDS_GENERATED_INCLUDE}>
-    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
-    ${OPENSCENEGRAPH_INCLUDE_DIRS})
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # netCDF (Debian: libnetcdf-dev) for the WRF reader; a private dependency of the library.
 find_library(OSGCLOUDS_NETCDF_LIBRARY NAMES netcdf REQUIRED)
 find_path(OSGCLOUDS_NETCDF_INCLUDE_DIR netcdf.h REQUIRED)
@@ -66,10 +68,12 @@ if(OSGCLOUDS_SANITIZE MATCHES "undefined")
     set_source_files_properties(VdbReader.cpp PROPERTIES COMPILE_OPTIONS "-fsanitize-recover=alignment,vptr")
 endif()
 target_link_libraries(osgClouds
-    PUBLIC ${OPENSCENEGRAPH_LIBRARIES} glm::glm Threads::Threads
+    PUBLIC osgClouds::OpenSceneGraph glm::glm Threads::Threads
     PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY} ${OSGCLOUDS_OPENVDB_LIBRARY} ${OSGCLOUDS_TBB_LIBRARY}
         ${OSGCLOUDS_IMATH_LIBRARY} $<BUILD_INTERFACE:osgclouds_warnings>)
 set_target_properties(osgClouds PROPERTIES
+    # The library finds the plugin installed beside it (PluginPath.cpp) by this directory.
+    INSTALL_RPATH ""
     VERSION ${PROJECT_VERSION}
     SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
     CXX_VISIBILITY_PRESET hidden

@@ -435,6 +435,10 @@ osg::ref_ptr<CloudVolume> generate(const ProceduralCumulusParams& params, std::s
 osg::ref_ptr<CloudVolume> makeProceduralCumulus(const ProceduralCumulusParams& params, std::string* error)
 {
     std::string message = params.validate();
+    if (message.empty())
+        message = checkVolumeBudget("ProceduralCumulus", std::uint64_t(params.nx), std::uint64_t(params.ny),
+                                    std::uint64_t(params.nz), ProceduralCumulusParams::kBytesPerCell,
+                                    params.memoryBudget ? params.memoryBudget : defaultVolumeBudget());
     osg::ref_ptr<CloudVolume> volume;
     if (message.empty())
     {

@@ -6,7 +6,9 @@
 //
 // CloudVolume: the grid (cells, origin, dx, dy, the level boundaries), the lobes, and the fields
 // (extinction, albedo, lobe weights), validated again on reading (CloudVolume::assignFields,
-// REJECT: a damaged file is refused, not repaired). CloudNode: the volume, the sun, the light
+// REJECT: a damaged file is refused, not repaired: the read fails with the reason, through
+// InputStream::throwException, so osgconv and readNodeFile report it rather than a node without
+// its clouds). CloudNode: the volume, the sun, the light
 // model, the view-pass settings and the effects, each a list of values in a fixed order.
 // CloudVolumeSequence: its steps' times and volumes. CloudWeatherCallback (a CloudNode's update
 // callback playing a sequence): the sequence, speed, start time and update interval.
@@ -24,6 +26,9 @@
 #include <osgDB/InputStream>
 #include <osgDB/ObjectWrapper>
 #include <osgDB/OutputStream>
+#include <osgDB/FileNameUtils>
+#include <osgDB/Registry>
+#include <osg/NodeVisitor>
 
 #include <cmath>
 #include <cstdio>
@@ -83,8 +88,8 @@ template <class T> bool readValues(osgDB::InputStream& is, std::vector<T>& v, un
     is >> n >> is.BEGIN_BRACKET;
     if (n > limit)
     {
-        OSG_WARN << "[osgClouds serializers] an array of " << n << " values where at most " << limit
-                 << " fit the grid: not read" << std::endl;
+        is.throwException("osgClouds::CloudVolume: an array of " + std::to_string(n) + " values where at most " +
+                          std::to_string(limit) + " fit the grid (a damaged file)");
         return false;
     }
     v.resize(n);
@@ -130,9 +135,16 @@ bool readFields(osgDB::InputStream& is, CloudVolume& v)
     readReal(is, f.grid.origin.z());
     readReal(is, f.grid.dx);
     readReal(is, f.grid.dy);
-    if (is.getException() || f.grid.nx < 0 || f.grid.ny < 0 || f.grid.nz < 0 || f.grid.nx > 65536 ||
-        f.grid.ny > 65536 || f.grid.nz > 65536)
+    if (is.getException())
         return false;
+    if (f.grid.nx < 0 || f.grid.ny < 0 || f.grid.nz < 0 || f.grid.nx > 65536 || f.grid.ny > 65536 ||
+        f.grid.nz > 65536)
+    {
+        is.throwException("osgClouds::CloudVolume: a grid of " + std::to_string(f.grid.nx) + " x " +
+                          std::to_string(f.grid.ny) + " x " + std::to_string(f.grid.nz) +
+                          " cells (each in [0, 65536]; a damaged file)");
+        return false;
+    }
     const unsigned long long cells = (unsigned long long)f.grid.nx * f.grid.ny * f.grid.nz;
     const unsigned int limit = cells * 4 < 0xffffffffull ? unsigned(cells * 4) : 0xffffffffu;
     if (!readValues(is, f.grid.zLevels, unsigned(f.grid.nz) + 1))
@@ -145,7 +157,7 @@ bool readFields(osgDB::InputStream& is, CloudVolume& v)
     CloudVolume::Report report;
     if (!v.assignFields(std::move(f), CloudVolume::REJECT, report))
     {
-        OSG_WARN << "[osgClouds serializers] CloudVolume refused: " << report.error << std::endl;
+        is.throwException("osgClouds::CloudVolume refused (a damaged file): " + report.error);
         return false;
     }
     return true;
@@ -169,12 +181,15 @@ bool readVolume(osgDB::InputStream& is, CloudNode& node)
     is >> is.BEGIN_BRACKET;
     osg::ref_ptr<osg::Object> object = is.readObject();
     is >> is.END_BRACKET;
+    if (is.getException())
+        return false;
     CloudVolume* volume = dynamic_cast<CloudVolume*>(object.get());
-    // A volume whose fields were refused comes back empty: the node gets none rather than that.
-    if (volume && volume->getGrid().voxelCount() == 0)
+    // A volume whose fields were refused has failed the read already; one that is not a
+    // CloudVolume at all fails it here. A node written without a volume (NULL) reads as one.
+    if (object.valid() && (!volume || volume->getGrid().voxelCount() == 0))
     {
-        OSG_WARN << "[osgClouds serializers] CloudNode " << node.getName() << ": its volume was not read" << std::endl;
-        volume = nullptr;
+        is.throwException("osgClouds::CloudNode " + node.getName() + ": its volume could not be read (a damaged file)");
+        return false;
     }
     node.setVolume(volume);
     return true;
@@ -322,10 +337,15 @@ bool readSteps(osgDB::InputStream& is, CloudVolumeSequence& sequence)
         osg::ref_ptr<osg::Object> object = is.readObject();
         CloudVolume* volume = dynamic_cast<CloudVolume*>(object.get());
         std::string error;
-        // A refused step (damaged fields, another grid, a time out of order) is left out, said.
+        // A refused step (damaged fields, another grid, a time out of order) fails the read.
+        if (is.getException())
+            return false;
         if (!volume || volume->getGrid().voxelCount() == 0 || !sequence.addStep(t, volume, error))
-            OSG_WARN << "[osgClouds serializers] CloudVolumeSequence " << sequence.getName() << ": step " << i
-                     << " not read" << (error.empty() ? "" : ": ") << error << std::endl;
+        {
+            is.throwException("osgClouds::CloudVolumeSequence " + sequence.getName() + ": step " +
+                              std::to_string(i) + " could not be read" + (error.empty() ? "" : ": ") + error);
+            return false;
+        }
     }
     is >> is.END_BRACKET;
     return true;
@@ -366,6 +386,94 @@ bool readWeather(osgDB::InputStream& is, CloudWeatherCallback& weather)
         weather.setUpdateInterval(interval);
     return true;
 }
+} // namespace
+
+namespace
+{
+// OSG's older formats (.osg through its dotosg wrappers, .ive through its own node list) know no
+// osgClouds class: a CloudNode became an empty .osg file or a plain Group in .ive, and the write
+// "succeeded"; .osgx (XML) is written but its reader loses the node's values. Registry::writeNode/writeObject (what osgconv and osgDB::writeNodeFile call) go
+// through this callback first: a graph holding clouds is refused in those formats with the
+// reason; everything else goes on to the callback that was set before, or to the Registry.
+class FindClouds : public osg::NodeVisitor
+{
+public:
+    FindClouds() : osg::NodeVisitor(TRAVERSE_ALL_CHILDREN) {}
+    void apply(osg::Group& group) override
+    {
+        if (dynamic_cast<CloudNode*>(&group))
+            found = true;
+        else
+            traverse(group);
+    }
+    bool found = false;
+};
+
+class RefuseFormatsWithoutClouds : public osgDB::Registry::WriteFileCallback
+{
+public:
+    explicit RefuseFormatsWithoutClouds(osgDB::Registry::WriteFileCallback* next) : _next(next) {}
+
+    static std::string refusal(const std::string& fileName, const std::string& what)
+    {
+        const std::string ext = osgDB::getLowerCaseFileExtension(fileName);
+        std::string why;
+        if (ext == "osg" || ext == "ive")
+            why = "OSG's ." + ext + " writer knows no osgClouds class and would write the clouds as nothing";
+        else if (ext == "osgx")
+            why = "OSG's XML reader does not read back what these serializers write: the node came back "
+                  "with its defaults and without its volume";
+        else
+            return std::string();
+        return fileName + ": ." + ext + " cannot hold " + what + " (" + why + "); write .osgt or .osgb, which keep "
+               "the clouds";
+    }
+
+    osgDB::ReaderWriter::WriteResult writeObject(const osg::Object& object, const std::string& fileName,
+                                                 const osgDB::Options* options) override
+    {
+        if (const osg::Node* node = dynamic_cast<const osg::Node*>(&object))
+            return writeNode(*node, fileName, options);
+        if (dynamic_cast<const CloudVolume*>(&object) || dynamic_cast<const CloudVolumeSequence*>(&object))
+        {
+            const std::string why = refusal(fileName, std::string("an ") + object.libraryName() + "::" + object.className());
+            if (!why.empty())
+                return osgDB::ReaderWriter::WriteResult(why);
+        }
+        return _next.valid() ? _next->writeObject(object, fileName, options)
+                             : osgDB::Registry::instance()->writeObjectImplementation(object, fileName, options);
+    }
+
+    osgDB::ReaderWriter::WriteResult writeNode(const osg::Node& node, const std::string& fileName,
+                                               const osgDB::Options* options) override
+    {
+        const std::string why = refusal(fileName, "a CloudNode");
+        if (!why.empty())
+        {
+            FindClouds find;
+            const_cast<osg::Node&>(node).accept(find);
+            if (find.found)
+            {
+                OSG_WARN << "[osgClouds] " << why << std::endl;
+                return osgDB::ReaderWriter::WriteResult(why);
+            }
+        }
+        return _next.valid() ? _next->writeNode(node, fileName, options)
+                             : osgDB::Registry::instance()->writeNodeImplementation(node, fileName, options);
+    }
+
+protected:
+    osg::ref_ptr<osgDB::Registry::WriteFileCallback> _next;
+};
+
+struct InstallWriteGuard
+{
+    InstallWriteGuard()
+    {
+        osgDB::Registry* registry = osgDB::Registry::instance();
+        registry->setWriteFileCallback(new RefuseFormatsWithoutClouds(registry->getWriteFileCallback()));
+    }
+} installWriteGuard;
 } // namespace
 
 // One wrapper per namespace: the registration macro declares its class at the enclosing scope.

@@ -1,6 +1,7 @@
 // The .clouds plugin's option strings (see PluginOptions.h).
 #include "PluginOptions.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
@@ -81,25 +82,78 @@ struct OptionTable
         expected.push_back(what);
     }
 
-    bool apply(const std::string& options, std::string& error) const
+    /** The node's keys, which every source takes. */
+    void node(NodeRequest& request)
+    {
+        text("mode",
+             [&request](const std::string& name) {
+                 osgClouds::CloudMode mode;
+                 if (!osgClouds::CloudMode::preset(name, mode))
+                     return false;
+                 request.mode = name;
+                 return true;
+             },
+             "a mode: " + modeNames());
+        words.emplace_back("volume", &request.volume);
+    }
+
+    static std::string modeNames()
+    {
+        std::string names;
+        for (const std::string& n : osgClouds::CloudMode::presetNames())
+            names += (names.empty() ? "" : ", ") + n;
+        return names;
+    }
+
+    std::string knownKeys() const
+    {
+        std::string keys;
+        for (const auto& e : entries)
+            keys += (keys.empty() ? "" : ", ") + e.first;
+        return keys;
+    }
+
+    bool apply(const std::string& options, const std::string& source, std::string& error) const
     {
         std::istringstream in(options);
         std::string token;
+        std::vector<std::string> seen;
         while (in >> token)
         {
             const std::size_t eq = token.find('=');
             if (eq == std::string::npos)
+            {
+                for (const auto& w : words)
+                    if (w.first == token)
+                        *w.second = true;
                 continue;
+            }
             const std::string key = token.substr(0, eq), value = token.substr(eq + 1);
-            for (std::size_t e = 0; e < entries.size(); ++e)
-                if (entries[e].first == key && !entries[e].second(value))
-                {
-                    error = "option " + token + " is not " + expected[e];
-                    return false;
-                }
+            std::size_t e = 0;
+            while (e < entries.size() && entries[e].first != key)
+                ++e;
+            if (e == entries.size())
+            {
+                error = "option " + token + ": " + source + " has no option '" + key + "' (its options: " +
+                        knownKeys() + ")";
+                return false;
+            }
+            if (std::find(seen.begin(), seen.end(), key) != seen.end())
+            {
+                error = "option " + token + ": '" + key + "' is given more than once";
+                return false;
+            }
+            seen.push_back(key);
+            if (!entries[e].second(value))
+            {
+                error = "option " + token + " is not " + expected[e];
+                return false;
+            }
         }
         return true;
     }
+
+    std::vector<std::pair<std::string, bool*>> words;
 };
 
 // The procedural field's parameters; their ranges are makeProceduralCumulus()'s to check.
@@ -207,18 +261,25 @@ OptionTable vdbTable(osgClouds::VdbOptions& o)
 } // namespace
 
 bool parseProceduralOptions(const std::string& options, osgClouds::ProceduralCumulusParams& params,
-                            std::string& error)
+                            NodeRequest& node, std::string& error)
 {
-    return proceduralTable(params).apply(options, error);
+    OptionTable t = proceduralTable(params);
+    t.node(node);
+    return t.apply(options, "procedural.clouds", error);
 }
 
-bool parseWrfOptions(const std::string& options, WrfRequest& request, std::string& error)
+bool parseWrfOptions(const std::string& options, WrfRequest& request, NodeRequest& node, std::string& error)
 {
-    return wrfTable(request).apply(options, error);
+    OptionTable t = wrfTable(request);
+    t.node(node);
+    return t.apply(options, "a WRF file (.nc.clouds)", error);
 }
 
-bool parseVdbOptions(const std::string& options, osgClouds::VdbOptions& vdb, std::string& error)
+bool parseVdbOptions(const std::string& options, osgClouds::VdbOptions& vdb, NodeRequest& node,
+                     std::string& error)
 {
-    return vdbTable(vdb).apply(options, error);
+    OptionTable t = vdbTable(vdb);
+    t.node(node);
+    return t.apply(options, "an OpenVDB file (.vdb.clouds)", error);
 }
 } // namespace cloudsplugin

@@ -3,6 +3,7 @@
 #ifndef OSGCLOUDS_PLUGIN_OPTIONS_H
 #define OSGCLOUDS_PLUGIN_OPTIONS_H
 
+#include <osgClouds/CloudEffects>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/VdbReader>
 #include <osgClouds/WrfReader>
@@ -20,13 +21,24 @@ struct WrfRequest
     double speed = 1.0;
 };
 
-/** Each applies the tokens of its source's keys (others are left alone) and returns false with
- *  error naming the first bad token. The values' ranges beyond what a token can say are the
- *  readers' validate() to check. */
+// What every source takes: the node's mode (a CloudMode preset, "default" unless mode= says),
+// and the bare word "volume" (readObject gives the volume rather than a CloudNode).
+struct NodeRequest
+{
+    std::string mode = "default";
+    bool volume = false;
+};
+
+/** Each applies the "key=value" tokens of its source's keys and of NodeRequest's, and returns
+ *  false with error naming the first bad token: a bad value, a key the source does not know (the
+ *  error lists the ones it knows) or a key given twice. Bare words other than "volume" are left
+ *  to other plugins (OSG's own option flags are words). The values' ranges beyond what a token
+ *  can say are the readers' validate() to check. */
 bool parseProceduralOptions(const std::string& options, osgClouds::ProceduralCumulusParams& params,
-                            std::string& error);
-bool parseWrfOptions(const std::string& options, WrfRequest& request, std::string& error);
-bool parseVdbOptions(const std::string& options, osgClouds::VdbOptions& vdb, std::string& error);
+                            NodeRequest& node, std::string& error);
+bool parseWrfOptions(const std::string& options, WrfRequest& request, NodeRequest& node, std::string& error);
+bool parseVdbOptions(const std::string& options, osgClouds::VdbOptions& vdb, NodeRequest& node,
+                     std::string& error);
 } // namespace cloudsplugin
 
 #endif

@@ -5,12 +5,14 @@
 //                        levels=<n> weatherSpeed=<x>", found on the osgDB data path.
 //   <file>.vdb.clouds    an OpenVDB float grid (osgClouds::readVdb), options "grid=<name>
 //                        extinctionScale=<1/m> metresPerUnit=<m> up=y|z downsample=<n> ...".
-// readNode (and readObject, unless the option "volume" is given) returns a CloudNode.
+// readNode (and readObject, unless the option "volume" is given) returns a CloudNode in the mode
+// the option mode= names ("default": the kit's own lighting, as CloudMode::preset gives it).
 
 #include <osgClouds/CloudNode>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/CloudVolumeSequence>
 #include <osgClouds/VdbReader>
+#include <osgClouds/VolumeFile>
 #include <osgClouds/WrfReader>
 
 #include "PluginOptions.h"
@@ -21,6 +23,7 @@
 #include <osgDB/Registry>
 
 #include <cerrno>
+#include <errno.h>
 #include <cmath>
 #include <cstdlib>
 #include <functional>
@@ -32,16 +35,10 @@
 
 namespace
 {
-bool hasToken(const osgDB::Options* options, const std::string& word)
+/** The name of the running program (GNU's program_invocation_short_name). */
+std::string programName()
 {
-    if (!options)
-        return false;
-    std::istringstream in(options->getOptionString());
-    std::string token;
-    while (in >> token)
-        if (token == word)
-            return true;
-    return false;
+    return program_invocation_short_name ? program_invocation_short_name : "";
 }
 } // namespace
 
@@ -51,6 +48,8 @@ public:
     ReaderWriterClouds()
     {
         supportsExtension("clouds", "osgClouds pseudo-loader: <source>.clouds (procedural, .nc WRF, .vdb OpenVDB)");
+        supportsOption("mode=<name>", "the CloudNode's mode, a CloudMode preset: naive, default, rtrc, cvvr, "
+                                      "paper (default: default)");
         supportsOption("volume", "readObject gives the bare CloudVolume instead of a CloudNode holding it");
         supportsOption("seed=<n>", "procedural: seed of the field (default 1)");
         supportsOption("nx=<n> ny=<n> nz=<n>", "procedural: grid cells (default 400 400 50)");
@@ -77,33 +76,55 @@ public:
     const char* className() const override { return "osgClouds volume pseudo-loader"; }
 
     /** A CloudNode holding the volume, as osgconv and osgviewer expect of a scene file (osgconv
-     *  3.6.5 reads with readObject and cannot write an object that is not a node); with the option
-     *  "volume", the bare CloudVolume. */
+     *  3.6.5 reads with readObject); with the option "volume", the bare CloudVolume. */
     ReadResult readObject(const std::string& fileName, const Options* options) const override
     {
-        if (hasToken(options, "volume"))
-            return readVolume(fileName, options);
-        return readNode(fileName, options);
+        return read(fileName, options, false);
     }
 
     ReadResult readNode(const std::string& fileName, const Options* options) const override
     {
-        ReadResult r = readVolume(fileName, options, true);
+        return read(fileName, options, true);
+    }
+
+private:
+    /** The source as a CloudNode lit and drawn in its mode (the "default" preset unless mode=
+     *  says), or, for readObject with "volume", the bare volume (or the CloudVolumeSequence of
+     *  time=all). */
+    ReadResult read(const std::string& fileName, const Options* options, bool asNode) const
+    {
+        cloudsplugin::NodeRequest request;
+        ReadResult r = readVolume(fileName, options, asNode, request);
         if (!r.getObject())
             return r;
+        if (!asNode && request.volume)
+        {
+            // osgconv 3.6 writes only nodes and images: given any other object it dereferences its
+            // empty list of nodes and crashes. Refused here, with the way to get the volume.
+            if (programName() == "osgconv")
+                return failed(fileName + ": the option volume gives a bare CloudVolume, which osgconv cannot "
+                                         "write (it writes nodes); convert without it: the file then holds a "
+                                         "CloudNode with the volume, which readVolumeFile() and "
+                                         "osgclouds_bench info read");
+            return r;
+        }
         osg::ref_ptr<osgClouds::CloudNode> node = dynamic_cast<osgClouds::CloudNode*>(r.getObject());
         if (!node)
         {
             node = new osgClouds::CloudNode;
             node->setVolume(dynamic_cast<osgClouds::CloudVolume*>(r.getObject()));
         }
+        osgClouds::CloudMode mode;
+        osgClouds::CloudMode::preset(request.mode, mode); // parsed: a known name
+        node->setMode(mode);
         node->setName(osgDB::getSimpleFileName(osgDB::getNameLessExtension(fileName)));
+        OSG_INFO << LC << fileName << ": a CloudNode in mode " << request.mode << std::endl;
         return node.get();
     }
 
-private:
     /** The volume (or, for time=all, the CloudVolumeSequence; with asNode the CloudNode playing it). */
-    ReadResult readVolume(const std::string& fileName, const Options* options, bool asNode = false) const
+    ReadResult readVolume(const std::string& fileName, const Options* options, bool asNode,
+                          cloudsplugin::NodeRequest& request) const
     {
         std::string ext = osgDB::getLowerCaseFileExtension(fileName);
         if (!acceptsExtension(ext))
@@ -112,7 +133,7 @@ private:
         std::string source = osgDB::getNameLessExtension(fileName);
         std::string sourceName = osgDB::getSimpleFileName(source);
         if (sourceName == "procedural" || sourceName.rfind("procedural.", 0) == 0)
-            return readProcedural(fileName, options);
+            return readProcedural(fileName, options, request);
 
         std::string sourceExt = osgDB::getLowerCaseFileExtension(source);
         if (sourceExt != "nc" && sourceExt != "vdb")
@@ -123,7 +144,8 @@ private:
             OSG_WARN << LC << fileName << ": " << source << " not found" << std::endl;
             return ReadResult::FILE_NOT_FOUND;
         }
-        return sourceExt == "nc" ? readWrf(fileName, path, options, asNode) : readVdb(fileName, path, options);
+        return sourceExt == "nc" ? readWrf(fileName, path, options, asNode, request)
+                                 : readVdb(fileName, path, options, request);
     }
 
     static ReadResult failed(const std::string& error)
@@ -132,55 +154,49 @@ private:
         return ReadResult(error);
     }
 
+    static std::string optionString(const Options* options)
+    {
+        return options ? options->getOptionString() : std::string();
+    }
+
     ReadResult readWrf(const std::string& fileName, const std::string& path, const Options* options,
-                       bool asNode) const
+                       bool asNode, cloudsplugin::NodeRequest& node) const
     {
         cloudsplugin::WrfRequest request;
         std::string error;
-        if (options && !cloudsplugin::parseWrfOptions(options->getOptionString(), request, error))
+        if (!cloudsplugin::parseWrfOptions(optionString(options), request, node, error))
             return failed(fileName + ": " + error);
         osgClouds::WrfReport report;
-        if (request.all || request.time != std::floor(request.time))
+        if (request.all)
         {
             osg::ref_ptr<osgClouds::CloudVolumeSequence> sequence =
                 osgClouds::readWrfSequence(path, request.options, report, error);
             if (!sequence)
                 return failed(error);
-            if (!request.all)
-            {
-                if (request.time > double(sequence->getNumSteps() - 1))
-                    return failed("WRF file " + path + ": time step " + std::to_string(request.time) +
-                                  " asked for, the file has " + std::to_string(sequence->getNumSteps()));
-                const unsigned a = unsigned(std::floor(request.time));
-                osg::ref_ptr<osgClouds::CloudVolume> between = osgClouds::interpolateVolumes(
-                    *sequence->getStep(a), *sequence->getStep(a + 1), request.time - double(a), error);
-                if (!between)
-                    return failed("WRF file " + path + ": " + error);
-                return between.get();
-            }
-            // As an object, time=all is the sequence itself.
-            if (!asNode)
+            // As an object with "volume", time=all is the sequence itself.
+            if (!asNode && node.volume)
                 return sequence.get();
-            osg::ref_ptr<osgClouds::CloudNode> node = new osgClouds::CloudNode;
-            node->setVolume(sequence->getStep(0));
+            osg::ref_ptr<osgClouds::CloudNode> cloudNode = new osgClouds::CloudNode;
+            cloudNode->setVolume(sequence->getStep(0));
             osg::ref_ptr<osgClouds::CloudWeatherCallback> weather =
                 new osgClouds::CloudWeatherCallback(sequence.get());
             weather->setSpeed(request.speed);
-            node->addUpdateCallback(weather.get());
-            return node.get();
+            cloudNode->addUpdateCallback(weather.get());
+            return cloudNode.get();
         }
-        request.options.timeStep = int(request.time);
-        osg::ref_ptr<osgClouds::CloudVolume> volume = osgClouds::readWrf(path, request.options, report, error);
+        osg::ref_ptr<osgClouds::CloudVolume> volume =
+            osgClouds::readWrfAtTime(path, request.options, request.time, report, error);
         if (!volume)
             return failed(error);
         return volume.get();
     }
 
-    ReadResult readVdb(const std::string& fileName, const std::string& path, const Options* options) const
+    ReadResult readVdb(const std::string& fileName, const std::string& path, const Options* options,
+                       cloudsplugin::NodeRequest& node) const
     {
         osgClouds::VdbOptions o;
         std::string error;
-        if (options && !cloudsplugin::parseVdbOptions(options->getOptionString(), o, error))
+        if (!cloudsplugin::parseVdbOptions(optionString(options), o, node, error))
             return failed(fileName + ": " + error);
         osgClouds::VdbReport report;
         osg::ref_ptr<osgClouds::CloudVolume> volume = osgClouds::readVdb(path, o, report, error);
@@ -189,11 +205,12 @@ private:
         return volume.get();
     }
 
-    ReadResult readProcedural(const std::string& fileName, const Options* options) const
+    ReadResult readProcedural(const std::string& fileName, const Options* options,
+                              cloudsplugin::NodeRequest& node) const
     {
         osgClouds::ProceduralCumulusParams params;
         std::string error;
-        if (options && !cloudsplugin::parseProceduralOptions(options->getOptionString(), params, error))
+        if (!cloudsplugin::parseProceduralOptions(optionString(options), params, node, error))
             return failed(fileName + ": " + error);
         osg::ref_ptr<osgClouds::CloudVolume> volume = osgClouds::makeProceduralCumulus(params, &error);
         if (!volume)

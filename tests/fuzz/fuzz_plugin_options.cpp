@@ -4,6 +4,7 @@
 #include "FuzzSupport.h"
 #include "PluginOptions.h"
 
+#include <osgClouds/CloudEffects>
 #include <osgClouds/CloudVolume>
 
 #include <cstdlib>
@@ -14,16 +15,22 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const std::string text(reinterpret_cast<const char*>(data), size);
     {
         osgClouds::ProceduralCumulusParams p;
+        cloudsplugin::NodeRequest node;
         std::string error;
-        if (cloudsplugin::parseProceduralOptions(text, p, error))
+        if (cloudsplugin::parseProceduralOptions(text, p, node, error))
+        {
+            osgClouds::CloudMode mode;
+            fuzz::check(osgClouds::CloudMode::preset(node.mode, mode), "procedural: mode '" + node.mode + "'");
             (void)p.validate();
+        }
         else
             fuzz::check(error.rfind("option ", 0) == 0, "procedural: error '" + error + "'");
     }
     {
         cloudsplugin::WrfRequest r;
         std::string error;
-        if (cloudsplugin::parseWrfOptions(text, r, error))
+        cloudsplugin::NodeRequest node;
+        if (cloudsplugin::parseWrfOptions(text, r, node, error))
         {
             fuzz::check(r.time >= 0.0 && r.time <= double(1 << 20), "wrf: time out of range");
             fuzz::check(!r.options.species.empty(), "wrf: no species");
@@ -35,7 +42,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     {
         osgClouds::VdbOptions o;
         std::string error;
-        if (cloudsplugin::parseVdbOptions(text, o, error))
+        cloudsplugin::NodeRequest node;
+        if (cloudsplugin::parseVdbOptions(text, o, node, error))
         {
             fuzz::check(o.up == 'y' || o.up == 'z', "vdb: up axis");
             fuzz::check(o.downsample >= 1 && o.downsample <= 64, "vdb: downsample out of range");

@@ -1,0 +1,32 @@
+# osgconv (OSG's own binary) on the plugin from the build tree, expected to end as told:
+#   OSGCONV  the executable    ARGS  its arguments, |-separated    PLUGIN_DIR, LIB_DIR as in
+#   osgconv_roundtrip.cmake    EXPECT_RC  0, or "nonzero"          EXPECT  a regex on stdout+stderr
+#   BUDGET_MB  OSGCLOUDS_VOLUME_BUDGET_MB (optional)               PRELOAD  a sanitizer runtime
+#   WORK  the directory it runs in (written files land there)
+set(ENV{OSG_LIBRARY_PATH} "${PLUGIN_DIR}")
+set(ENV{LD_LIBRARY_PATH} "${LIB_DIR}:$ENV{LD_LIBRARY_PATH}")
+set(ENV{OSG_NOTIFY_LEVEL} "WARN")
+if(BUDGET_MB)
+    set(ENV{OSGCLOUDS_VOLUME_BUDGET_MB} "${BUDGET_MB}")
+endif()
+if(PRELOAD)
+    set(ENV{LD_PRELOAD} "${PRELOAD}")
+endif()
+string(REPLACE "|" ";" args "${ARGS}")
+file(MAKE_DIRECTORY "${WORK}")
+execute_process(COMMAND "${OSGCONV}" ${args} WORKING_DIRECTORY "${WORK}" RESULT_VARIABLE rc
+    OUTPUT_VARIABLE out ERROR_VARIABLE err)
+unset(ENV{LD_PRELOAD})
+set(all "${out}${err}")
+message(STATUS "osgconv ${args}: exit status ${rc}\n${all}")
+if(EXPECT_RC STREQUAL "nonzero")
+    if(rc EQUAL 0 OR NOT rc MATCHES "^[0-9]+$" OR rc GREATER 127)
+        message(FATAL_ERROR "osgconv ${args}: exit status ${rc}, expected a non-zero exit (not a crash)")
+    endif()
+elseif(NOT rc STREQUAL EXPECT_RC)
+    message(FATAL_ERROR "osgconv ${args}: exit status ${rc}, expected ${EXPECT_RC}")
+endif()
+if(NOT all MATCHES "${EXPECT}")
+    message(FATAL_ERROR "osgconv ${args}: the output does not match '${EXPECT}'")
+endif()
+message(STATUS "osgconv as expected")
