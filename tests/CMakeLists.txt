@@ -109,6 +109,9 @@ if(OSGCLOUDS_BUILD_DEMO)
     # The plugin is found where the build puts it (an installed one is found next to libosg).
     set_tests_properties(Bench.InfoProcedural PROPERTIES ENVIRONMENT "OSG_LIBRARY_PATH=${PROJECT_BINARY_DIR}/lib")
     osgclouds_bench_test(InfoRejectsNotWrf 1 ARGS info ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt.nc ERR "cannot open as netCDF")
+    # A fractional time interpolates, as the plugin's time= does.
+    osgclouds_bench_test(InfoWrfFractionalTime 0 ARGS info ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --time 1.5 --json
+        JSON "time_step=1.5|time_steps=4|nx=10")
     osgclouds_bench_test(InfoRejectsLateTime 1 ARGS info ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --time 9 ERR "time step 9")
     if(TARGET osgclouds_headless)
         # render on a small field and a small frame: the JSON's shape, every mode drawn, the
@@ -228,6 +231,9 @@ target_include_directories(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
 target_link_libraries(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY})
 target_compile_definitions(test_wrf PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 if(OSGCLOUDS_BUILD_DEMO)
+    add_test(NAME Bench.InfoCountsRepairsOnce COMMAND ${CMAKE_COMMAND} -DTEST_WRF=$<TARGET_FILE:test_wrf>
+        -DBENCH=$<TARGET_FILE:osgclouds_bench> -DFILE=${CMAKE_CURRENT_BINARY_DIR}/synthetic_wrf.nc
+        -P ${CMAKE_CURRENT_SOURCE_DIR}/info_repairs.cmake)
     # The physics table (lighting modes against the path tracer), at tiny settings, and bad arguments.
     osgclouds_bench_test(PhysicsTinyJson 0
         ARGS physics --paths 4 --size 16x12 --seed 5 --json

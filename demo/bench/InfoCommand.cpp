@@ -1,4 +1,4 @@
-// osgclouds_bench info FILE [--time N] [--levels N] [--json]: what a cloud source holds, read
+// osgclouds_bench info FILE [--time T] [--levels N] [--json]: what a cloud source holds, read
 // the way the node would get it: a WRF file (.nc) through osgClouds::readWrf, an OpenVDB file
 // (.vdb) through osgClouds::readVdb at its default scale, or anything the .clouds plugin reads. Prints the grid, its extent in metres, the largest
 // extinction, the range of the cloudy columns' optical depths, the time steps, what was repaired,
@@ -15,6 +15,7 @@
 #include <osgDB/FileNameUtils>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <limits>
@@ -26,11 +27,13 @@ using namespace osgClouds;
 int runInfo(osg::ArgumentParser& args)
 {
     if (args.argc() < 2 || args[1][0] == '-')
-        throw UsageError("info needs a file: osgclouds_bench info FILE [--time N] [--levels N] [--json]");
+        throw UsageError("info needs a file: osgclouds_bench info FILE [--time T] [--levels N] [--json]");
     const std::string path = args[1];
     args.remove(1);
     WrfOptions o;
-    o.timeStep = int(readInteger(args, "--time", 0, 0, 1 << 20));
+    // A time step index, fractional between two steps, as the plugin's time= takes it.
+    const double time = readNumber(args, "--time", 0.0, 0.0, double(1 << 20), "a time step index");
+    o.timeStep = int(std::floor(time));
     o.levels = int(readInteger(args, "--levels", 0, 0, 2048));
     const bool json = args.read("--json");
     rejectLeftovers(args);
@@ -41,7 +44,10 @@ int runInfo(osg::ArgumentParser& args)
     std::string error;
     const bool isWrf = osgDB::getLowerCaseFileExtension(path) == "nc";
     const bool isVdb = osgDB::getLowerCaseFileExtension(path) == "vdb";
-    volume = readVolumeFile(path, error, o, &wrf, &vdb);
+    if (isWrf)
+        volume = readWrfAtTime(path, o, time, wrf, error);
+    else
+        volume = readVolumeFile(path, error, o, &wrf, &vdb);
     if (!volume)
         throw std::runtime_error(error);
 
@@ -65,7 +71,11 @@ int runInfo(osg::ArgumentParser& args)
         }
     if (cloudyColumns == 0)
         tauMin = 0.0;
-    const CloudVolume::Report& repaired = volume->getReport();
+    // One count of the values repaired: the reader's (taken as 0 or as no cloud) and the volume's.
+    const std::size_t readerRepaired =
+        isWrf ? wrf.negativeMixingRatios + wrf.nonFiniteValues + wrf.implausibleValues
+              : isVdb ? vdb.negativeValues + vdb.nonFiniteValues : 0;
+    const std::size_t repaired = readerRepaired + volume->getReport().repaired();
 
     if (json)
     {
@@ -81,10 +91,10 @@ int runInfo(osg::ArgumentParser& args)
             .field("max_extinction", double(volume->getMaxExtinction()))
             .field("cloudy_columns", (long long)cloudyColumns)
             .field("column_optical_depth", std::vector<double>{tauMin, tauMax})
-            .field("repaired", (long long)repaired.repaired());
+            .field("repaired", (long long)repaired);
         if (isWrf)
         {
-            j.field("time_step", o.timeStep)
+            j.field("time_step", time)
                 .field("time_steps", int(wrf.times.size()))
                 .field("time", wrf.times[std::size_t(o.timeStep)])
                 .field("negative_mixing_ratios", (long long)wrf.negativeMixingRatios)
@@ -116,13 +126,14 @@ int runInfo(osg::ArgumentParser& args)
     }
     std::printf("%s: %d x %d x %d cells, %.0f x %.0f x %.0f m (z %.0f..%.0f m)\n", path.c_str(), g.nx, g.ny, g.nz,
                 box.xMax() - box.xMin(), box.yMax() - box.yMin(), box.zMax() - box.zMin(), box.zMin(), box.zMax());
-    std::printf("max extinction %.4g 1/m; %zu cloudy columns, optical depth %.3g..%.3g; %zu values repaired\n",
-                double(volume->getMaxExtinction()), cloudyColumns, tauMin, tauMax, repaired.repaired());
+    std::printf("max extinction %.4g 1/m; %zu cloudy columns, optical depth %.3g..%.3g\n",
+                double(volume->getMaxExtinction()), cloudyColumns, tauMin, tauMax);
     if (isWrf)
-        std::printf("%s\ntime step %d of %zu: %s\n", wrf.summary().c_str(), o.timeStep, wrf.times.size(),
+        std::printf("%s\ntime step %g of %zu: %s\n", wrf.summary().c_str(), time, wrf.times.size(),
                     wrf.times[std::size_t(o.timeStep)].c_str());
     if (isVdb)
         std::printf("%s\n", vdb.summary().c_str());
+    std::printf("%zu values repaired in all\n", repaired);
     return 0;
 }
 
