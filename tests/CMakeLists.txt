@@ -443,5 +443,21 @@ if(TARGET osgclouds-headless)
     endif()
 endif()
 
+# Every shell example of the README, as written, from a directory laid out as a clone: the quick
+# ones in the default suite, the demo flights and the full bench render (minutes each) behind the
+# label long (scripts/run-tests -L long).
+if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds-headless)
+    foreach(set quick long)
+        add_test(NAME Readme.Commands_${set} COMMAND ${CMAKE_COMMAND} -DREADME=${PROJECT_SOURCE_DIR}/README.md
+            -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
+            -DWORK=${CMAKE_CURRENT_BINARY_DIR}/readme_${set} -DSET=${set} "-DPRELOAD=${OSGCLOUDS_SANITIZER_RUNTIME}"
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/readme_commands.cmake)
+        set_tests_properties(Readme.Commands_${set} PROPERTIES RESOURCE_LOCK osgclouds_demo
+            PASS_REGULAR_EXPRESSION "README ${set} commands ok")
+    endforeach()
+    set_tests_properties(Readme.Commands_quick PROPERTIES TIMEOUT 600)
+    set_tests_properties(Readme.Commands_long PROPERTIES TIMEOUT 5400 LABELS long)
+endif()
+
 # The fuzz targets, replayed over their seeds and kept findings (tests/fuzz/CMakeLists.txt).
 add_subdirectory(fuzz)

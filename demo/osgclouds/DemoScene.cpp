@@ -13,6 +13,7 @@
 #include <osg/Notify>
 #include <osg/Program>
 #include <osgDB/ReadFile>
+#include <osgDB/WriteFile>
 
 #include <algorithm>
 #include <cmath>
@@ -249,6 +250,7 @@ void Options::describe(osg::ApplicationUsage& u)
 {
     u.addCommandLineOption("--volume <file>", "clouds from a file (.nc WRF, .vdb OpenVDB, <x>.clouds, .osgt); default: the built-in field");
     u.addCommandLineOption("--terrain <file>", "terrain from a file (default: a procedural heightfield)");
+    u.addCommandLineOption("--write-terrain <file>", "write the terrain's geometry (e.g. terrain.osgt, for osgviewer beside the clouds) and exit");
     u.addCommandLineOption("--mode <name>", "naive, default, rtrc, cvvr or paper (default: default)");
     u.addCommandLineOption("--place <name>", "nanjing (default), beijing, toulouse, denver, seattle, lhasa");
     u.addCommandLineOption("--lat <deg> --lon <deg> --utc-offset <h>", "a place by coordinates");
@@ -288,6 +290,7 @@ void Options::read(osg::ArgumentParser& args, bool headlessBuild)
 {
     args.read("--volume", volumeFile);
     args.read("--terrain", terrainFile);
+    args.read("--write-terrain", terrainOut);
     args.read("--mode", mode);
     osgClouds::CloudMode probe;
     if (!osgClouds::CloudMode::preset(mode, probe))
@@ -529,6 +532,13 @@ void DemoScene::buildTerrain()
         geode->addDrawable(geom.get());
         geode->setName("terrain");
         _terrain = geode;
+    }
+    if (!_options.terrainOut.empty())
+    {
+        // The geometry alone: the demo's program below needs the demo's uniforms.
+        if (!osgDB::writeNodeFile(*_terrain, _options.terrainOut))
+            throw std::runtime_error("cannot write the terrain to " + _options.terrainOut);
+        std::fprintf(stderr, "osgclouds: terrain written to %s\n", _options.terrainOut.c_str());
     }
     osg::ref_ptr<osg::Program> program = new osg::Program;
     program->setName("demo terrain");

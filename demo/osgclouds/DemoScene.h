@@ -43,6 +43,9 @@ struct Options
     // The clouds: the built-in field, or any file the .clouds plugin or the readers take.
     std::string volumeFile;
     std::string terrainFile;
+    /** --write-terrain: the terrain's geometry written to this file (any format osgDB writes,
+     *  e.g. terrain.osgt for osgviewer), then the program ends. */
+    std::string terrainOut;
     std::string mode = "default";
     // The sun: place, date, start time (local), speed (hours of day per simulated second).
     osgClouds::SolarTime start;

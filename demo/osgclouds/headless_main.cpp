@@ -423,6 +423,11 @@ int main(int argc, char** argv)
         Options o;
         o.read(args, true);
         rejectLeftovers(args);
+        if (!o.terrainOut.empty())
+        {
+            DemoScene scene(o); // writes the terrain as it builds it
+            return 0;
+        }
         return o.costTable ? runCostTable(o) : runFlight(o);
     });
 }

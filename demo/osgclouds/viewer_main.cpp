@@ -125,6 +125,8 @@ int main(int argc, char** argv)
         rejectLeftovers(args);
         std::fprintf(stderr, "osgclouds: building the scene...\n");
         DemoScene scene(o);
+        if (!o.terrainOut.empty())
+            return 0; // the terrain is written
         viewer.setSceneData(scene.getRoot());
         viewer.setUpViewInWindow(50, 50, o.width, o.height);
         osg::Camera* camera = viewer.getCamera();

@@ -72,6 +72,10 @@ target_link_libraries(osgClouds
     PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY} ${OSGCLOUDS_OPENVDB_LIBRARY} ${OSGCLOUDS_TBB_LIBRARY}
         ${OSGCLOUDS_IMATH_LIBRARY} $<BUILD_INTERFACE:osgclouds_warnings>)
 set_target_properties(osgClouds PROPERTIES
+    # The build tree mirrors the installed layout: the library in build/lib beside the plugin's
+    # osgPlugins-<version>/, so OSG_LIBRARY_PATH=build/lib is all a program there needs (osgDB
+    # loads libosgClouds by name for a scene file's osgClouds classes).
+    LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/lib"
     # The library finds the plugin installed beside it (PluginPath.cpp) by this directory.
     INSTALL_RPATH ""
     VERSION ${PROJECT_VERSION}
