@@ -167,6 +167,7 @@ osg::ref_ptr<const CloudVolume> applyPhase(const CloudVolume& volume, CloudEffec
     f.extinction = volume.getExtinction();
     f.albedo = volume.getAlbedo();
     f.lobes = lobes;
+    f.geo = volume.getGeoReference();
     if (!dropWeights)
         f.phaseWeights = volume.getPhaseWeights();
     CloudVolume::Report report;

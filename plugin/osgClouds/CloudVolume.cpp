@@ -323,6 +323,24 @@ std::string CloudVolume::Report::summary() const
 }
 
 // ---------------------------------------------------------------------------------------------
+// GeoReference
+
+std::string GeoReference::summary() const
+{
+    if (!valid)
+        return "not georeferenced (projection " + projection + ")";
+    std::ostringstream out;
+    out.imbue(std::locale::classic());
+    out.precision(7);
+    out << projection << " (code " << projectionCode << "), frame origin " << originLatitude << ", "
+        << originLongitude << " deg, x axis " << std::round(gridRotation * 1e4) / 1e4
+        << " deg from east; map factor " << minMapFactor
+        << ".." << maxMapFactor << " (" << scaleSource << "), neighbour spacing within "
+        << std::round(spacingError * 1e6) / 1e4 << " %";
+    return out.str();
+}
+
+// ---------------------------------------------------------------------------------------------
 // CloudVolume
 
 CloudVolume::CloudVolume() {}
@@ -330,7 +348,7 @@ CloudVolume::CloudVolume() {}
 CloudVolume::CloudVolume(const CloudVolume& rhs, const osg::CopyOp& copyop)
     : osg::Object(rhs, copyop), _grid(rhs._grid), _lobes(rhs._lobes), _extinction(rhs._extinction),
       _albedo(rhs._albedo), _phaseWeights(rhs._phaseWeights), _report(rhs._report),
-      _maxExtinction(rhs._maxExtinction)
+      _geo(rhs._geo), _maxExtinction(rhs._maxExtinction)
 {
 }
 
@@ -367,6 +385,7 @@ bool CloudVolume::assignFields(Fields fields, RepairPolicy policy, Report& repor
     _albedo.swap(made->_albedo);
     _phaseWeights.swap(made->_phaseWeights);
     _report = made->_report;
+    _geo = made->_geo;
     _maxExtinction = made->_maxExtinction;
     return true;
 }
@@ -541,6 +560,7 @@ osg::ref_ptr<CloudVolume> CloudVolume::create(Fields fields, RepairPolicy policy
         volume->_phaseWeights = std::move(weights);
         volume->_maxExtinction = maxExtinction;
         volume->_report = report;
+        volume->_geo = std::move(fields.geo);
 
         // OSG_WARN and OSG_NOTICE expand to an if statement: the braces keep the else attached.
         if (report.repaired() > 0)
@@ -648,6 +668,7 @@ osg::ref_ptr<CloudVolume> coarsenVolume(const CloudVolume& volume, int fx, int f
         f.grid.zLevels.push_back(g.zLevels[std::size_t(k * fz)]);
     f.grid.zLevels.push_back(g.zLevels.back());
     f.lobes = volume.getLobes();
+    f.geo = volume.getGeoReference();
     const std::size_t lobes = std::size_t(f.lobes.count);
     const std::size_t n = f.grid.voxelCount();
     std::vector<double> mass(n, 0.0), scatter(n, 0.0), weights(n * lobes, 0.0), albedoSum(n, 0.0), cells(n, 0.0);

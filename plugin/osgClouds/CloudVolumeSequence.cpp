@@ -40,6 +40,7 @@ osg::ref_ptr<CloudVolume> interpolateVolumes(const CloudVolume& a, const CloudVo
     CloudVolume::Fields f;
     f.grid = a.getGrid();
     f.lobes = a.getLobes();
+    f.geo = a.getGeoReference();
     f.extinction.resize(n);
     f.albedo.resize(n);
     f.phaseWeights.resize(n * lobes);
