@@ -1070,3 +1070,24 @@ TEST(WrfSequence, AMovingNestIsRefused)
     ASSERT_TRUE(fixed.valid()) << error;
     EXPECT_EQ(fixed->getNumSteps(), 3u);
 }
+
+TEST(WrfReader, ATruncatedNetcdf4FileSaysSo)
+{
+    ASSERT_TRUE(haveFile(kWrf)) << kWrf;
+    std::ifstream in(kWrf, std::ios::binary | std::ios::ate);
+    const std::streamsize size = in.tellg();
+    std::vector<char> half(std::size_t(size / 2));
+    in.seekg(0);
+    in.read(half.data(), std::streamsize(half.size()));
+    const std::string cut = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/wrf_half.nc";
+    std::ofstream(cut, std::ios::binary).write(half.data(), std::streamsize(half.size()));
+    WrfReport report;
+    std::string error;
+    EXPECT_FALSE(readWrf(cut, WrfOptions(), report, error).valid());
+    EXPECT_NE(error.find("wrf_half.nc"), std::string::npos) << error;
+    EXPECT_NE(error.find("truncated"), std::string::npos) << error;
+    EXPECT_NE(error.find(std::to_string(size)), std::string::npos) << "the length it should have: " << error;
+    std::printf("[ wrf      ] %s\n", error.c_str());
+    EXPECT_FALSE(readWrfSequence(cut, WrfOptions(), report, error).valid());
+    EXPECT_NE(error.find("truncated"), std::string::npos) << error;
+}

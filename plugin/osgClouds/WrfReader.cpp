@@ -255,6 +255,73 @@ std::string checkClassicHeader(const std::string& path)
     return result;
 }
 
+// A netCDF-4 file is HDF5: its superblock (at byte 0, or 512, 1024, ... after a user block) gives
+// the file's end address (HDF5 File Format Specification, section II.A, superblock versions 0 to
+// 3). Empty when the file has as many bytes or is not HDF5; otherwise it is truncated, and the
+// message says by how much. The library would only say "HDF error" when it reads past the end.
+std::string checkHdf5Length(const std::string& path)
+{
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f)
+        return std::string();
+    std::uint64_t size = 0;
+    if (std::fseek(f, 0, SEEK_END) == 0)
+    {
+        const long end = std::ftell(f);
+        size = end > 0 ? std::uint64_t(end) : 0;
+    }
+    static const unsigned char signature[8] = {0x89, 'H', 'D', 'F', '\r', '\n', 0x1a, '\n'};
+    std::string result;
+    for (std::uint64_t at = 0; at + 8 <= size; at = at == 0 ? 512 : 2 * at)
+    {
+        unsigned char b[64] = {0};
+        if (std::fseek(f, long(at), SEEK_SET) != 0)
+            break;
+        const std::size_t got = std::fread(b, 1, sizeof(b), f);
+        if (got < 8 || std::memcmp(b, signature, 8) != 0)
+            continue;
+        const int version = b[8];
+        std::size_t offsets = 0, first = 0;
+        if (version == 0 || version == 1)
+        {
+            offsets = b[13];
+            first = version == 0 ? 24 : 28;
+        }
+        else if (version == 2 || version == 3)
+        {
+            offsets = b[9];
+            first = 12;
+        }
+        if ((offsets != 2 && offsets != 4 && offsets != 8) || first + 3 * offsets > got)
+            break; // not a superblock the check knows: the library says what it can
+        auto address = [&b, offsets](std::size_t from) {
+            std::uint64_t v = 0;
+            for (std::size_t k = 0; k < offsets; ++k)
+                v |= std::uint64_t(b[from + k]) << (8 * k);
+            return v;
+        };
+        const std::uint64_t undefined = offsets == 8 ? ~std::uint64_t(0) : (std::uint64_t(1) << (8 * offsets)) - 1;
+        const std::uint64_t base = address(first), end = address(first + 2 * offsets);
+        if (base != undefined && end != undefined && end <= ~std::uint64_t(0) - base && base + end > size)
+            result = "truncated: the file has " + std::to_string(size) + " bytes, its HDF5 (netCDF-4) superblock says " +
+                     std::to_string(base + end) + " (" + std::to_string(base + end - size) +
+                     " missing: cut short in a copy or a download?)";
+        break;
+    }
+    std::fclose(f);
+    return result;
+}
+
+// The library's message for status, and what an HDF5 error means for a file that opened.
+std::string ncMessage(int status)
+{
+    std::string m = nc_strerror(status);
+    if (status == NC_EHDFERR || status == NC_ECANTREAD || status == NC_EFILEMETA || status == NC_EDIMMETA ||
+        status == NC_EATTMETA || status == NC_EVARMETA)
+        m += " (the file is truncated or corrupt)";
+    return m;
+}
+
 // An open netCDF file, closed on every way out.
 struct NcFile
 {
@@ -346,7 +413,7 @@ struct Reader
         out.resize(total);
         const int status = nc_get_vara_float(nc, var, start, count, out.data());
         if (status != NC_NOERR)
-            return fail(std::string("cannot read ") + name + ": " + nc_strerror(status));
+            return fail(std::string("cannot read ") + name + ": " + ncMessage(status));
         return true;
     }
 };
@@ -876,7 +943,9 @@ bool openWrf(const std::string& path, const WrfOptions& options, WrfFile& w, Wrf
     if (!error.empty())
         return false;
 
-    const std::string header = checkClassicHeader(path);
+    std::string header = checkClassicHeader(path);
+    if (header.empty())
+        header = checkHdf5Length(path);
     if (!header.empty())
     {
         error = "WRF file " + path + ": " + header;
@@ -886,7 +955,7 @@ bool openWrf(const std::string& path, const WrfOptions& options, WrfFile& w, Wrf
     if (status != NC_NOERR)
     {
         file.id = -1;
-        error = "WRF file " + path + ": cannot open as netCDF: " + nc_strerror(status);
+        error = "WRF file " + path + ": cannot open as netCDF: " + ncMessage(status);
         return false;
     }
     Reader r{path, file.id, std::string()};
