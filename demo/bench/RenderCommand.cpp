@@ -156,6 +156,27 @@ double relativeRmse(const FloatFrame& a, const FloatFrame& ref, double* coverage
     return std::sqrt(sum2 / double(n)) / (sumRef / double(n));
 }
 
+// Share of the pixels whose alpha exceeds 0.01. The clouds draw premultiplied (ONE,
+// ONE_MINUS_SRC_ALPHA) into a buffer cleared to alpha 0, so the buffer's alpha is the clouds' own
+// 1 - transmittance; the sky is only added by writeComposite.
+double cloudFraction(const FloatFrame& f)
+{
+    std::size_t n = 0;
+    for (float a : f.alpha)
+        n += a > 0.01f ? 1u : 0u;
+    return f.alpha.empty() ? 0.0 : double(n) / double(f.alpha.size());
+}
+
+// A figure of the table: printf's format, or "-" for none (not computed, or nothing to compare).
+std::string tableNumber(double v, const char* format)
+{
+    if (!std::isfinite(v))
+        return "-";
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), format, v);
+    return buf;
+}
+
 // The frame over a plain sky, 8-bit, for looking at (radiance relative to I0 = 1, times 2.5 so
 // the sunlit tops are near white).
 bool writeComposite(const FloatFrame& f, const std::string& path)
@@ -207,6 +228,8 @@ struct ModeResult
     headless::FrameStats stats;
     double imageError = std::numeric_limits<double>::quiet_NaN();
     double coverage = 0.0;
+    /** Share of the frame's pixels where the clouds' own alpha (1 - transmittance) exceeds 0.01. */
+    double cloudFraction = 0.0;
     bool finite = true;
     double ptImageError = std::numeric_limits<double>::quiet_NaN();
     double ptMeanRatio = std::numeric_limits<double>::quiet_NaN();
@@ -351,6 +374,7 @@ void measureImage(const RenderOptions& o, headless::HeadlessViewer& harness, osg
         throw std::runtime_error("the frame failed");
     const FloatFrame image = readFrame(harness);
     r.finite = image.finite;
+    r.cloudFraction = cloudFraction(image);
     if (!o.outDir.empty())
     {
         r.png = (std::filesystem::path(o.outDir) / ("render_" + r.mode.name + ".png")).string();
@@ -536,6 +560,10 @@ int runRender(osg::ArgumentParser& args)
     }
     if (!volume)
         throw std::runtime_error(error);
+    const VolumeGrid& grid = volume->getGrid();
+    const osg::BoundingBoxd gridBox = grid.bounds();
+    const osg::Vec3d gridSize(gridBox.xMax() - gridBox.xMin(), gridBox.yMax() - gridBox.yMin(),
+                              gridBox.zMax() - gridBox.zMin());
 
     // A software GL's threads are fixed when its first context is made: before the harness.
     if (o.renderThreads > 0)
@@ -691,6 +719,7 @@ int runRender(osg::ArgumentParser& args)
                 .field("samples_per_pixel", r.samplesPerPixel)
                 .field("image_error", r.imageError)
                 .field("coverage", r.coverage)
+                .field("cloud_fraction", r.cloudFraction)
                 .field("finite", r.finite);
             if (std::isfinite(r.ptImageError))
                 j.field("pt_image_error", r.ptImageError).field("pt_mean_ratio", r.ptMeanRatio);
@@ -708,11 +737,18 @@ int runRender(osg::ArgumentParser& args)
             table.push_back(j);
         }
         Json out;
+        Json gridJson;
+        gridJson.field("nx", grid.nx)
+            .field("ny", grid.ny)
+            .field("nz", grid.nz)
+            .field("extent_km", std::vector<double>{gridSize.x() / 1000.0, gridSize.y() / 1000.0,
+                                                    gridSize.z() / 1000.0});
         out.field("command", "render")
             .field("size", std::to_string(o.width) + "x" + std::to_string(o.height))
             .field("field", o.volumeFile.empty() ? std::to_string(o.nx) + "x" + std::to_string(o.ny) + "x" +
                                                        std::to_string(o.nz)
                                                  : o.volumeFile)
+            .field("grid", gridJson)
             .field("frames", int(o.frames))
             .field("warmup", int(o.warmup))
             .field("reference_steps", o.referenceSteps)
@@ -750,30 +786,47 @@ int runRender(osg::ArgumentParser& args)
     }
     else
     {
-        std::printf("render %dx%d, field %dx%dx%d, %u frames after %u warm-up, reference %d steps, %s\n", o.width,
-                    o.height, o.nx, o.ny, o.nz, o.frames, o.warmup, o.referenceSteps,
+        std::printf("render %dx%d, %s: grid %dx%dx%d, %s x %s x %s km, %u frames after %u warm-up, reference %d "
+                    "steps, %s\n",
+                    o.width, o.height, o.volumeFile.empty() ? "procedural field" : o.volumeFile.c_str(), grid.nx,
+                    grid.ny, grid.nz, tableNumber(gridSize.x() / 1000.0, "%.3g").c_str(),
+                    tableNumber(gridSize.y() / 1000.0, "%.3g").c_str(),
+                    tableNumber(gridSize.z() / 1000.0, "%.3g").c_str(), o.frames, o.warmup, o.referenceSteps,
                     harness->getGLRenderer().c_str());
-        std::printf("%-8s %-8s %-17s %10s %10s %8s %10s %8s %9s %9s   %s\n", "mode", "lighting", "phase",
-                    "median ms", "p95 ms", "fps", "relight ms", "samples", "img err", "pt err", "paper fps (their GPU)");
+        std::printf("%-8s %-8s %-17s %10s %10s %8s %10s %8s %9s %9s %6s   %s\n", "mode", "lighting", "phase",
+                    "median ms", "p95 ms", "fps", "relight ms", "samples", "img err", "pt err", "cloud",
+                    "paper fps (their GPU)");
         for (const ModeResult& r : results)
         {
             std::string paperFps = "";
             for (const PaperFps& p : kPaperTable1)
                 if (r.mode.name == p.mode)
                     paperFps = Json::number(p.fps);
-            std::printf("%-8s %-8s %-17s %10.1f %10.1f %8.2f %10.1f %8.1f %8.2f%% %8.1f%%   %s\n",
+            std::printf("%-8s %-8s %-17s %10.1f %10.1f %8.2f %10.1f %8s %9s %9s %5.0f%%   %s\n",
                         r.mode.name.c_str(), LightModel::modeName(r.mode.lightModel.mode),
                         CloudEffects::phaseName(r.mode.effects.phase), r.stats.medianMs, r.stats.p95Ms,
-                        1000.0 / r.stats.medianMs, r.relightMs, r.samplesPerPixel, 100.0 * r.imageError,
-                        100.0 * r.ptImageError, paperFps.c_str());
+                        1000.0 / r.stats.medianMs, r.relightMs, tableNumber(r.samplesPerPixel, "%.1f").c_str(),
+                        tableNumber(100.0 * r.imageError, "%.2f%%").c_str(),
+                        tableNumber(100.0 * r.ptImageError, "%.1f%%").c_str(), 100.0 * r.cloudFraction,
+                        paperFps.c_str());
         }
-        std::printf("default is %.2fx faster than naive; paper / rtrc frame time %.3f; %u GL errors\n", speedup,
-                    paperOverRtrc, glErrors);
+        // pt err is each mode on the bench's small cloud (PhysicsScene.h), whatever was drawn.
+        if (o.ptPaths > 0 && !o.volumeFile.empty())
+            std::printf("pt err: each mode's lighting and phase on the bench's small cloud against the path tracer, "
+                        "not on %s\n",
+                        o.volumeFile.c_str());
+        std::string summary;
+        if (std::isfinite(speedup))
+            summary += "default is " + tableNumber(speedup, "%.2f") + "x faster than naive; ";
+        if (std::isfinite(paperOverRtrc))
+            summary += "paper / rtrc frame time " + tableNumber(paperOverRtrc, "%.3f") + "; ";
+        std::printf("%s%u GL errors\n", summary.c_str(), glErrors);
         if (o.sunChanges > 0)
-            std::printf("sun run: %u changes of %g deg: median %.1f ms, max %.1f ms (%.2fx median), %u frames over "
+            std::printf("sun run: %u changes of %g deg: median %.1f ms, max %.1f ms (%sx median), %u frames over "
                         "1.5x; %u uploads, %llu relights completed, %llu superseded, %llu cancelled; caught up: %s "
                         "after %u frames\n",
-                        sun.changes, sun.stepDeg, sun.stats.medianMs, sun.stats.maxMs, sun.maxOverMedian,
+                        sun.changes, sun.stepDeg, sun.stats.medianMs, sun.stats.maxMs,
+                        tableNumber(sun.maxOverMedian, "%.2f").c_str(),
                         sun.framesOver15, sun.uploads, (unsigned long long)sun.engine.completed,
                         (unsigned long long)sun.engine.superseded, (unsigned long long)sun.engine.cancelled,
                         sun.caughtUp ? "yes" : "no", sun.catchUpFrames);
