@@ -2,7 +2,8 @@
 //
 // The procedural field (400 x 400 x 50 cells over 400 km x 400 km x 10 km by default) in a
 // CloudNode, seen from a fixed camera 14 km up looking 43 degrees down across the cloud deck
-// (45 degree field of view), lit by a sun 30 degrees up. For each mode (CloudMode::preset):
+// (45 degree field of view), lit by a sun 30 degrees up. A file (--volume) is seen from the same
+// direction, framed on its cloudy cells (makeView). For each mode (CloudMode::preset):
 //   1. its own CloudNode (under an osg::Switch with the others) renders until the mode's light is
 //      uploaded (relight_ms is that light's compute time on the lighting worker);
 //   2. warm-up rounds, then rounds of one timed frame per mode (frame_ms_median, _p95, _max:
@@ -10,7 +11,8 @@
 //      measured), so a drift of the machine's speed falls on every mode alike;
 //   3. the last frame is held to a reference render of the same light with 512 fixed steps, no
 //      skipping, no early exit and no jitter: image_error = sqrt(mean((image - ref)^2)) /
-//      mean(ref) over the pixels either image covers (alpha > 1e-3), radiance channel.
+//      mean(ref) over the pixels either image covers (alpha > 1e-3), radiance channel;
+//      cloud_fraction is the share of the frame's pixels whose cloud alpha exceeds 0.01.
 // Then every mode but naive is held to the physics: their lighting and phase on the bench's
 // small cloud (PhysicsScene.h) against the path tracer's full multiple scattering
 // (pt_image_error, pt_mean_ratio). And the sun-change run: the default mode while the sun moves
@@ -29,6 +31,7 @@
 
 #include <osgClouds/CloudEffects>
 #include <osgClouds/CloudNode>
+#include <osgClouds/GridSampling>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/WrfReader>
 
@@ -165,6 +168,163 @@ double cloudFraction(const FloatFrame& f)
     for (float a : f.alpha)
         n += a > 0.01f ? 1u : 0u;
     return f.alpha.empty() ? 0.0 : double(n) / double(f.alpha.size());
+}
+
+// The bench's camera: what it looks at, from where, and its planes.
+struct View
+{
+    osg::Vec3d eye, center;
+    double fovyDeg = 45.0;
+    double zNear = 10.0, zFar = 1e6;
+    /** What the view was made for: "field" (the procedural field's fixed view), "clouds" (a
+     *  file's cloudy cells) or "grid" (a file's grid, when no cell is cloudy). */
+    std::string framed;
+    /** The world box of what was framed (for a file, its occupiedBox). */
+    osg::BoundingBoxd box;
+};
+
+// The procedural field's view direction: north and atan(1.4 / 1.5) = 43.0 degrees down (14 km up
+// over the deck, the centre line reaching the ground 15 km ahead).
+const osg::Vec3d kViewDirection(0.0, 1.5, -1.4);
+
+// Near and far planes for the grid's box as seen from the eye along unit forward f (the clouds
+// draw the box's back faces, so all of it must lie between them): half the eye's distance to the
+// box and twice its farthest corner's depth; an eye inside the box gets 1e-5 of that far plane,
+// at least 1 m.
+void setPlanes(View& v, const osg::Vec3d& f, const osg::BoundingBoxd& grid)
+{
+    double dMax = 0.0;
+    for (unsigned int i = 0; i < 8; ++i)
+        dMax = std::max(dMax, (grid.corner(i) - v.eye) * f);
+    const osg::Vec3d nearest(std::clamp(v.eye.x(), grid.xMin(), grid.xMax()),
+                             std::clamp(v.eye.y(), grid.yMin(), grid.yMax()),
+                             std::clamp(v.eye.z(), grid.zMin(), grid.zMax()));
+    const double distance = (nearest - v.eye).length();
+    v.zFar = std::max(2.0 * dMax, 1.0);
+    v.zNear = distance > 0.0 ? 0.5 * distance : std::max(1.0, 1e-5 * v.zFar);
+    v.zFar = std::max(v.zFar, 2.0 * v.zNear);
+}
+
+// The corners of every cloudy column's span (its cells from the lowest to the highest with
+// extinction > 0), world coordinates: the clouds' silhouette, closer than their box's corners
+// (a deck's box reaches down to its lowest cloud anywhere, a round cloud's box has empty corners).
+std::vector<osg::Vec3d> cloudyColumnCorners(const CloudVolume& volume)
+{
+    const VolumeGrid& g = volume.getGrid();
+    const std::vector<float>& sigma = volume.getExtinction();
+    const osg::Vec3d o = g.origin;
+    std::vector<osg::Vec3d> points;
+    for (int j = 0; j < g.ny; ++j)
+        for (int i = 0; i < g.nx; ++i)
+        {
+            int k0 = -1, k1 = -1;
+            for (int k = 0; k < g.nz; ++k)
+                if (sigma[g.index(i, j, k)] > 0.0f)
+                {
+                    if (k0 < 0)
+                        k0 = k;
+                    k1 = k;
+                }
+            if (k0 < 0)
+                continue;
+            for (int c = 0; c < 8; ++c)
+                points.push_back(osg::Vec3d(o.x() + double(i + (c & 1)) * g.dx, o.y() + double(j + ((c >> 1) & 1)) * g.dy,
+                                            o.z() + g.zLevels[std::size_t((c & 4) ? k1 + 1 : k0)]));
+        }
+    return points;
+}
+
+// The view along direction dir in which points span the frame's height (less a margin of 3 %),
+// centred across, whatever their aspect: a tall narrow cloud is seen whole; a flat deck, its near
+// edge far wider than the frame at this angle, fills the frame from its near edge to its far one
+// and loses its sides, at most three quarters of its width (a ribbon keeps a quarter). With the
+// camera's axes r (right), u (up), f (forward) and the eye at (a, b, z) along them, point p is in
+// the frame when |p.r - a| <= tx (p.f - z) and |p.u - b| <= ty (p.f - z): some b holds every point
+// while z <= (min(p.u + ty p.f) - max(p.u - ty p.f)) / (2 ty), and some a likewise; the eye takes
+// the largest z at which b exists and a frame four times as wide would hold every point (tx times
+// 4), a and b the middle of their intervals there.
+View framePoints(const std::vector<osg::Vec3d>& points, const osg::Vec3d& dir, double fovyDeg, double aspect)
+{
+    const osg::Vec3d up(0.0, 0.0, 1.0);
+    osg::Vec3d f = dir;
+    f.normalize();
+    osg::Vec3d r = f ^ up;
+    r.normalize();
+    const osg::Vec3d u = r ^ f;
+    const double ty = std::tan(0.5 * osg::DegreesToRadians(fovyDeg)) / 1.03, tx = ty * aspect;
+    auto eyeZ = [&](const osg::Vec3d& axis, double t)
+    {
+        double lo = std::numeric_limits<double>::max(), hi = -lo;
+        for (const osg::Vec3d& p : points)
+        {
+            lo = std::min(lo, p * axis + t * (p * f));
+            hi = std::max(hi, p * axis - t * (p * f));
+        }
+        return (lo - hi) / (2.0 * t);
+    };
+    const double z = std::min(eyeZ(r, 4.0 * tx), eyeZ(u, ty));
+    auto middle = [&](const osg::Vec3d& axis, double t)
+    {
+        double lo = -std::numeric_limits<double>::max(), hi = -lo;
+        for (const osg::Vec3d& p : points)
+        {
+            lo = std::max(lo, p * axis - t * (p * f - z));
+            hi = std::min(hi, p * axis + t * (p * f - z));
+        }
+        return 0.5 * (lo + hi);
+    };
+    osg::BoundingBoxd box;
+    for (const osg::Vec3d& p : points)
+        box.expandBy(p);
+    View v;
+    v.fovyDeg = fovyDeg;
+    v.eye = r * middle(r, tx) + u * middle(u, ty) + f * z;
+    v.center = v.eye + f * (box.center() * f - z);
+    return v;
+}
+
+// The view of the volume drawn. The procedural field keeps the bench's fixed view (14 km up over
+// the deck, 43 degrees down) so that its figures stay comparable from run to run; a file is seen
+// from the same direction, framed on its cloudy cells (extinction > 0) or, with none, its grid.
+View makeView(const CloudVolume& volume, const ProceduralCumulusParams* field, double aspect)
+{
+    const osg::BoundingBoxd grid = volume.getGrid().bounds();
+    View v;
+    if (field)
+    {
+        const double H = field->height;
+        v.eye = osg::Vec3d(0.0, -0.25 * field->sizeY, 1.4 * H);
+        v.center = osg::Vec3d(0.0, v.eye.y() + 1.5 * H, 0.0);
+        v.framed = "field";
+        v.box = grid;
+    }
+    else
+    {
+        std::vector<osg::Vec3d> points = cloudyColumnCorners(volume);
+        v.framed = "clouds";
+        v.box = occupiedBox(volume);
+        if (points.empty() || !v.box.valid())
+        {
+            points.clear();
+            for (unsigned int i = 0; i < 8; ++i)
+                points.push_back(grid.corner(i));
+            v.framed = "grid";
+            v.box = grid;
+        }
+        else
+        {
+            // occupiedBox is in the volume's local frame, from the grid's lowest corner.
+            v.box._min += grid._min;
+            v.box._max += grid._min;
+        }
+        const View framed = framePoints(points, kViewDirection, v.fovyDeg, aspect);
+        v.eye = framed.eye;
+        v.center = framed.center;
+    }
+    osg::Vec3d f = v.center - v.eye;
+    f.normalize();
+    setPlanes(v, f, grid);
+    return v;
 }
 
 // A figure of the table: printf's format, or "-" for none (not computed, or nothing to compare).
@@ -577,27 +737,18 @@ int runRender(osg::ArgumentParser& args)
         throw std::runtime_error("no headless context: " + harness->getError());
     osg::Camera* camera = harness->getCamera();
     camera->setClearColor(osg::Vec4(0.0f, 0.0f, 0.0f, 0.0f));
-    // The procedural field: 14 km up over the deck, looking 43 degrees down. A file: from the
-    // south, above and a little east of its box, looking at the box's centre.
-    const double H = field.height;
-    osg::Vec3d eye(0.0, -0.25 * field.sizeY, 1.4 * H), center(0.0, eye.y() + 1.5 * H, 0.0);
-    if (!o.volumeFile.empty())
-    {
-        const osg::BoundingBoxd box = volume->getGrid().bounds();
-        center = box.center();
-        eye = center + osg::Vec3d(0.2 * (box.xMax() - box.xMin()), -1.1 * (box.yMax() - box.yMin()),
-                                  1.5 * (box.zMax() - box.zMin()));
-    }
-    const double fovy = 45.0;
+    const double aspect = double(o.width) / double(o.height);
+    const View framing = makeView(*volume, o.volumeFile.empty() ? &field : nullptr, aspect);
+    const osg::Vec3d forward = framing.center - framing.eye;
+    const double downDeg = osg::RadiansToDegrees(std::asin(-forward.z() / forward.length()));
     ReferenceCamera view;
-    view.eye = eye;
-    view.center = center;
-    view.fovyDeg = fovy;
+    view.eye = framing.eye;
+    view.center = framing.center;
+    view.fovyDeg = framing.fovyDeg;
     view.width = o.width;
     view.height = o.height;
-    camera->setViewMatrix(osg::Matrixd::lookAt(eye, center, osg::Vec3d(0.0, 0.0, 1.0)));
-    camera->setProjectionMatrix(
-        osg::Matrixd::perspective(fovy, double(o.width) / double(o.height), 10.0, 1e6));
+    camera->setViewMatrix(osg::Matrixd::lookAt(framing.eye, framing.center, osg::Vec3d(0.0, 0.0, 1.0)));
+    camera->setProjectionMatrix(osg::Matrixd::perspective(framing.fovyDeg, aspect, framing.zNear, framing.zFar));
 
     // One node per mode under a switch: each is lit once, then the frame times are taken in
     // rounds (one frame of each mode a round), so the machine's drift falls on every mode alike.
@@ -743,12 +894,26 @@ int runRender(osg::ArgumentParser& args)
             .field("nz", grid.nz)
             .field("extent_km", std::vector<double>{gridSize.x() / 1000.0, gridSize.y() / 1000.0,
                                                     gridSize.z() / 1000.0});
+        const osg::Vec3d boxSize = framing.box._max - framing.box._min;
+        Json viewJson;
+        viewJson.field("framed", framing.framed)
+            .field("box_extent_km", std::vector<double>{boxSize.x() / 1000.0, boxSize.y() / 1000.0,
+                                                        boxSize.z() / 1000.0})
+            .field("eye_km", std::vector<double>{framing.eye.x() / 1000.0, framing.eye.y() / 1000.0,
+                                                 framing.eye.z() / 1000.0})
+            .field("center_km", std::vector<double>{framing.center.x() / 1000.0, framing.center.y() / 1000.0,
+                                                    framing.center.z() / 1000.0})
+            .field("down_deg", downDeg)
+            .field("fovy_deg", framing.fovyDeg)
+            .field("near_m", framing.zNear)
+            .field("far_m", framing.zFar);
         out.field("command", "render")
             .field("size", std::to_string(o.width) + "x" + std::to_string(o.height))
             .field("field", o.volumeFile.empty() ? std::to_string(o.nx) + "x" + std::to_string(o.ny) + "x" +
                                                        std::to_string(o.nz)
                                                  : o.volumeFile)
             .field("grid", gridJson)
+            .field("view", viewJson)
             .field("frames", int(o.frames))
             .field("warmup", int(o.warmup))
             .field("reference_steps", o.referenceSteps)
@@ -793,6 +958,14 @@ int runRender(osg::ArgumentParser& args)
                     tableNumber(gridSize.y() / 1000.0, "%.3g").c_str(),
                     tableNumber(gridSize.z() / 1000.0, "%.3g").c_str(), o.frames, o.warmup, o.referenceSteps,
                     harness->getGLRenderer().c_str());
+        const osg::Vec3d boxSize = framing.box._max - framing.box._min;
+        std::printf("view: %.1f deg down, %s km from the centre of the %s (%s x %s x %s km), planes %s to %s "
+                    "km\n",
+                    downDeg, tableNumber((framing.box.center() - framing.eye).length() / 1000.0, "%.3g").c_str(),
+                    framing.framed == "clouds" ? "clouds' box" : framing.framed == "grid" ? "grid" : "field",
+                    tableNumber(boxSize.x() / 1000.0, "%.3g").c_str(), tableNumber(boxSize.y() / 1000.0, "%.3g").c_str(),
+                    tableNumber(boxSize.z() / 1000.0, "%.3g").c_str(), tableNumber(framing.zNear / 1000.0, "%.3g").c_str(),
+                    tableNumber(framing.zFar / 1000.0, "%.3g").c_str());
         std::printf("%-8s %-8s %-17s %10s %10s %8s %10s %8s %9s %9s %6s   %s\n", "mode", "lighting", "phase",
                     "median ms", "p95 ms", "fps", "relight ms", "samples", "img err", "pt err", "cloud",
                     "paper fps (their GPU)");
