@@ -189,6 +189,11 @@ int runAccuracy(osg::ArgumentParser& args)
     bool json = args.read("--json");
     bool quiet = args.read("--quiet");
     rejectLeftovers(args);
+    // Before the sweep, which takes minutes.
+    if (plot)
+        requireWritable("--plot", plotFile);
+    if (csv)
+        requireWritable(plot && csvFile == plotFile + ".csv" ? "--plot" : "--csv", csvFile);
 
     std::string error;
     osg::ref_ptr<osgClouds::CloudVolume> volume = osgClouds::makeProceduralCumulus(field, &error);

@@ -1,6 +1,5 @@
 #include "BenchCommon.h"
 
-
 #include <osgDB/FileNameUtils>
 #include <osgDB/ReadFile>
 
@@ -8,6 +7,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <filesystem>
 #include <sstream>
 
 namespace bench
@@ -115,6 +116,22 @@ std::vector<int> readIntegerList(osg::ArgumentParser& args, const std::string& f
     for (const std::string& item : splitList(text))
         out.push_back(int(parseInteger(flag, item, lo, hi)));
     return out;
+}
+
+void requireWritable(const std::string& flag, const std::string& path)
+{
+    std::error_code ec;
+    const bool existed = std::filesystem::exists(path, ec);
+    errno = 0;
+    std::FILE* f = std::fopen(path.c_str(), "ab");
+    if (!f)
+    {
+        const std::string reason = errno ? std::strerror(errno) : "cannot open it for writing";
+        throw std::runtime_error(flag + ": '" + path + "' is not writable (" + reason + ")");
+    }
+    std::fclose(f);
+    if (!existed)
+        std::filesystem::remove(path, ec);
 }
 
 void rejectLeftovers(osg::ArgumentParser& args)

@@ -57,6 +57,11 @@ std::vector<int> readIntegerList(osg::ArgumentParser& args, const std::string& f
 /** Unit direction toward a sun elevationDeg above the horizon at azimuthDeg (0 = +x, 90 = +y). */
 osg::Vec3d sunDirection(double elevationDeg, double azimuthDeg);
 
+/** Throws std::runtime_error "<flag>: '<path>' is not writable (<reason>)" unless a file can be
+ *  written at path (an existing one is left as it was, a new one removed again): checked before
+ *  the work whose result goes there. */
+void requireWritable(const std::string& flag, const std::string& path);
+
 /** Throws UsageError for anything left on the command line after the known options. */
 void rejectLeftovers(osg::ArgumentParser& args);
 

@@ -117,6 +117,8 @@ int runSampling(osg::ArgumentParser& args)
     bool plot = readValue(args, "--plot", plotFile);
     bool json = args.read("--json");
     rejectLeftovers(args);
+    if (plot)
+        requireWritable("--plot", plotFile);
 
     // Draw the samples: angles in degrees, and the estimator weights value/pdf whose mean
     // estimates the integral of the target phase function (1).
