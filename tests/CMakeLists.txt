@@ -62,10 +62,11 @@ add_dependencies(test_plugin osgdb_clouds)
 
 # The bench's command line: results of the documented commands, and clear errors for bad ones.
 function(osgclouds_bench_test name rc)
-    cmake_parse_arguments(B "" "ERR;JSON" "ARGS" ${ARGN})
+    cmake_parse_arguments(B "" "ERR;JSON;OUT;REJECT_OUT" "ARGS" ${ARGN})
     string(REPLACE ";" "|" args "${B_ARGS}")
     add_test(NAME Bench.${name} COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:osgclouds_bench> "-DARGS=${args}"
-        -DEXPECT_RC=${rc} "-DEXPECT_ERR=${B_ERR}" "-DJSON_CHECKS=${B_JSON}" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
+        -DEXPECT_RC=${rc} "-DEXPECT_ERR=${B_ERR}" "-DJSON_CHECKS=${B_JSON}" "-DEXPECT_OUT=${B_OUT}"
+        "-DREJECT_OUT=${B_REJECT_OUT}" -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
 endfunction()
 if(OSGCLOUDS_BUILD_DEMO)
     # The issue's example: exact eq. 6 shares at k = 0.87 (1 - F(cos 40 deg) = 0.65583609...).
@@ -105,6 +106,11 @@ if(OSGCLOUDS_BUILD_DEMO)
     set_tests_properties(Bench.InfoProcedural PROPERTIES ENVIRONMENT "OSG_LIBRARY_PATH=${PROJECT_BINARY_DIR}/lib")
     osgclouds_bench_test(InfoRejectsNotWrf 1 ARGS info ${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt.nc ERR "cannot open as netCDF")
     osgclouds_bench_test(InfoRejectsLateTime 1 ARGS info ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --time 9 ERR "time step 9")
+    # An unwritable --plot is named before the work, not blamed on gnuplot.
+    osgclouds_bench_test(SamplingPlotNotWritable 1 ARGS sampling --samples 10 --plot ${CMAKE_CURRENT_BINARY_DIR}/no_such_dir/fig6.png
+        ERR "--plot: '[^']*no_such_dir/fig6[.]png' is not writable")
+    osgclouds_bench_test(AccuracyPlotNotWritable 1 ARGS accuracy --quiet --plot ${CMAKE_CURRENT_BINARY_DIR}/no_such_dir/accuracy.png
+        ERR "--plot: '[^']*no_such_dir/accuracy[.]png' is not writable")
     if(TARGET osgclouds_headless)
         # render on a small field and a small frame: the JSON's shape, every mode drawn, the
         # sun run caught up, no GL error (the figures themselves come from the full run).
@@ -123,6 +129,40 @@ if(OSGCLOUDS_BUILD_DEMO)
                  --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet --json
                  --out ${CMAKE_CURRENT_BINARY_DIR}/render_vdb
             JSON "modes.0.mode=default|modes.0.finite~ON|modes.0.coverage~^0[.][0-9]*[1-9]|modes.0.png~render_default.png|gl_errors=0")
+        # A file framed on its clouds (the WRF deck fills 79 % of the frame, the old view 9 %;
+        # Disney's cloud 40 %, the old 25 %), its own grid in the JSON and the table's header,
+        # no NaN anywhere (pt err is '-' or null where it is not computed).
+        set(no_nan "(^|[^A-Za-z_])-?([nN][aA][nN]|[iI][nN][fF])([^A-Za-z_]|$)")
+        osgclouds_bench_test(RenderWrfVolumeFramed 0
+            ARGS render --volume ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --size 160x120
+                 --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet --json
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/render_wrf_framed
+            JSON "modes.0.cloud_fraction>0.6|grid.nx=10|grid.ny=8|grid.nz=54|grid.extent_km.0=300|grid.extent_km.1=240|view.framed=clouds|view.down_deg~^43[.]0|modes.0.pt_image_error=|gl_errors=0"
+            REJECT_OUT "${no_nan}")
+        osgclouds_bench_test(RenderWrfVolumeTable 0
+            ARGS render --volume ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --size 64x48
+                 --modes naive,default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 8 --pt-size 16x10 --quiet
+            OUT "wrfout_salem_d01_cropped[.]nc: grid 10x8x54, 300 x 240 x 11[.]6 km.*\nnaive .* - .*\ndefault .*[0-9]%.*pt err: each mode"
+            REJECT_OUT "${no_nan}")
+        osgclouds_bench_test(RenderVdbVolumeFramed 0
+            ARGS render --volume ${OSGCLOUDS_TEST_DATA_DIR}/wdas_cloud_sixteenth.vdb --size 160x120
+                 --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet --json
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/render_vdb_framed
+            JSON "modes.0.cloud_fraction>0.33|grid.nx=126|grid.ny=154|grid.nz=86|view.framed=clouds|modes.0.pt_image_error=|gl_errors=0"
+            REJECT_OUT "${no_nan}")
+        osgclouds_bench_test(RenderVdbVolumeTable 0
+            ARGS render --volume ${OSGCLOUDS_TEST_DATA_DIR}/wdas_cloud_sixteenth.vdb --size 64x48
+                 --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet
+            OUT "wdas_cloud_sixteenth[.]vdb: grid 126x154x86, 4[.]2 x 5[.]13 x 2[.]87 km.*\ndefault .* - "
+            REJECT_OUT "${no_nan}")
+        # The flat wide deck of the issue: the plugin's 400 km x 400 km x 10 km field as a file
+        # (44 % of the frame; the old view, a sliver on the horizon, 6 %).
+        osgclouds_bench_test(RenderFlatDeckVolume 0
+            ARGS render --volume procedural.clouds --size 160x120 --modes default --frames 1 --warmup 0
+                 --sun-changes 0 --pt-paths 0 --quiet --json
+            JSON "modes.0.cloud_fraction>0.3|grid.nx=400|grid.nz=50|view.framed=clouds|gl_errors=0"
+            REJECT_OUT "${no_nan}")
+        set_tests_properties(Bench.RenderFlatDeckVolume PROPERTIES ENVIRONMENT "OSG_LIBRARY_PATH=${PROJECT_BINARY_DIR}/lib")
         osgclouds_bench_test(InfoVdbJson 0
             ARGS info ${OSGCLOUDS_TEST_DATA_DIR}/wdas_cloud_sixteenth.vdb --json
             JSON "source=openvdb|grid=density|active_voxels=415642|nx=126|ny=154|nz=86|max_extinction~^0.05|negative_densities=0")

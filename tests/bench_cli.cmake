@@ -3,6 +3,8 @@
 #   ARGS         its arguments, separated by '|'
 #   EXPECT_RC    the exit status it must return
 #   EXPECT_ERR   (optional) a regular expression its standard error must match
+#   EXPECT_OUT   (optional) a regular expression its standard output must match
+#   REJECT_OUT   (optional) a regular expression its standard output must not match
 #   JSON_CHECKS  (optional) '|'-separated "path=value" checks on the JSON it prints, the path
 #                in string(JSON GET) form with '.' between members and indices, e.g. bins_deg.2=50;
 #                "path~regex" matches instead of comparing; "path>number" and "path<number" compare
@@ -14,6 +16,12 @@ if(NOT rc STREQUAL "${EXPECT_RC}")
 endif()
 if(DEFINED EXPECT_ERR AND NOT err MATCHES "${EXPECT_ERR}")
     message(FATAL_ERROR "stderr does not match '${EXPECT_ERR}':\n${err}")
+endif()
+if(NOT "${EXPECT_OUT}" STREQUAL "" AND NOT out MATCHES "${EXPECT_OUT}")
+    message(FATAL_ERROR "stdout does not match '${EXPECT_OUT}':\n${out}")
+endif()
+if(NOT "${REJECT_OUT}" STREQUAL "" AND out MATCHES "${REJECT_OUT}")
+    message(FATAL_ERROR "stdout matches '${REJECT_OUT}' ('${CMAKE_MATCH_0}'):\n${out}")
 endif()
 if(rc EQUAL 2 AND err MATCHES "Segmentation|Aborted|terminate called")
     message(FATAL_ERROR "crashed: ${err}")
