@@ -228,7 +228,8 @@ std::vector<osg::Vec3d> cloudyColumnCorners(const CloudVolume& volume)
             if (k0 < 0)
                 continue;
             for (int c = 0; c < 8; ++c)
-                points.push_back(osg::Vec3d(o.x() + double(i + (c & 1)) * g.dx, o.y() + double(j + ((c >> 1) & 1)) * g.dy,
+                points.push_back(osg::Vec3d(o.x() + double(i + (c & 1)) * g.dx,
+                                            o.y() + double(j + ((c >> 1) & 1)) * g.dy,
                                             o.z() + g.zLevels[std::size_t((c & 4) ? k1 + 1 : k0)]));
         }
     return points;
@@ -748,7 +749,8 @@ int runRender(osg::ArgumentParser& args)
     view.width = o.width;
     view.height = o.height;
     camera->setViewMatrix(osg::Matrixd::lookAt(framing.eye, framing.center, osg::Vec3d(0.0, 0.0, 1.0)));
-    camera->setProjectionMatrix(osg::Matrixd::perspective(framing.fovyDeg, aspect, framing.zNear, framing.zFar));
+    camera->setProjectionMatrix(
+        osg::Matrixd::perspective(framing.fovyDeg, aspect, framing.zNear, framing.zFar));
 
     // One node per mode under a switch: each is lit once, then the frame times are taken in
     // rounds (one frame of each mode a round), so the machine's drift falls on every mode alike.
@@ -892,13 +894,13 @@ int runRender(osg::ArgumentParser& args)
         gridJson.field("nx", grid.nx)
             .field("ny", grid.ny)
             .field("nz", grid.nz)
-            .field("extent_km", std::vector<double>{gridSize.x() / 1000.0, gridSize.y() / 1000.0,
-                                                    gridSize.z() / 1000.0});
+            .field("extent_km",
+                   std::vector<double>{gridSize.x() / 1000.0, gridSize.y() / 1000.0, gridSize.z() / 1000.0});
         const osg::Vec3d boxSize = framing.box._max - framing.box._min;
         Json viewJson;
         viewJson.field("framed", framing.framed)
-            .field("box_extent_km", std::vector<double>{boxSize.x() / 1000.0, boxSize.y() / 1000.0,
-                                                        boxSize.z() / 1000.0})
+            .field("box_extent_km",
+                   std::vector<double>{boxSize.x() / 1000.0, boxSize.y() / 1000.0, boxSize.z() / 1000.0})
             .field("eye_km", std::vector<double>{framing.eye.x() / 1000.0, framing.eye.y() / 1000.0,
                                                  framing.eye.z() / 1000.0})
             .field("center_km", std::vector<double>{framing.center.x() / 1000.0, framing.center.y() / 1000.0,
@@ -951,20 +953,24 @@ int runRender(osg::ArgumentParser& args)
     }
     else
     {
-        std::printf("render %dx%d, %s: grid %dx%dx%d, %s x %s x %s km, %u frames after %u warm-up, reference %d "
-                    "steps, %s\n",
-                    o.width, o.height, o.volumeFile.empty() ? "procedural field" : o.volumeFile.c_str(), grid.nx,
-                    grid.ny, grid.nz, tableNumber(gridSize.x() / 1000.0, "%.3g").c_str(),
-                    tableNumber(gridSize.y() / 1000.0, "%.3g").c_str(),
-                    tableNumber(gridSize.z() / 1000.0, "%.3g").c_str(), o.frames, o.warmup, o.referenceSteps,
-                    harness->getGLRenderer().c_str());
+        std::printf(
+            "render %dx%d, %s: grid %dx%dx%d, %s x %s x %s km, %u frames after %u warm-up, reference %d "
+            "steps, %s\n",
+            o.width, o.height, o.volumeFile.empty() ? "procedural field" : o.volumeFile.c_str(), grid.nx,
+            grid.ny, grid.nz, tableNumber(gridSize.x() / 1000.0, "%.3g").c_str(),
+            tableNumber(gridSize.y() / 1000.0, "%.3g").c_str(),
+            tableNumber(gridSize.z() / 1000.0, "%.3g").c_str(), o.frames, o.warmup, o.referenceSteps,
+            harness->getGLRenderer().c_str());
         const osg::Vec3d boxSize = framing.box._max - framing.box._min;
         std::printf("view: %.1f deg down, %s km from the centre of the %s (%s x %s x %s km), planes %s to %s "
                     "km\n",
-                    downDeg, tableNumber((framing.box.center() - framing.eye).length() / 1000.0, "%.3g").c_str(),
-                    framing.framed == "clouds" ? "clouds' box" : framing.framed == "grid" ? "grid" : "field",
-                    tableNumber(boxSize.x() / 1000.0, "%.3g").c_str(), tableNumber(boxSize.y() / 1000.0, "%.3g").c_str(),
-                    tableNumber(boxSize.z() / 1000.0, "%.3g").c_str(), tableNumber(framing.zNear / 1000.0, "%.3g").c_str(),
+                    downDeg,
+                    tableNumber((framing.box.center() - framing.eye).length() / 1000.0, "%.3g").c_str(),
+                    framing.framed == "clouds" ? "clouds' box" : framing.framed.c_str(),
+                    tableNumber(boxSize.x() / 1000.0, "%.3g").c_str(),
+                    tableNumber(boxSize.y() / 1000.0, "%.3g").c_str(),
+                    tableNumber(boxSize.z() / 1000.0, "%.3g").c_str(),
+                    tableNumber(framing.zNear / 1000.0, "%.3g").c_str(),
                     tableNumber(framing.zFar / 1000.0, "%.3g").c_str());
         std::printf("%-8s %-8s %-17s %10s %10s %8s %10s %8s %9s %9s %6s   %s\n", "mode", "lighting", "phase",
                     "median ms", "p95 ms", "fps", "relight ms", "samples", "img err", "pt err", "cloud",
@@ -978,16 +984,18 @@ int runRender(osg::ArgumentParser& args)
             std::printf("%-8s %-8s %-17s %10.1f %10.1f %8.2f %10.1f %8s %9s %9s %5.0f%%   %s\n",
                         r.mode.name.c_str(), LightModel::modeName(r.mode.lightModel.mode),
                         CloudEffects::phaseName(r.mode.effects.phase), r.stats.medianMs, r.stats.p95Ms,
-                        1000.0 / r.stats.medianMs, r.relightMs, tableNumber(r.samplesPerPixel, "%.1f").c_str(),
+                        1000.0 / r.stats.medianMs, r.relightMs,
+                        tableNumber(r.samplesPerPixel, "%.1f").c_str(),
                         tableNumber(100.0 * r.imageError, "%.2f%%").c_str(),
                         tableNumber(100.0 * r.ptImageError, "%.1f%%").c_str(), 100.0 * r.cloudFraction,
                         paperFps.c_str());
         }
         // pt err is each mode on the bench's small cloud (PhysicsScene.h), whatever was drawn.
         if (o.ptPaths > 0 && !o.volumeFile.empty())
-            std::printf("pt err: each mode's lighting and phase on the bench's small cloud against the path tracer, "
-                        "not on %s\n",
-                        o.volumeFile.c_str());
+            std::printf(
+                "pt err: each mode's lighting and phase on the bench's small cloud against the path tracer, "
+                "not on %s\n",
+                o.volumeFile.c_str());
         std::string summary;
         if (std::isfinite(speedup))
             summary += "default is " + tableNumber(speedup, "%.2f") + "x faster than naive; ";
@@ -995,14 +1003,14 @@ int runRender(osg::ArgumentParser& args)
             summary += "paper / rtrc frame time " + tableNumber(paperOverRtrc, "%.3f") + "; ";
         std::printf("%s%u GL errors\n", summary.c_str(), glErrors);
         if (o.sunChanges > 0)
-            std::printf("sun run: %u changes of %g deg: median %.1f ms, max %.1f ms (%sx median), %u frames over "
-                        "1.5x; %u uploads, %llu relights completed, %llu superseded, %llu cancelled; caught up: %s "
-                        "after %u frames\n",
-                        sun.changes, sun.stepDeg, sun.stats.medianMs, sun.stats.maxMs,
-                        tableNumber(sun.maxOverMedian, "%.2f").c_str(),
-                        sun.framesOver15, sun.uploads, (unsigned long long)sun.engine.completed,
-                        (unsigned long long)sun.engine.superseded, (unsigned long long)sun.engine.cancelled,
-                        sun.caughtUp ? "yes" : "no", sun.catchUpFrames);
+            std::printf(
+                "sun run: %u changes of %g deg: median %.1f ms, max %.1f ms (%sx median), %u frames over "
+                "1.5x; %u uploads, %llu relights completed, %llu superseded, %llu cancelled; caught up: %s "
+                "after %u frames\n",
+                sun.changes, sun.stepDeg, sun.stats.medianMs, sun.stats.maxMs,
+                tableNumber(sun.maxOverMedian, "%.2f").c_str(), sun.framesOver15, sun.uploads,
+                (unsigned long long)sun.engine.completed, (unsigned long long)sun.engine.superseded,
+                (unsigned long long)sun.engine.cancelled, sun.caughtUp ? "yes" : "no", sun.catchUpFrames);
     }
     return glErrors == 0 ? 0 : 1;
 }

@@ -37,7 +37,8 @@ void describe(osg::ApplicationUsage& usage)
                                          "--azimuth 40, --sun-changes 100, --sun-step 0.5, --pt-paths 1024, "
                                          "--pt-size 48x30, --light-threads 0, --light-priority idle|background|normal, "
                                          "--light-budget MS, --light-downsample F, --render-threads N (llvmpipe), "
-                                         "--volume FILE (a WRF .nc or any .clouds source instead of the field), "
+                                         "--volume FILE (a WRF .nc or any .clouds source instead of the field, "
+                                         "framed on its clouds), "
                                          "--step-cells, --skip-block (0: off), --early-exit, --max-steps, --ms-octaves, --ms-energy, "
                                          "--ms-extinction, --ms-anisotropy, "
                                          "--no-jitter, --no-tight-bounds, --scene-depth, --out DIR, --quiet)");
