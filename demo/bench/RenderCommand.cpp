@@ -2,7 +2,8 @@
 //
 // The procedural field (400 x 400 x 50 cells over 400 km x 400 km x 10 km by default) in a
 // CloudNode, seen from a fixed camera 14 km up looking 43 degrees down across the cloud deck
-// (45 degree field of view), lit by a sun 30 degrees up. For each mode (CloudMode::preset):
+// (45 degree field of view), lit by a sun 30 degrees up. A file (--volume) is seen from the same
+// direction, framed on its cloudy cells (makeView). For each mode (CloudMode::preset):
 //   1. its own CloudNode (under an osg::Switch with the others) renders until the mode's light is
 //      uploaded (relight_ms is that light's compute time on the lighting worker);
 //   2. warm-up rounds, then rounds of one timed frame per mode (frame_ms_median, _p95, _max:
@@ -10,7 +11,8 @@
 //      measured), so a drift of the machine's speed falls on every mode alike;
 //   3. the last frame is held to a reference render of the same light with 512 fixed steps, no
 //      skipping, no early exit and no jitter: image_error = sqrt(mean((image - ref)^2)) /
-//      mean(ref) over the pixels either image covers (alpha > 1e-3), radiance channel.
+//      mean(ref) over the pixels either image covers (alpha > 1e-3), radiance channel;
+//      cloud_fraction is the share of the frame's pixels whose cloud alpha exceeds 0.01.
 // Then every mode but naive is held to the physics: their lighting and phase on the bench's
 // small cloud (PhysicsScene.h) against the path tracer's full multiple scattering
 // (pt_image_error, pt_mean_ratio). And the sun-change run: the default mode while the sun moves
@@ -29,6 +31,7 @@
 
 #include <osgClouds/CloudEffects>
 #include <osgClouds/CloudNode>
+#include <osgClouds/GridSampling>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/WrfReader>
 
@@ -156,6 +159,185 @@ double relativeRmse(const FloatFrame& a, const FloatFrame& ref, double* coverage
     return std::sqrt(sum2 / double(n)) / (sumRef / double(n));
 }
 
+// Share of the pixels whose alpha exceeds 0.01. The clouds draw premultiplied (ONE,
+// ONE_MINUS_SRC_ALPHA) into a buffer cleared to alpha 0, so the buffer's alpha is the clouds' own
+// 1 - transmittance; the sky is only added by writeComposite.
+double cloudFraction(const FloatFrame& f)
+{
+    std::size_t n = 0;
+    for (float a : f.alpha)
+        n += a > 0.01f ? 1u : 0u;
+    return f.alpha.empty() ? 0.0 : double(n) / double(f.alpha.size());
+}
+
+// The bench's camera: what it looks at, from where, and its planes.
+struct View
+{
+    osg::Vec3d eye, center;
+    double fovyDeg = 45.0;
+    double zNear = 10.0, zFar = 1e6;
+    /** What the view was made for: "field" (the procedural field's fixed view), "clouds" (a
+     *  file's cloudy cells) or "grid" (a file's grid, when no cell is cloudy). */
+    std::string framed;
+    /** The world box of what was framed (for a file, its occupiedBox). */
+    osg::BoundingBoxd box;
+};
+
+// The procedural field's view direction: north and atan(1.4 / 1.5) = 43.0 degrees down (14 km up
+// over the deck, the centre line reaching the ground 15 km ahead).
+const osg::Vec3d kViewDirection(0.0, 1.5, -1.4);
+
+// Near and far planes for the grid's box as seen from the eye along unit forward f (the clouds
+// draw the box's back faces, so all of it must lie between them): half the eye's distance to the
+// box and twice its farthest corner's depth; an eye inside the box gets 1e-5 of that far plane,
+// at least 1 m.
+void setPlanes(View& v, const osg::Vec3d& f, const osg::BoundingBoxd& grid)
+{
+    double dMax = 0.0;
+    for (unsigned int i = 0; i < 8; ++i)
+        dMax = std::max(dMax, (grid.corner(i) - v.eye) * f);
+    const osg::Vec3d nearest(std::clamp(v.eye.x(), grid.xMin(), grid.xMax()),
+                             std::clamp(v.eye.y(), grid.yMin(), grid.yMax()),
+                             std::clamp(v.eye.z(), grid.zMin(), grid.zMax()));
+    const double distance = (nearest - v.eye).length();
+    v.zFar = std::max(2.0 * dMax, 1.0);
+    v.zNear = distance > 0.0 ? 0.5 * distance : std::max(1.0, 1e-5 * v.zFar);
+    v.zFar = std::max(v.zFar, 2.0 * v.zNear);
+}
+
+// The corners of every cloudy column's span (its cells from the lowest to the highest with
+// extinction > 0), world coordinates: the clouds' silhouette, closer than their box's corners
+// (a deck's box reaches down to its lowest cloud anywhere, a round cloud's box has empty corners).
+std::vector<osg::Vec3d> cloudyColumnCorners(const CloudVolume& volume)
+{
+    const VolumeGrid& g = volume.getGrid();
+    const std::vector<float>& sigma = volume.getExtinction();
+    const osg::Vec3d o = g.origin;
+    std::vector<osg::Vec3d> points;
+    for (int j = 0; j < g.ny; ++j)
+        for (int i = 0; i < g.nx; ++i)
+        {
+            int k0 = -1, k1 = -1;
+            for (int k = 0; k < g.nz; ++k)
+                if (sigma[g.index(i, j, k)] > 0.0f)
+                {
+                    if (k0 < 0)
+                        k0 = k;
+                    k1 = k;
+                }
+            if (k0 < 0)
+                continue;
+            for (int c = 0; c < 8; ++c)
+                points.push_back(osg::Vec3d(o.x() + double(i + (c & 1)) * g.dx,
+                                            o.y() + double(j + ((c >> 1) & 1)) * g.dy,
+                                            o.z() + g.zLevels[std::size_t((c & 4) ? k1 + 1 : k0)]));
+        }
+    return points;
+}
+
+// The view along direction dir in which points span the frame's height (less a margin of 3 %),
+// centred across, whatever their aspect: a tall narrow cloud is seen whole; a flat deck, its near
+// edge far wider than the frame at this angle, fills the frame from its near edge to its far one
+// and loses its sides, at most three quarters of its width (a ribbon keeps a quarter). With the
+// camera's axes r (right), u (up), f (forward) and the eye at (a, b, z) along them, point p is in
+// the frame when |p.r - a| <= tx (p.f - z) and |p.u - b| <= ty (p.f - z): some b holds every point
+// while z <= (min(p.u + ty p.f) - max(p.u - ty p.f)) / (2 ty), and some a likewise; the eye takes
+// the largest z at which b exists and a frame four times as wide would hold every point (tx times
+// 4), a and b the middle of their intervals there.
+View framePoints(const std::vector<osg::Vec3d>& points, const osg::Vec3d& dir, double fovyDeg, double aspect)
+{
+    const osg::Vec3d up(0.0, 0.0, 1.0);
+    osg::Vec3d f = dir;
+    f.normalize();
+    osg::Vec3d r = f ^ up;
+    r.normalize();
+    const osg::Vec3d u = r ^ f;
+    const double ty = std::tan(0.5 * osg::DegreesToRadians(fovyDeg)) / 1.03, tx = ty * aspect;
+    auto eyeZ = [&](const osg::Vec3d& axis, double t)
+    {
+        double lo = std::numeric_limits<double>::max(), hi = -lo;
+        for (const osg::Vec3d& p : points)
+        {
+            lo = std::min(lo, p * axis + t * (p * f));
+            hi = std::max(hi, p * axis - t * (p * f));
+        }
+        return (lo - hi) / (2.0 * t);
+    };
+    const double z = std::min(eyeZ(r, 4.0 * tx), eyeZ(u, ty));
+    auto middle = [&](const osg::Vec3d& axis, double t)
+    {
+        double lo = -std::numeric_limits<double>::max(), hi = -lo;
+        for (const osg::Vec3d& p : points)
+        {
+            lo = std::max(lo, p * axis - t * (p * f - z));
+            hi = std::min(hi, p * axis + t * (p * f - z));
+        }
+        return 0.5 * (lo + hi);
+    };
+    osg::BoundingBoxd box;
+    for (const osg::Vec3d& p : points)
+        box.expandBy(p);
+    View v;
+    v.fovyDeg = fovyDeg;
+    v.eye = r * middle(r, tx) + u * middle(u, ty) + f * z;
+    v.center = v.eye + f * (box.center() * f - z);
+    return v;
+}
+
+// The view of the volume drawn. The procedural field keeps the bench's fixed view (14 km up over
+// the deck, 43 degrees down) so that its figures stay comparable from run to run; a file is seen
+// from the same direction, framed on its cloudy cells (extinction > 0) or, with none, its grid.
+View makeView(const CloudVolume& volume, const ProceduralCumulusParams* field, double aspect)
+{
+    const osg::BoundingBoxd grid = volume.getGrid().bounds();
+    View v;
+    if (field)
+    {
+        const double H = field->height;
+        v.eye = osg::Vec3d(0.0, -0.25 * field->sizeY, 1.4 * H);
+        v.center = osg::Vec3d(0.0, v.eye.y() + 1.5 * H, 0.0);
+        v.framed = "field";
+        v.box = grid;
+    }
+    else
+    {
+        std::vector<osg::Vec3d> points = cloudyColumnCorners(volume);
+        v.framed = "clouds";
+        v.box = occupiedBox(volume);
+        if (points.empty() || !v.box.valid())
+        {
+            points.clear();
+            for (unsigned int i = 0; i < 8; ++i)
+                points.push_back(grid.corner(i));
+            v.framed = "grid";
+            v.box = grid;
+        }
+        else
+        {
+            // occupiedBox is in the volume's local frame, from the grid's lowest corner.
+            v.box._min += grid._min;
+            v.box._max += grid._min;
+        }
+        const View framed = framePoints(points, kViewDirection, v.fovyDeg, aspect);
+        v.eye = framed.eye;
+        v.center = framed.center;
+    }
+    osg::Vec3d f = v.center - v.eye;
+    f.normalize();
+    setPlanes(v, f, grid);
+    return v;
+}
+
+// A figure of the table: printf's format, or "-" for none (not computed, or nothing to compare).
+std::string tableNumber(double v, const char* format)
+{
+    if (!std::isfinite(v))
+        return "-";
+    char buf[64];
+    std::snprintf(buf, sizeof(buf), format, v);
+    return buf;
+}
+
 // The frame over a plain sky, 8-bit, for looking at (radiance relative to I0 = 1, times 2.5 so
 // the sunlit tops are near white).
 bool writeComposite(const FloatFrame& f, const std::string& path)
@@ -207,6 +389,8 @@ struct ModeResult
     headless::FrameStats stats;
     double imageError = std::numeric_limits<double>::quiet_NaN();
     double coverage = 0.0;
+    /** Share of the frame's pixels where the clouds' own alpha (1 - transmittance) exceeds 0.01. */
+    double cloudFraction = 0.0;
     bool finite = true;
     double ptImageError = std::numeric_limits<double>::quiet_NaN();
     double ptMeanRatio = std::numeric_limits<double>::quiet_NaN();
@@ -351,6 +535,7 @@ void measureImage(const RenderOptions& o, headless::HeadlessViewer& harness, osg
         throw std::runtime_error("the frame failed");
     const FloatFrame image = readFrame(harness);
     r.finite = image.finite;
+    r.cloudFraction = cloudFraction(image);
     if (!o.outDir.empty())
     {
         r.png = (std::filesystem::path(o.outDir) / ("render_" + r.mode.name + ".png")).string();
@@ -536,6 +721,10 @@ int runRender(osg::ArgumentParser& args)
     }
     if (!volume)
         throw std::runtime_error(error);
+    const VolumeGrid& grid = volume->getGrid();
+    const osg::BoundingBoxd gridBox = grid.bounds();
+    const osg::Vec3d gridSize(gridBox.xMax() - gridBox.xMin(), gridBox.yMax() - gridBox.yMin(),
+                              gridBox.zMax() - gridBox.zMin());
 
     // A software GL's threads are fixed when its first context is made: before the harness.
     if (o.renderThreads > 0)
@@ -549,27 +738,19 @@ int runRender(osg::ArgumentParser& args)
         throw std::runtime_error("no headless context: " + harness->getError());
     osg::Camera* camera = harness->getCamera();
     camera->setClearColor(osg::Vec4(0.0f, 0.0f, 0.0f, 0.0f));
-    // The procedural field: 14 km up over the deck, looking 43 degrees down. A file: from the
-    // south, above and a little east of its box, looking at the box's centre.
-    const double H = field.height;
-    osg::Vec3d eye(0.0, -0.25 * field.sizeY, 1.4 * H), center(0.0, eye.y() + 1.5 * H, 0.0);
-    if (!o.volumeFile.empty())
-    {
-        const osg::BoundingBoxd box = volume->getGrid().bounds();
-        center = box.center();
-        eye = center + osg::Vec3d(0.2 * (box.xMax() - box.xMin()), -1.1 * (box.yMax() - box.yMin()),
-                                  1.5 * (box.zMax() - box.zMin()));
-    }
-    const double fovy = 45.0;
+    const double aspect = double(o.width) / double(o.height);
+    const View framing = makeView(*volume, o.volumeFile.empty() ? &field : nullptr, aspect);
+    const osg::Vec3d forward = framing.center - framing.eye;
+    const double downDeg = osg::RadiansToDegrees(std::asin(-forward.z() / forward.length()));
     ReferenceCamera view;
-    view.eye = eye;
-    view.center = center;
-    view.fovyDeg = fovy;
+    view.eye = framing.eye;
+    view.center = framing.center;
+    view.fovyDeg = framing.fovyDeg;
     view.width = o.width;
     view.height = o.height;
-    camera->setViewMatrix(osg::Matrixd::lookAt(eye, center, osg::Vec3d(0.0, 0.0, 1.0)));
+    camera->setViewMatrix(osg::Matrixd::lookAt(framing.eye, framing.center, osg::Vec3d(0.0, 0.0, 1.0)));
     camera->setProjectionMatrix(
-        osg::Matrixd::perspective(fovy, double(o.width) / double(o.height), 10.0, 1e6));
+        osg::Matrixd::perspective(framing.fovyDeg, aspect, framing.zNear, framing.zFar));
 
     // One node per mode under a switch: each is lit once, then the frame times are taken in
     // rounds (one frame of each mode a round), so the machine's drift falls on every mode alike.
@@ -691,6 +872,7 @@ int runRender(osg::ArgumentParser& args)
                 .field("samples_per_pixel", r.samplesPerPixel)
                 .field("image_error", r.imageError)
                 .field("coverage", r.coverage)
+                .field("cloud_fraction", r.cloudFraction)
                 .field("finite", r.finite);
             if (std::isfinite(r.ptImageError))
                 j.field("pt_image_error", r.ptImageError).field("pt_mean_ratio", r.ptMeanRatio);
@@ -708,11 +890,32 @@ int runRender(osg::ArgumentParser& args)
             table.push_back(j);
         }
         Json out;
+        Json gridJson;
+        gridJson.field("nx", grid.nx)
+            .field("ny", grid.ny)
+            .field("nz", grid.nz)
+            .field("extent_km",
+                   std::vector<double>{gridSize.x() / 1000.0, gridSize.y() / 1000.0, gridSize.z() / 1000.0});
+        const osg::Vec3d boxSize = framing.box._max - framing.box._min;
+        Json viewJson;
+        viewJson.field("framed", framing.framed)
+            .field("box_extent_km",
+                   std::vector<double>{boxSize.x() / 1000.0, boxSize.y() / 1000.0, boxSize.z() / 1000.0})
+            .field("eye_km", std::vector<double>{framing.eye.x() / 1000.0, framing.eye.y() / 1000.0,
+                                                 framing.eye.z() / 1000.0})
+            .field("center_km", std::vector<double>{framing.center.x() / 1000.0, framing.center.y() / 1000.0,
+                                                    framing.center.z() / 1000.0})
+            .field("down_deg", downDeg)
+            .field("fovy_deg", framing.fovyDeg)
+            .field("near_m", framing.zNear)
+            .field("far_m", framing.zFar);
         out.field("command", "render")
             .field("size", std::to_string(o.width) + "x" + std::to_string(o.height))
             .field("field", o.volumeFile.empty() ? std::to_string(o.nx) + "x" + std::to_string(o.ny) + "x" +
                                                        std::to_string(o.nz)
                                                  : o.volumeFile)
+            .field("grid", gridJson)
+            .field("view", viewJson)
             .field("frames", int(o.frames))
             .field("warmup", int(o.warmup))
             .field("reference_steps", o.referenceSteps)
@@ -750,33 +953,64 @@ int runRender(osg::ArgumentParser& args)
     }
     else
     {
-        std::printf("render %dx%d, field %dx%dx%d, %u frames after %u warm-up, reference %d steps, %s\n", o.width,
-                    o.height, o.nx, o.ny, o.nz, o.frames, o.warmup, o.referenceSteps,
-                    harness->getGLRenderer().c_str());
-        std::printf("%-8s %-8s %-17s %10s %10s %8s %10s %8s %9s %9s   %s\n", "mode", "lighting", "phase",
-                    "median ms", "p95 ms", "fps", "relight ms", "samples", "img err", "pt err", "paper fps (their GPU)");
+        std::printf(
+            "render %dx%d, %s: grid %dx%dx%d, %s x %s x %s km, %u frames after %u warm-up, reference %d "
+            "steps, %s\n",
+            o.width, o.height, o.volumeFile.empty() ? "procedural field" : o.volumeFile.c_str(), grid.nx,
+            grid.ny, grid.nz, tableNumber(gridSize.x() / 1000.0, "%.3g").c_str(),
+            tableNumber(gridSize.y() / 1000.0, "%.3g").c_str(),
+            tableNumber(gridSize.z() / 1000.0, "%.3g").c_str(), o.frames, o.warmup, o.referenceSteps,
+            harness->getGLRenderer().c_str());
+        const osg::Vec3d boxSize = framing.box._max - framing.box._min;
+        std::printf("view: %.1f deg down, %s km from the centre of the %s (%s x %s x %s km), planes %s to %s "
+                    "km\n",
+                    downDeg,
+                    tableNumber((framing.box.center() - framing.eye).length() / 1000.0, "%.3g").c_str(),
+                    framing.framed == "clouds" ? "clouds' box" : framing.framed.c_str(),
+                    tableNumber(boxSize.x() / 1000.0, "%.3g").c_str(),
+                    tableNumber(boxSize.y() / 1000.0, "%.3g").c_str(),
+                    tableNumber(boxSize.z() / 1000.0, "%.3g").c_str(),
+                    tableNumber(framing.zNear / 1000.0, "%.3g").c_str(),
+                    tableNumber(framing.zFar / 1000.0, "%.3g").c_str());
+        std::printf("%-8s %-8s %-17s %10s %10s %8s %10s %8s %9s %9s %6s   %s\n", "mode", "lighting", "phase",
+                    "median ms", "p95 ms", "fps", "relight ms", "samples", "img err", "pt err", "cloud",
+                    "paper fps (their GPU)");
         for (const ModeResult& r : results)
         {
             std::string paperFps = "";
             for (const PaperFps& p : kPaperTable1)
                 if (r.mode.name == p.mode)
                     paperFps = Json::number(p.fps);
-            std::printf("%-8s %-8s %-17s %10.1f %10.1f %8.2f %10.1f %8.1f %8.2f%% %8.1f%%   %s\n",
+            std::printf("%-8s %-8s %-17s %10.1f %10.1f %8.2f %10.1f %8s %9s %9s %5.0f%%   %s\n",
                         r.mode.name.c_str(), LightModel::modeName(r.mode.lightModel.mode),
                         CloudEffects::phaseName(r.mode.effects.phase), r.stats.medianMs, r.stats.p95Ms,
-                        1000.0 / r.stats.medianMs, r.relightMs, r.samplesPerPixel, 100.0 * r.imageError,
-                        100.0 * r.ptImageError, paperFps.c_str());
+                        1000.0 / r.stats.medianMs, r.relightMs,
+                        tableNumber(r.samplesPerPixel, "%.1f").c_str(),
+                        tableNumber(100.0 * r.imageError, "%.2f%%").c_str(),
+                        tableNumber(100.0 * r.ptImageError, "%.1f%%").c_str(), 100.0 * r.cloudFraction,
+                        paperFps.c_str());
         }
-        std::printf("default is %.2fx faster than naive; paper / rtrc frame time %.3f; %u GL errors\n", speedup,
-                    paperOverRtrc, glErrors);
+        // pt err is each mode on the bench's small cloud (PhysicsScene.h), whatever was drawn.
+        if (o.ptPaths > 0 && !o.volumeFile.empty())
+            std::printf(
+                "pt err: each mode's lighting and phase on the bench's small cloud against the path tracer, "
+                "not on %s\n",
+                o.volumeFile.c_str());
+        std::string summary;
+        if (std::isfinite(speedup))
+            summary += "default is " + tableNumber(speedup, "%.2f") + "x faster than naive; ";
+        if (std::isfinite(paperOverRtrc))
+            summary += "paper / rtrc frame time " + tableNumber(paperOverRtrc, "%.3f") + "; ";
+        std::printf("%s%u GL errors\n", summary.c_str(), glErrors);
         if (o.sunChanges > 0)
-            std::printf("sun run: %u changes of %g deg: median %.1f ms, max %.1f ms (%.2fx median), %u frames over "
-                        "1.5x; %u uploads, %llu relights completed, %llu superseded, %llu cancelled; caught up: %s "
-                        "after %u frames\n",
-                        sun.changes, sun.stepDeg, sun.stats.medianMs, sun.stats.maxMs, sun.maxOverMedian,
-                        sun.framesOver15, sun.uploads, (unsigned long long)sun.engine.completed,
-                        (unsigned long long)sun.engine.superseded, (unsigned long long)sun.engine.cancelled,
-                        sun.caughtUp ? "yes" : "no", sun.catchUpFrames);
+            std::printf(
+                "sun run: %u changes of %g deg: median %.1f ms, max %.1f ms (%sx median), %u frames over "
+                "1.5x; %u uploads, %llu relights completed, %llu superseded, %llu cancelled; caught up: %s "
+                "after %u frames\n",
+                sun.changes, sun.stepDeg, sun.stats.medianMs, sun.stats.maxMs,
+                tableNumber(sun.maxOverMedian, "%.2f").c_str(), sun.framesOver15, sun.uploads,
+                (unsigned long long)sun.engine.completed, (unsigned long long)sun.engine.superseded,
+                (unsigned long long)sun.engine.cancelled, sun.caughtUp ? "yes" : "no", sun.catchUpFrames);
     }
     return glErrors == 0 ? 0 : 1;
 }
