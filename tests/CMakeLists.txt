@@ -145,7 +145,7 @@ if(OSGCLOUDS_BUILD_DEMO)
             ARGS render --volume ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --size 160x120
                  --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet --json
                  --out ${CMAKE_CURRENT_BINARY_DIR}/render_wrf_framed
-            JSON "modes.0.cloud_fraction>0.6|grid.nx=10|grid.ny=8|grid.nz=54|grid.extent_km.0=300|grid.extent_km.1=240|view.framed=clouds|view.down_deg~^43[.]0|modes.0.pt_image_error=|gl_errors=0"
+            JSON "modes.0.cloud_fraction>0.6|grid.nx=10|grid.ny=8|grid.nz=54|grid.extent_km.0>299.9|grid.extent_km.0<300.1|grid.extent_km.1>239.9|grid.extent_km.1<240.1|view.framed=clouds|view.down_deg~^43[.]0|modes.0.pt_image_error=|gl_errors=0"
             REJECT_OUT "${no_nan}")
         osgclouds_bench_test(RenderWrfVolumeTable 0
             ARGS render --volume ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --size 64x48

@@ -811,6 +811,19 @@ double checkPlacement(const std::string& path, const SyntheticGrid& s, double& o
     oldError = worstDistanceError(lat, lon, s.nx, s.ny, s.dx, s.dy);
     return worstDistanceError(lat, lon, s.nx, s.ny, g.dx, g.dy);
 }
+
+/** checkPlacement on a synthetic domain written to file: printed, within 0.5 %, and the old
+ *  DX x cells placement at least minOldError off (what the test would have caught). */
+void expectPlacedWithin(const char* what, const char* file, const SyntheticGrid& s, double minOldError,
+                        GeoReference& geo)
+{
+    double oldError = 0.0;
+    const double worst = checkPlacement(makeProjectedWrf(file, s), s, oldError, geo);
+    std::printf("[ wrf      ] %s: worst cell-centre distance error %.4f %% (DX x cells: %.3f %%), %s\n", what,
+                100.0 * worst, 100.0 * oldError, geo.summary().c_str());
+    EXPECT_LT(worst, 0.005) << what;
+    EXPECT_GT(oldError, minOldError) << what << ": DX x cells is off by the map factor";
+}
 } // namespace
 
 TEST(WrfPlacement, TheLambertSampleMatchesItsGreatCircles)
@@ -874,13 +887,8 @@ TEST(WrfPlacement, MercatorFarFromItsTrueLatitude)
     // True at the equator, the domain at 24.5 N: map factors 1.095..1.103. 24 x 6 cells of 20 km
     // on the plane are 438 km x 91 km on the Earth.
     SyntheticGrid s;
-    double oldError = 0.0;
     GeoReference geo;
-    const double worst = checkPlacement(makeProjectedWrf("mercator.nc", s), s, oldError, geo);
-    std::printf("[ wrf      ] Mercator: worst cell-centre distance error %.4f %% (DX x cells: %.3f %%), %s\n",
-                100.0 * worst, 100.0 * oldError, geo.summary().c_str());
-    EXPECT_LT(worst, 0.005);
-    EXPECT_GT(oldError, 0.05) << "DX x cells is off by the map factor";
+    expectPlacedWithin("Mercator", "mercator.nc", s, 0.05, geo);
     EXPECT_EQ(geo.scaleSource, "MAPFAC_U, MAPFAC_V");
     EXPECT_NEAR(geo.gridRotation, 0.0, 0.01);
     EXPECT_GT(geo.minMapFactor, 1.09);
@@ -941,14 +949,8 @@ TEST(WrfPlacement, PolarStereographic)
     s.ny = 10;
     s.dx = s.dy = 25000.0f;
     s.factors = SyntheticGrid::M;
-    double oldError = 0.0;
     GeoReference geo;
-    const double worst = checkPlacement(makeProjectedWrf("polar.nc", s), s, oldError, geo);
-    std::printf("[ wrf      ] polar stereographic: worst cell-centre distance error %.4f %% (DX x cells: %.3f %%), "
-                "%s\n",
-                100.0 * worst, 100.0 * oldError, geo.summary().c_str());
-    EXPECT_LT(worst, 0.005);
-    EXPECT_GT(oldError, 0.04);
+    expectPlacedWithin("polar stereographic", "polar.nc", s, 0.04, geo);
     EXPECT_EQ(geo.projection, "polar stereographic");
     EXPECT_LT(geo.maxMapFactor, 0.96);
     // +x is east turned clockwise by the meridians' convergence, lambda - lambda0.
@@ -977,14 +979,8 @@ TEST(WrfPlacement, LatitudeLongitude)
     s.ny = 6;
     s.dx = s.dy = float(0.1 * kRad * kEarth);
     s.factors = SyntheticGrid::MX_MY;
-    double oldError = 0.0;
     GeoReference geo;
-    const double worst = checkPlacement(makeProjectedWrf("latlon.nc", s), s, oldError, geo);
-    std::printf("[ wrf      ] latitude-longitude: worst cell-centre distance error %.4f %% (DX x cells: %.3f %%), "
-                "%s\n",
-                100.0 * worst, 100.0 * oldError, geo.summary().c_str());
-    EXPECT_LT(worst, 0.005);
-    EXPECT_GT(oldError, 0.15);
+    expectPlacedWithin("latitude-longitude", "latlon.nc", s, 0.15, geo);
     EXPECT_EQ(geo.scaleSource, "MAPFAC_MX, MAPFAC_MY");
     EXPECT_NEAR(geo.meanMapFactorY, 1.0, 1e-6);
     EXPECT_NEAR(1.0 / geo.meanMapFactorX, std::cos(35.0 * kRad), 1e-3);
