@@ -25,14 +25,26 @@ find_package(glm REQUIRED)
 # headers it found are wrapped in an imported target here, and the package config makes the same
 # target from the host's own find_dependency(OpenSceneGraph): an installed osgClouds links the OSG
 # its host finds, not the paths of the machine it was built on.
+# (target_link_libraries, so that FindOpenSceneGraph's optimized/debug keywords keep their meaning.)
 add_library(osgClouds::OpenSceneGraph INTERFACE IMPORTED)
-set_target_properties(osgClouds::OpenSceneGraph PROPERTIES
-    INTERFACE_LINK_LIBRARIES "${OPENSCENEGRAPH_LIBRARIES}"
-    INTERFACE_INCLUDE_DIRECTORIES "${OPENSCENEGRAPH_INCLUDE_DIRS}")
+target_link_libraries(osgClouds::OpenSceneGraph INTERFACE ${OPENSCENEGRAPH_LIBRARIES})
+target_include_directories(osgClouds::OpenSceneGraph INTERFACE ${OPENSCENEGRAPH_INCLUDE_DIRS})
 
 # Installed programs and the plugin find libosgClouds relative to themselves (the prefix can be
-# moved): bin/ -> lib/, lib/osgPlugins-<version>/ -> lib/.
-set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+# moved): bin/ -> lib/, lib/osgPlugins-<version>/ -> lib/. osgclouds_install_rpath(<var> <dir>)
+# gives the RPATH of a binary installed in <dir> (relative to the prefix, or absolute).
+function(osgclouds_install_rpath var dir)
+    set(lib "${CMAKE_INSTALL_LIBDIR}")
+    if(NOT IS_ABSOLUTE "${lib}")
+        set(lib "${CMAKE_INSTALL_PREFIX}/${lib}")
+    endif()
+    if(NOT IS_ABSOLUTE "${dir}")
+        set(dir "${CMAKE_INSTALL_PREFIX}/${dir}")
+    endif()
+    file(RELATIVE_PATH rel "${dir}" "${lib}")
+    set(${var} "$ORIGIN/${rel}" PARENT_SCOPE)
+endfunction()
+osgclouds_install_rpath(CMAKE_INSTALL_RPATH "${CMAKE_INSTALL_BINDIR}")
 
 # Warnings live in an interface target, never as directory-wide flags.
 add_library(osgclouds_warnings INTERFACE)

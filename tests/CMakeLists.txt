@@ -8,12 +8,18 @@ set(OSGCLOUDS_TEST_DATA_DIR "${CMAKE_CURRENT_SOURCE_DIR}/data")
 
 # osgclouds_add_test(<name> <sources>...): one GoogleTest executable; each TEST is its own CTest case.
 function(osgclouds_add_test name)
-    add_executable(${name} ${ARGN})
+    # LOCK <resource>: every test of the executable holds it (a file it shares with another test).
+    cmake_parse_arguments(T "" "LOCK" "" ${ARGN})
+    add_executable(${name} ${T_UNPARSED_ARGUMENTS})
     target_link_libraries(${name} PRIVATE osgClouds::osgClouds GTest::gtest GTest::gtest_main osgclouds_warnings)
     target_compile_definitions(${name} PRIVATE
         OSGCLOUDS_TEST_DATA_DIR="${OSGCLOUDS_TEST_DATA_DIR}"
         OSGCLOUDS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+    if(T_LOCK)
+        gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES RESOURCE_LOCK ${T_LOCK})
+    else()
+        gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+    endif()
 endfunction()
 
 osgclouds_add_test(test_optics test_optics.cpp)
@@ -266,7 +272,8 @@ target_compile_definitions(test_serializers PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="$
 osgclouds_add_test(test_solar test_solar.cpp)
 osgclouds_add_test(test_vdb test_vdb.cpp)
 target_compile_definitions(test_vdb PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
-osgclouds_add_test(test_wrf test_wrf.cpp)
+# Bench.InfoCountsRepairsOnce has test_wrf write its synthetic file again: they share it.
+osgclouds_add_test(test_wrf test_wrf.cpp LOCK synthetic_wrf)
 target_include_directories(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
 target_link_libraries(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY})
 target_compile_definitions(test_wrf PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
@@ -274,6 +281,7 @@ if(OSGCLOUDS_BUILD_DEMO)
     add_test(NAME Bench.InfoCountsRepairsOnce COMMAND ${CMAKE_COMMAND} -DTEST_WRF=$<TARGET_FILE:test_wrf>
         -DBENCH=$<TARGET_FILE:osgclouds_bench> -DFILE=${CMAKE_CURRENT_BINARY_DIR}/synthetic_wrf.nc
         -P ${CMAKE_CURRENT_SOURCE_DIR}/info_repairs.cmake)
+    set_tests_properties(Bench.InfoCountsRepairsOnce PROPERTIES RESOURCE_LOCK synthetic_wrf)
     # The physics table (lighting modes against the path tracer), at tiny settings, and bad arguments.
     osgclouds_bench_test(PhysicsTinyJson 0
         ARGS physics --paths 4 --size 16x12 --seed 5 --json

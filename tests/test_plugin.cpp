@@ -257,14 +257,17 @@ TEST_F(Plugin, UnknownAndRepeatedOptionsAreRefusedNamingTheKnownOnes)
               std::string::npos)
         << foo.message();
     EXPECT_NE(foo.message().find("seed, mode)"), std::string::npos) << foo.message();
-    // An option of another source is unknown to this one.
-    osgDB::ReaderWriter::ReadResult time = read("procedural.clouds", "time=1");
-    EXPECT_NE(time.message().find("has no option 'time'"), std::string::npos) << time.message();
     const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc.clouds";
-    osgDB::ReaderWriter::ReadResult seed = read(wrf, "seed=3");
-    EXPECT_NE(seed.message().find("a WRF file (.nc.clouds) has no option 'seed' (its options: time, levels,"),
+    osgDB::ReaderWriter::ReadResult unknown = read(wrf, "time=1 colour=red");
+    EXPECT_NE(unknown.message().find("a WRF file (.nc.clouds) has no option 'colour' (its options: time, levels,"),
               std::string::npos)
-        << seed.message();
+        << unknown.message();
+    // One string serves every file osgviewer reads, and osgconv hands it to the writer: another
+    // source's keys and OSG's format options are left to them.
+    EXPECT_TRUE(read("procedural.clouds", "nx=8 ny=8 nz=4 time=1").success());
+    EXPECT_TRUE(read(wrf, "seed=3 time=1 Compressor=zlib WriteImageHint=IncludeData").success());
+    // A key of its own given twice is still refused.
+    EXPECT_FALSE(read(wrf, "time=1 time=2").success());
     osgDB::ReaderWriter::ReadResult twice = read("procedural.clouds", "nx=8 ny=8 nz=4 nx=16");
     EXPECT_EQ(twice.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
     EXPECT_NE(twice.message().find("option nx=16: 'nx' is given more than once"), std::string::npos)

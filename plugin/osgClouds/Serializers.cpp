@@ -171,7 +171,9 @@ bool checkVolume(const CloudNode&)
 bool writeVolume(osgDB::OutputStream& os, const CloudNode& node)
 {
     os << os.BEGIN_BRACKET << std::endl;
-    os.writeObject(node.getVolume());
+    // An empty volume (no cells) is written as none: its grid could not be read back.
+    const CloudVolume* volume = node.getVolume();
+    os.writeObject(volume && volume->getGrid().voxelCount() > 0 ? volume : nullptr);
     os << os.END_BRACKET << std::endl;
     return true;
 }
@@ -398,7 +400,10 @@ namespace
 class FindClouds : public osg::NodeVisitor
 {
 public:
-    FindClouds() : osg::NodeVisitor(TRAVERSE_ALL_CHILDREN) {}
+    FindClouds() : osg::NodeVisitor(TRAVERSE_ALL_CHILDREN)
+    {
+        setNodeMaskOverride(~0u); // hidden nodes are written too
+    }
     void apply(osg::Group& group) override
     {
         if (dynamic_cast<CloudNode*>(&group))
@@ -432,13 +437,16 @@ public:
     osgDB::ReaderWriter::WriteResult writeObject(const osg::Object& object, const std::string& fileName,
                                                  const osgDB::Options* options) override
     {
-        if (const osg::Node* node = dynamic_cast<const osg::Node*>(&object))
-            return writeNode(*node, fileName, options);
-        if (dynamic_cast<const CloudVolume*>(&object) || dynamic_cast<const CloudVolumeSequence*>(&object))
+        const osg::Node* node = dynamic_cast<const osg::Node*>(&object);
+        const std::string why =
+            node ? refusal(fileName, "a CloudNode")
+                 : refusal(fileName, std::string("an ") + object.libraryName() + "::" + object.className());
+        if (!why.empty() && (node ? holdsClouds(*node)
+                                  : dynamic_cast<const CloudVolume*>(&object) ||
+                                        dynamic_cast<const CloudVolumeSequence*>(&object)))
         {
-            const std::string why = refusal(fileName, std::string("an ") + object.libraryName() + "::" + object.className());
-            if (!why.empty())
-                return osgDB::ReaderWriter::WriteResult(why);
+            OSG_WARN << "[osgClouds] " << why << std::endl;
+            return osgDB::ReaderWriter::WriteResult(why);
         }
         return _next.valid() ? _next->writeObject(object, fileName, options)
                              : osgDB::Registry::instance()->writeObjectImplementation(object, fileName, options);
@@ -448,31 +456,45 @@ public:
                                                const osgDB::Options* options) override
     {
         const std::string why = refusal(fileName, "a CloudNode");
-        if (!why.empty())
+        if (!why.empty() && holdsClouds(node))
         {
-            FindClouds find;
-            const_cast<osg::Node&>(node).accept(find);
-            if (find.found)
-            {
-                OSG_WARN << "[osgClouds] " << why << std::endl;
-                return osgDB::ReaderWriter::WriteResult(why);
-            }
+            OSG_WARN << "[osgClouds] " << why << std::endl;
+            return osgDB::ReaderWriter::WriteResult(why);
         }
         return _next.valid() ? _next->writeNode(node, fileName, options)
                              : osgDB::Registry::instance()->writeNodeImplementation(node, fileName, options);
     }
 
+    static bool holdsClouds(const osg::Node& node)
+    {
+        FindClouds find;
+        const_cast<osg::Node&>(node).accept(find);
+        return find.found;
+    }
+
+    osgDB::Registry::WriteFileCallback* next() const { return _next.get(); }
+
 protected:
     osg::ref_ptr<osgDB::Registry::WriteFileCallback> _next;
 };
 
+// Installed while the library is loaded; on unloading, the callback that was there before is put
+// back (the Registry outlives the library, and must not keep code that is gone).
 struct InstallWriteGuard
 {
     InstallWriteGuard()
     {
         osgDB::Registry* registry = osgDB::Registry::instance();
-        registry->setWriteFileCallback(new RefuseFormatsWithoutClouds(registry->getWriteFileCallback()));
+        guard = new RefuseFormatsWithoutClouds(registry->getWriteFileCallback());
+        registry->setWriteFileCallback(guard.get());
     }
+    ~InstallWriteGuard()
+    {
+        osgDB::Registry* registry = osgDB::Registry::instance(false);
+        if (registry && registry->getWriteFileCallback() == guard.get())
+            registry->setWriteFileCallback(guard->next());
+    }
+    osg::ref_ptr<RefuseFormatsWithoutClouds> guard;
 } installWriteGuard;
 } // namespace
 

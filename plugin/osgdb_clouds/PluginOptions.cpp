@@ -113,7 +113,8 @@ struct OptionTable
         return keys;
     }
 
-    bool apply(const std::string& options, const std::string& source, std::string& error) const
+    bool apply(const std::string& options, const std::string& source, std::string& error,
+               NodeRequest& request) const
     {
         std::istringstream in(options);
         std::string token;
@@ -132,6 +133,12 @@ struct OptionTable
             std::size_t e = 0;
             while (e < entries.size() && entries[e].first != key)
                 ++e;
+            if (e == entries.size() &&
+                std::find(request.foreignKeys.begin(), request.foreignKeys.end(), key) != request.foreignKeys.end())
+            {
+                request.ignored.push_back(token);
+                continue;
+            }
             if (e == entries.size())
             {
                 error = "option " + token + ": " + source + " has no option '" + key + "' (its options: " +
@@ -260,19 +267,36 @@ OptionTable vdbTable(osgClouds::VdbOptions& o)
 
 } // namespace
 
+std::vector<std::string> pluginKeys()
+{
+    osgClouds::ProceduralCumulusParams p;
+    WrfRequest w;
+    osgClouds::VdbOptions v;
+    NodeRequest n;
+    std::vector<std::string> keys;
+    for (OptionTable t : {proceduralTable(p), wrfTable(w), vdbTable(v)})
+    {
+        t.node(n);
+        for (const auto& e : t.entries)
+            if (std::find(keys.begin(), keys.end(), e.first) == keys.end())
+                keys.push_back(e.first);
+    }
+    return keys;
+}
+
 bool parseProceduralOptions(const std::string& options, osgClouds::ProceduralCumulusParams& params,
                             NodeRequest& node, std::string& error)
 {
     OptionTable t = proceduralTable(params);
     t.node(node);
-    return t.apply(options, "procedural.clouds", error);
+    return t.apply(options, "procedural.clouds", error, node);
 }
 
 bool parseWrfOptions(const std::string& options, WrfRequest& request, NodeRequest& node, std::string& error)
 {
     OptionTable t = wrfTable(request);
     t.node(node);
-    return t.apply(options, "a WRF file (.nc.clouds)", error);
+    return t.apply(options, "a WRF file (.nc.clouds)", error, node);
 }
 
 bool parseVdbOptions(const std::string& options, osgClouds::VdbOptions& vdb, NodeRequest& node,
@@ -280,6 +304,6 @@ bool parseVdbOptions(const std::string& options, osgClouds::VdbOptions& vdb, Nod
 {
     OptionTable t = vdbTable(vdb);
     t.node(node);
-    return t.apply(options, "an OpenVDB file (.vdb.clouds)", error);
+    return t.apply(options, "an OpenVDB file (.vdb.clouds)", error, node);
 }
 } // namespace cloudsplugin

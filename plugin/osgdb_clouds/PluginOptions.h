@@ -9,6 +9,7 @@
 #include <osgClouds/WrfReader>
 
 #include <string>
+#include <vector>
 
 namespace cloudsplugin
 {
@@ -27,11 +28,20 @@ struct NodeRequest
 {
     std::string mode = "default";
     bool volume = false;
+    /** Keys that are not this source's but another's: the plugin's other sources (one option
+     *  string serves every file osgviewer or osgconv reads) and OSG's own readers and writers
+     *  (osgconv hands its -O string to the writer too: Compressor=, WriteImageHint=). Such a
+     *  token is left alone and named in ignored. */
+    std::vector<std::string> foreignKeys;
+    std::vector<std::string> ignored;
 };
 
+/** Every key the plugin's sources take (for NodeRequest::foreignKeys). */
+std::vector<std::string> pluginKeys();
+
 /** Each applies the "key=value" tokens of its source's keys and of NodeRequest's, and returns
- *  false with error naming the first bad token: a bad value, a key the source does not know (the
- *  error lists the ones it knows) or a key given twice. Bare words other than "volume" are left
+ *  false with error naming the first bad token: a bad value, a key nobody knows (neither the
+ *  source nor NodeRequest::foreignKeys; the error lists the source's keys) or a key given twice. Bare words other than "volume" are left
  *  to other plugins (OSG's own option flags are words). The values' ranges beyond what a token
  *  can say are the readers' validate() to check. */
 bool parseProceduralOptions(const std::string& options, osgClouds::ProceduralCumulusParams& params,

@@ -35,10 +35,37 @@
 
 namespace
 {
-/** The name of the running program (GNU's program_invocation_short_name). */
-std::string programName()
+/** The running program is OSG's osgconv (its debug build is osgconvd). */
+bool runningInOsgconv()
 {
-    return program_invocation_short_name ? program_invocation_short_name : "";
+    const std::string name = program_invocation_short_name ? program_invocation_short_name : "";
+    return name == "osgconv" || name == "osgconvd";
+}
+
+/** OSG's own serializer format options (ReaderWriterOSG2): osgconv passes its -O string to the
+ *  writer as well as to the reader. */
+const char* const kOsgFormatKeys[] = {"Compressor", "WriteImageHint", "SchemaFile", "TargetFileVersion",
+                                      "ForceReadingImage", "Ascii", "XML", "precision"};
+
+/** The keys an option string may hold for others than this source: the plugin's other sources'
+ *  and those of every reader-writer osgDB has loaded ("key=<...>" entries of their options). */
+std::vector<std::string> foreignKeys()
+{
+    std::vector<std::string> keys = cloudsplugin::pluginKeys();
+    keys.insert(keys.end(), std::begin(kOsgFormatKeys), std::end(kOsgFormatKeys));
+    for (const osg::ref_ptr<osgDB::ReaderWriter>& rw : osgDB::Registry::instance()->getReaderWriterList())
+        for (const auto& option : rw->supportedOptions())
+        {
+            std::istringstream words(option.first);
+            std::string word;
+            while (words >> word)
+            {
+                const std::size_t eq = word.find('=');
+                if (eq != std::string::npos && eq > 0)
+                    keys.push_back(word.substr(0, eq));
+            }
+        }
+    return keys;
 }
 } // namespace
 
@@ -94,14 +121,17 @@ private:
     ReadResult read(const std::string& fileName, const Options* options, bool asNode) const
     {
         cloudsplugin::NodeRequest request;
+        request.foreignKeys = foreignKeys();
         ReadResult r = readVolume(fileName, options, asNode, request);
         if (!r.getObject())
             return r;
+        for (const std::string& token : request.ignored)
+            OSG_NOTICE << LC << fileName << ": option " << token << " is not this source's; left to others" << std::endl;
         if (!asNode && request.volume)
         {
             // osgconv 3.6 writes only nodes and images: given any other object it dereferences its
             // empty list of nodes and crashes. Refused here, with the way to get the volume.
-            if (programName() == "osgconv")
+            if (runningInOsgconv())
                 return failed(fileName + ": the option volume gives a bare CloudVolume, which osgconv cannot "
                                          "write (it writes nodes); convert without it: the file then holds a "
                                          "CloudNode with the volume, which readVolumeFile() and "

@@ -167,6 +167,12 @@ int main()
         std::cerr << "the plugin's node is not lit as the default preset: " << la << " against " << lb << std::endl;
         return 1;
     }
+    // The check tells the two apart: a bare node's settings draw far darker clouds.
+    if (!(lc < 0.5 * lb))
+    {
+        std::cerr << "a bare node's clouds (" << lc << ") are not told from the preset's (" << lb << ")" << std::endl;
+        return 1;
+    }
     std::cout << "consumer lit ok" << std::endl;
     return 0;
 }
