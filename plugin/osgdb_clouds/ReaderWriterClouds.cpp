@@ -42,29 +42,18 @@ bool runningInOsgconv()
     return name == "osgconv" || name == "osgconvd";
 }
 
-/** OSG's own serializer format options (ReaderWriterOSG2): osgconv passes its -O string to the
- *  writer as well as to the reader. */
+/** The "key=" options of OSG's own formats (the osg/osgt/osgb and ive plugins): osgconv passes its
+ *  -O string to the writer as well as to the reader. A fixed list: the Registry's list of loaded
+ *  reader-writers is not safe to walk while another thread (the database pager) loads one. */
 const char* const kOsgFormatKeys[] = {"Compressor", "WriteImageHint", "SchemaFile", "TargetFileVersion",
-                                      "ForceReadingImage", "Ascii", "XML", "precision"};
+                                      "TerrainMaximumErrorToSizeRatio", "precision"};
 
 /** The keys an option string may hold for others than this source: the plugin's other sources'
- *  and those of every reader-writer osgDB has loaded ("key=<...>" entries of their options). */
+ *  and OSG's formats'. */
 std::vector<std::string> foreignKeys()
 {
     std::vector<std::string> keys = cloudsplugin::pluginKeys();
     keys.insert(keys.end(), std::begin(kOsgFormatKeys), std::end(kOsgFormatKeys));
-    for (const osg::ref_ptr<osgDB::ReaderWriter>& rw : osgDB::Registry::instance()->getReaderWriterList())
-        for (const auto& option : rw->supportedOptions())
-        {
-            std::istringstream words(option.first);
-            std::string word;
-            while (words >> word)
-            {
-                const std::size_t eq = word.find('=');
-                if (eq != std::string::npos && eq > 0)
-                    keys.push_back(word.substr(0, eq));
-            }
-        }
     return keys;
 }
 } // namespace
