@@ -8,6 +8,7 @@
 # scripts/run-tests and scripts/run-sanitized itself, and run-main, run-bench and run-fuzz are
 # the long jobs they name. osgviewer runs under xvfb-run and passes when it is still showing the
 # scene after 20 s (it exits at once when it loads nothing).
+cmake_minimum_required(VERSION 3.20) # quoted strings are strings in if() (CMP0054)
 file(STRINGS "${README}" lines)
 file(REMOVE_RECURSE "${WORK}")
 file(MAKE_DIRECTORY "${WORK}")
@@ -27,12 +28,12 @@ foreach(line IN LISTS lines)
         math(EXPR skipped "${skipped} + 1")
         continue()
     endif()
-    set(long FALSE)
+    set(is_long FALSE)
     if((command MATCHES "^build/demo/osgclouds( |$)" AND NOT command MATCHES "--write-terrain")
        OR command MATCHES "osgclouds_bench render")
-        set(long TRUE)
+        set(is_long TRUE)
     endif()
-    if((SET STREQUAL "long" AND NOT long) OR (NOT SET STREQUAL "long" AND long))
+    if((SET STREQUAL "long" AND NOT is_long) OR (NOT SET STREQUAL "long" AND is_long))
         continue()
     endif()
     set(shell "${command}")
@@ -41,8 +42,10 @@ foreach(line IN LISTS lines)
         set(preload "LD_PRELOAD=${PRELOAD} ")
     endif()
     if(command MATCHES "^osgviewer ")
-        # timeout inside xvfb-run, so that xvfb-run itself stops its X server.
-        set(shell "xvfb-run -a -s '-screen 0 640x480x24' env ${preload}timeout 20 ${command}")
+        # timeout inside xvfb-run, so that xvfb-run itself stops its X server. A server number
+        # of its own (from the shell's pid): a server just stopped on the first free number can
+        # remove the socket of the next one started there.
+        set(shell "xvfb-run -a -n $(( $$ % 500 + 200 )) -s '-screen 0 640x480x24' env ${preload}timeout 20 ${command}")
     elseif(preload)
         set(shell "env ${preload}${command}")
     endif()
