@@ -111,7 +111,7 @@ if(OSGCLOUDS_BUILD_DEMO)
     osgclouds_bench_test(RejectsNegativeBeta 2 ARGS sampling --phase mix --beta-rayleigh -1 ERR ">= 0")
     osgclouds_bench_test(RejectsBadMinTime 2 ARGS phase --min-time 0 ERR "--min-time")
     osgclouds_bench_test(InfoWrfJson 0 ARGS info ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --time 0 --json
-        JSON "source=wrf|nx=10|ny=8|time_steps=4|time=2005-09-21_00:00:00|variables_missing=|variables_used~QCLOUD,QICE,QSNOW,QRAIN,QGRAUP|cloudy_columns~^[1-9]|column_optical_depth.1~^[0-9]")
+        JSON "source=wrf|nx=10|ny=8|time_steps=4|time=2005-09-21_00:00:00|variables_missing=|variables_used~QCLOUD,QICE,QSNOW,QRAIN,QGRAUP|cloudy_columns~^[1-9]|column_optical_depth.1~^[0-9]|geo_projection=Lambert conformal|geo_map_proj=1|geo_true_latitudes.0=30|geo_map_factor_range.0>0.999|geo_map_factor_range.1<1.001")
     osgclouds_bench_test(InfoProcedural 0 ARGS info procedural.clouds --json JSON "source=plugin|nx=400|nz=50")
     # The plugin is found where the build puts it (an installed one is found next to libosg).
     set_tests_properties(Bench.InfoProcedural PROPERTIES ENVIRONMENT "OSG_LIBRARY_PATH=${PROJECT_BINARY_DIR}/lib")

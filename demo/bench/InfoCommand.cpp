@@ -113,6 +113,18 @@ int runInfo(osg::ArgumentParser& args)
                     return s;
                 }())
                 .field("centre_lat_lon", std::vector<double>{wrf.centreLatitude, wrf.centreLongitude});
+            // Where the grid is on the Earth (the volume's GeoReference).
+            const GeoReference& geo = volume->getGeoReference();
+            if (geo.valid)
+                j.field("geo_projection", geo.projection)
+                    .field("geo_map_proj", geo.projectionCode)
+                    .field("geo_true_latitudes", std::vector<double>{geo.trueLatitude1, geo.trueLatitude2})
+                    .field("geo_standard_longitude", geo.standardLongitude)
+                    .field("geo_origin_lat_lon", std::vector<double>{geo.originLatitude, geo.originLongitude})
+                    .field("geo_grid_rotation_deg", geo.gridRotation)
+                    .field("geo_map_factor_range", std::vector<double>{geo.minMapFactor, geo.maxMapFactor})
+                    .field("geo_spacing_error", geo.spacingError)
+                    .field("geo_scale_source", geo.scaleSource);
         }
         if (isVdb)
             j.field("grid", vdb.gridName)
@@ -133,6 +145,8 @@ int runInfo(osg::ArgumentParser& args)
                     wrf.times[std::size_t(o.timeStep)].c_str());
     if (isVdb)
         std::printf("%s\n", vdb.summary().c_str());
+    if (volume->getGeoReference().valid)
+        std::printf("%s\n", volume->getGeoReference().summary().c_str());
     std::printf("%zu values repaired in all\n", repaired);
     return 0;
 }
