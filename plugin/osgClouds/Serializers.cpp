@@ -419,7 +419,10 @@ class RefuseFormatsWithoutClouds : public osgDB::Registry::WriteFileCallback
 public:
     explicit RefuseFormatsWithoutClouds(osgDB::Registry::WriteFileCallback* next) : _next(next) {}
 
-    static std::string refusal(const std::string& fileName, const std::string& what)
+    /** Why object cannot go to fileName's format (empty when it can): the format keeps no clouds
+     *  and the object is clouds (a bare volume or sequence) or a graph holding a CloudNode. The
+     *  format is looked at first, so a write to .osgt or .osgb walks no graph. */
+    static std::string refusal(const osg::Object& object, const std::string& fileName)
     {
         const std::string ext = osgDB::getLowerCaseFileExtension(fileName);
         std::string why;
@@ -430,24 +433,29 @@ public:
                   "with its defaults and without its volume";
         else
             return std::string();
-        return fileName + ": ." + ext + " cannot hold " + what + " (" + why + "); write .osgt or .osgb, which keep "
-               "the clouds";
+        std::string what;
+        if (const osg::Node* node = dynamic_cast<const osg::Node*>(&object))
+        {
+            if (!holdsClouds(*node))
+                return std::string();
+            what = "a CloudNode";
+        }
+        else if (dynamic_cast<const CloudVolume*>(&object) || dynamic_cast<const CloudVolumeSequence*>(&object))
+            what = std::string("an ") + object.libraryName() + "::" + object.className();
+        else
+            return std::string();
+        const std::string message = fileName + ": ." + ext + " cannot hold " + what + " (" + why +
+                                    "); write .osgt or .osgb, which keep the clouds";
+        OSG_WARN << "[osgClouds] " << message << std::endl;
+        return message;
     }
 
     osgDB::ReaderWriter::WriteResult writeObject(const osg::Object& object, const std::string& fileName,
                                                  const osgDB::Options* options) override
     {
-        const osg::Node* node = dynamic_cast<const osg::Node*>(&object);
-        const std::string why =
-            node ? refusal(fileName, "a CloudNode")
-                 : refusal(fileName, std::string("an ") + object.libraryName() + "::" + object.className());
-        if (!why.empty() && (node ? holdsClouds(*node)
-                                  : dynamic_cast<const CloudVolume*>(&object) ||
-                                        dynamic_cast<const CloudVolumeSequence*>(&object)))
-        {
-            OSG_WARN << "[osgClouds] " << why << std::endl;
+        const std::string why = refusal(object, fileName);
+        if (!why.empty())
             return osgDB::ReaderWriter::WriteResult(why);
-        }
         return _next.valid() ? _next->writeObject(object, fileName, options)
                              : osgDB::Registry::instance()->writeObjectImplementation(object, fileName, options);
     }
@@ -455,12 +463,9 @@ public:
     osgDB::ReaderWriter::WriteResult writeNode(const osg::Node& node, const std::string& fileName,
                                                const osgDB::Options* options) override
     {
-        const std::string why = refusal(fileName, "a CloudNode");
-        if (!why.empty() && holdsClouds(node))
-        {
-            OSG_WARN << "[osgClouds] " << why << std::endl;
+        const std::string why = refusal(node, fileName);
+        if (!why.empty())
             return osgDB::ReaderWriter::WriteResult(why);
-        }
         return _next.valid() ? _next->writeNode(node, fileName, options)
                              : osgDB::Registry::instance()->writeNodeImplementation(node, fileName, options);
     }
