@@ -461,3 +461,42 @@ CLOUDS_FN real sampleWeight(PhaseSample s)
 {
     return s.pdf > real(0.0) ? s.value / s.pdf : real(0.0);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Scattered light (the light volume's photon term): in-scattering of a radiance field known by
+// its fluence phi and net flux F, modelled as phi times a Henyey-Greenstein lobe of mean cosine
+// g_s = |F| / phi about F / |F| (the zeroth and first moments exact). A lobe convolved with that
+// field is the lobe "spread" by g_s: the Legendre coefficients multiply, and HG's are g^l, so
+//   HG(g) spread by HG(g_s) = HG(g g_s) exactly,
+//   Schlick(k) (an HG of g = schlickGFromK(k), the parameter g_lobe) -> Schlick(k(g g_s)),
+//   Rayleigh (coefficients 1, 0, 1/10) -> (1 + g_s^2 (3 c^2 - 1) / 4) / (4 pi),
+//   isotropic -> isotropic.
+// cos_theta is between F / |F| and the direction the light leaves toward the eye.
+CLOUDS_FN real phaseLobeSpread(int kind, real param, real g_lobe, real g_s, real cos_theta)
+{
+    if (kind == CLOUDS_PHASE_RAYLEIGH)
+    {
+        real c = cloudsClampCos(cos_theta);
+        return (real(1.0) + real(0.25) * g_s * g_s * (real(3.0) * c * c - real(1.0))) * CLOUDS_INV_4PI;
+    }
+    if (kind == CLOUDS_PHASE_SCHLICK)
+        return phaseSchlick(schlickKFromG(g_lobe * g_s), cos_theta);
+    if (kind == CLOUDS_PHASE_HG)
+        return phaseHG(param * g_s, cos_theta);
+    return phaseIsotropic();
+}
+
+// The scattered light's mean cosine g_s = |F| / phi, in [0, CLOUDS_ASYMMETRY_MAX]; 0 without light.
+CLOUDS_FN real cloudsScatteredSpread(real phi, real flux_length)
+{
+    return phi > real(0.0) ? min(flux_length / phi, CLOUDS_ASYMMETRY_MAX) : real(0.0);
+}
+
+// Every lobe's spread value at one angle (as phaseLobeValues).
+CLOUDS_FN real4 phaseLobeSpreadValues(ivec4 kind, real4 param, real4 g_lobe, real g_s, real cos_theta)
+{
+    real4 v;
+    for (int i = 0; i < 4; ++i)
+        v[i] = phaseLobeSpread(kind[i], param[i], g_lobe[i], g_s, cos_theta);
+    return v;
+}

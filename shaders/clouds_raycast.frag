@@ -23,6 +23,8 @@
 //                        mix(previous light with its sun, new light with its sun, u_lightBlend),
 //                        so the lighting changes without a pop (not part of the CPU reference,
 //                        which has one light).
+//   CLOUDS_SCATTERED     the light's scattered light (5c.): fluence and net flux per cell of its
+//                        own grid, RGBA, and its in-scattering in every step's source.
 //   CLOUDS_SEPARATE_WEIGHTS  the lobe weights in their own texture u_lobeWeights (3 or 4 lobes);
 //                        without it u_medium carries the first two in B and A (one fetch a step).
 //
@@ -67,6 +69,12 @@
 //   sampler3D u_lightPrevious  the light drawn before the current one (same grid).
 //   vec3  u_sunDirectionPrevious  its sun.
 //   float u_lightBlend         the current light's share, (0, 1).
+//   CLOUDS_SCATTERED:
+//   sampler3D u_scattered      the scattered light's grid, RGBA: phi, Fx, Fy, Fz (5c.).
+//   vec3  u_scatteredOrigin, u_scatteredCells, u_scatteredInvSpacing   as for the light grid.
+//   vec4  u_lobeSpreadG        each lobe's g for the spread lobes (lobeSpreadG()).
+//   sampler1D u_scatteredZCentres  CLOUDS_NONUNIFORM_Z: its level centres.
+//   sampler3D u_scatteredPrevious  CLOUDS_LIGHT_BLEND: the previous light's, faded out with it.
 //   CLOUDS_SCENE_DEPTH:
 //   sampler2D u_sceneDepth     the opaque scene's depth over this view's viewport (texel (0, 0) at
 //                              the viewport's corner), copied before the clouds draw; the built-in
@@ -87,7 +95,7 @@
 // result of a sun of that channel's irradiance (the light is linear in it). Night is
 // u_sunColor = 0: the sky part only.
 
-#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT, CLOUDS_MS_OCTAVES)
+#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT, CLOUDS_MS_OCTAVES, CLOUDS_SCATTERED)
 
 #pragma include clouds_optics.glsl
 #pragma include clouds_hash.glsl
@@ -116,7 +124,7 @@ float cloudsSunTerm(float phase, float light)
     for (int o = 0; o < u_msOctaves; ++o)
     {
         abc *= u_msParams;
-        sunTerm += abc.x * (abc.z * phase + (1.0 - abc.z) * 0.0795774715) * pow(light, abc.y);
+        sunTerm += abc.x * (abc.z * phase + (1.0 - abc.z) * CLOUDS_INV_4PI) * pow(light, abc.y);
     }
 #endif
     return sunTerm;
@@ -166,6 +174,19 @@ uniform float u_lightBlend;
 #endif
 #ifdef CLOUDS_EARLY_EXIT
 uniform float u_earlyExitTransmittance;
+#endif
+#ifdef CLOUDS_SCATTERED
+uniform sampler3D u_scattered;
+uniform vec3 u_scatteredOrigin;
+uniform vec3 u_scatteredCells;
+uniform vec3 u_scatteredInvSpacing;
+uniform vec4 u_lobeSpreadG;
+#ifdef CLOUDS_NONUNIFORM_Z
+uniform sampler1D u_scatteredZCentres;
+#endif
+#ifdef CLOUDS_LIGHT_BLEND
+uniform sampler3D u_scatteredPrevious;
+#endif
 #endif
 
 // 1. The slab method in the local frame, t >= 0. An axis the ray is parallel to misses unless the
@@ -250,6 +271,25 @@ vec4 cloudsRayLobeValues(float cosTheta)
 #endif
 }
 
+#ifdef CLOUDS_SCATTERED
+// 5c. The in-scattering of the scattered light of moments m = (phi, F) toward the eye along -dir.
+float cloudsScatteredTerm(vec4 m, vec4 beta, vec3 dir)
+{
+    if (!(m.x > 0.0))
+        return 0.0;
+    float fl = length(m.yzw);
+    float gs = cloudsScatteredSpread(m.x, fl);
+    float cs = fl > 0.0 ? cloudsClampCos(-dot(m.yzw, dir) / fl) : 0.0;
+#ifdef CLOUDS_SEPARATE_WEIGHTS
+    vec4 v = phaseLobeSpreadValues(u_lobeKind, u_lobeParam, u_lobeSpreadG, gs, cs);
+#else
+    vec4 v = vec4(phaseLobeSpread(u_lobeKind[0], u_lobeParam[0], u_lobeSpreadG[0], gs, cs),
+                  phaseLobeSpread(u_lobeKind[1], u_lobeParam[1], u_lobeSpreadG[1], gs, cs), 0.0, 0.0);
+#endif
+    return m.x * phaseMixtureOfValues(beta, v);
+}
+#endif
+
 #ifdef CLOUDS_SKIP_EMPTY
 // 8. Whether the macro cell holding p has no extinction, and where the ray eye + t dir leaves
 // it. The walk over the macro-level boundaries (as the level walk over centres: its bracket is
@@ -332,6 +372,9 @@ void main()
 #ifdef CLOUDS_NONUNIFORM_Z
     CloudsLevelWalk densityLevels = cloudsLevelWalkStart(u_densityZCentres, u_densityCells.z);
     CloudsLevelWalk lightLevels = cloudsLevelWalkStart(u_lightZCentres, u_lightCells.z);
+#ifdef CLOUDS_SCATTERED
+    CloudsLevelWalk scatteredLevels = cloudsLevelWalkStart(u_scatteredZCentres, u_scatteredCells.z);
+#endif
 #endif
 
 #ifdef CLOUDS_SKIP_EMPTY
@@ -367,6 +410,11 @@ void main()
     vec3 lightScale = u_lightInvSpacing / u_lightCells;
     vec3 lightA = (u_eyeLocal - u_lightOrigin) * lightScale, lightB = dir * lightScale;
     vec3 lightLo = 0.5 / u_lightCells, lightHi = 1.0 - lightLo;
+#ifdef CLOUDS_SCATTERED
+    vec3 scatteredScale = u_scatteredInvSpacing / u_scatteredCells;
+    vec3 scatteredA = (u_eyeLocal - u_scatteredOrigin) * scatteredScale, scatteredB = dir * scatteredScale;
+    vec3 scatteredLo = 0.5 / u_scatteredCells, scatteredHi = 1.0 - scatteredLo;
+#endif
     for (int i = 0; i < n;)
     {
         // 2. The sample point from i directly, never by accumulating dt.
@@ -417,6 +465,19 @@ void main()
         float previous = cloudsSunTerm(phaseMixtureOfValues(beta, lobeValuesPrevious),
                                        textureLod(u_lightPrevious, cl, 0.0).r);
         sunTerm = mix(previous, sunTerm, u_lightBlend);
+#endif
+#ifdef CLOUDS_SCATTERED
+        // 5c.
+        vec3 cs = clamp(scatteredA + scatteredB * t, scatteredLo, scatteredHi);
+#ifdef CLOUDS_NONUNIFORM_Z
+        cs.z = (cloudsLevelIndex(u_scatteredZCentres, scatteredLevels, p.z - u_scatteredOrigin.z) + 0.5) /
+               u_scatteredCells.z;
+#endif
+        vec4 moments = textureLod(u_scattered, cs, 0.0);
+#ifdef CLOUDS_LIGHT_BLEND
+        moments = mix(textureLod(u_scatteredPrevious, cs, 0.0), moments, u_lightBlend);
+#endif
+        sunTerm += cloudsScatteredTerm(moments, beta, dir);
 #endif
 
         // 5. S = albedo (phase I_light + ambient); 1 - Ts as such (GLSL has no expm1).

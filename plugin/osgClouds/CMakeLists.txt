@@ -17,7 +17,9 @@ add_library(osgClouds SHARED
     Numerics.cpp
     CloudVolume.cpp
     ProceduralCumulus.cpp
+    LightInputs.cpp
     LightModel.cpp
+    ScatteredLight.cpp
     LightingEngine.cpp
     WorkerPool.cpp
     GridSampling.cpp

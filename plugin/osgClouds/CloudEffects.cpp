@@ -63,6 +63,12 @@ bool CloudEffects::parsePhase(const std::string& name, Phase& phase)
     return false;
 }
 
+namespace
+{
+// The product's scattered light: photons a relight (LightModel::photons).
+const int kDefaultPhotons = 1 << 18;
+} // namespace
+
 bool CloudMode::preset(const std::string& name, CloudMode& mode)
 {
     CloudMode m;
@@ -94,7 +100,14 @@ bool CloudMode::preset(const std::string& name, CloudMode& mode)
     // The product's view pass adds multiple-scattering octaves (ReferenceRenderer item 5b; the
     // naive march shades the same way); the paper's modes are as published, without.
     if (name == "default" || name == "naive")
-        r.msOctaves = 3;
+    {
+        // Direct light by Beer-Lambert, everything scattered by photons: the split the (phi, F)
+        // model of the scattered light reproduces (a slab of optical depth 30: 0.2 % from the path
+        // tracer), where the cone's split (the forward peak kept in the beam) leaves the photons a
+        // field too anisotropic for it (34 % too bright).
+        m.lightModel.mode = LightModel::SINGLE;
+        m.lightModel.photons = kDefaultPhotons;
+    }
     else if (name == "rtrc" || name == "cvvr")
     {
         m.lightModel.mode = LightModel::FORWARD;

@@ -245,7 +245,10 @@ LightModel CloudNode::getEffectiveLightModel() const
 {
     LightModel model = _lightModel;
     if (!_effects.multipleScattering)
+    {
         model.mode = LightModel::SINGLE;
+        model.photons = 0;
+    }
     return model;
 }
 

@@ -46,7 +46,11 @@ enum TextureUnit
     // Not read by the shader: where the next light's texture is applied while it uploads.
     UNIT_LIGHT_UPLOAD = 8,
     // The previous light while CLOUDS_LIGHT_BLEND fades it out.
-    UNIT_LIGHT_PREVIOUS = 9
+    UNIT_LIGHT_PREVIOUS = 9,
+    // CLOUDS_SCATTERED: the scattered light, its previous one, its level centres.
+    UNIT_SCATTERED = 10,
+    UNIT_SCATTERED_PREVIOUS = 11,
+    UNIT_SCATTERED_Z = 12
 };
 
 // The render bin of the depth copy: after the opaque bins, before the clouds' transparent bin 10.
@@ -263,7 +267,11 @@ private:
 class LightSubload : public osg::Texture3D::SubloadCallback
 {
 public:
-    LightSubload(int nx, int ny, int nz, ContextActivity* activity) : _nx(nx), _ny(ny), _nz(nz), _activity(activity) {}
+    /** channels 1: the light's radiance (R32F); 4: its scattered light's moments (RGBA32F). */
+    LightSubload(int nx, int ny, int nz, int channels, ContextActivity* activity)
+        : _nx(nx), _ny(ny), _nz(nz), _channels(channels), _activity(activity)
+    {
+    }
 
     /** A context that has applied neither texture of the pair for this long is not waited for. */
     static constexpr double kStaleSeconds = 1.0;
@@ -313,8 +321,8 @@ public:
         texture.setTextureSize(_nx, _ny, _nz);
         glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
         const bool whole = _drawn && _light.valid();
-        ext->glTexImage3D(GL_TEXTURE_3D, 0, GL_R32F, _nx, _ny, _nz, 0, GL_RED, GL_FLOAT,
-                          whole ? _light->getRadiance().data() : nullptr);
+        ext->glTexImage3D(GL_TEXTURE_3D, 0, internalFormat(), _nx, _ny, _nz, 0, format(), GL_FLOAT,
+                          whole ? data() : nullptr);
         Progress& p = _progress[state.getContextID()];
         p.generation = _generation;
         p.levels = whole ? _nz : 0;
@@ -337,8 +345,8 @@ public:
         const int levels = _drawn ? _nz - p.levels : std::min(_levelsPerApply, _nz - p.levels);
         const std::size_t slab = std::size_t(_nx) * std::size_t(_ny);
         glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
-        state.get<osg::GLExtensions>()->glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, p.levels, _nx, _ny, levels, GL_RED,
-                                                         GL_FLOAT, _light->getRadiance().data() + slab * p.levels);
+        state.get<osg::GLExtensions>()->glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, p.levels, _nx, _ny, levels, format(),
+                                                         GL_FLOAT, data() + slab * _channels * p.levels);
         p.levels += levels;
     }
 
@@ -354,13 +362,20 @@ public:
         _progress.clear();
     }
 
+    GLint internalFormat() const { return _channels == 4 ? GL_RGBA32F_ARB : GL_R32F; }
+    GLenum format() const { return _channels == 4 ? GL_RGBA : GL_RED; }
+
 private:
+    const float* data() const
+    {
+        return _channels == 4 ? _light->getScattered().moments.data() : _light->getRadiance().data();
+    }
     struct Progress
     {
         std::uint64_t generation = 0;
         int levels = 0;
     };
-    const int _nx, _ny, _nz;
+    const int _nx, _ny, _nz, _channels;
     const osg::ref_ptr<ContextActivity> _activity;
     mutable std::mutex _mutex;
     osg::ref_ptr<const LightVolume> _light;
@@ -377,14 +392,15 @@ private:
 class CloudTechnique::LightBuffers : public osg::Referenced
 {
 public:
-    LightBuffers(int nx, int ny, int nz) : _nx(nx), _ny(ny), _nz(nz), _activity(new detail::ContextActivity)
+    LightBuffers(int nx, int ny, int nz, int channels = 1)
+        : _nx(nx), _ny(ny), _nz(nz), _activity(new detail::ContextActivity)
     {
         for (int i = 0; i < 2; ++i)
         {
-            _subload[i] = new detail::LightSubload(nx, ny, nz, _activity.get());
+            _subload[i] = new detail::LightSubload(nx, ny, nz, channels, _activity.get());
             _texture[i] = new osg::Texture3D;
             _texture[i]->setTextureSize(nx, ny, nz);
-            configureTexture3D(*_texture[i], GL_R32F, GL_RED);
+            configureTexture3D(*_texture[i], _subload[i]->internalFormat(), _subload[i]->format());
             _texture[i]->setSubloadCallback(_subload[i].get());
         }
     }
@@ -436,12 +452,12 @@ namespace
 class LightUploader : public PassDrawable
 {
 public:
-    explicit LightUploader(CloudTechnique::LightBuffers* buffers)
-        : PassDrawable("osgClouds::LightUploader"), _buffers(buffers)
+    LightUploader(CloudTechnique::LightBuffers* buffers, CloudTechnique::LightBuffers* scattered)
+        : PassDrawable("osgClouds::LightUploader"), _buffers(buffers), _scattered(scattered)
     {
     }
     LightUploader(const LightUploader& rhs, const osg::CopyOp& copyop)
-        : PassDrawable(rhs, copyop), _buffers(rhs._buffers)
+        : PassDrawable(rhs, copyop), _buffers(rhs._buffers), _scattered(rhs._scattered)
     {
     }
     LightUploader() {}
@@ -453,18 +469,26 @@ public:
             return;
         osg::State& state = *renderInfo.getState();
         state.setActiveTextureUnit(UNIT_LIGHT_UPLOAD);
+        upload(state, *_buffers);
+        if (_scattered.valid())
+            upload(state, *_scattered);
+    }
+
+private:
+    static void upload(osg::State& state, CloudTechnique::LightBuffers& buffers)
+    {
         // The other texture's storage too, the first time in this context (the first light, when
         // nothing is drawn yet): allocating 4 bytes a light cell later would cost a frame.
-        osg::Texture3D* front = _buffers->frontTexture();
+        osg::Texture3D* front = buffers.frontTexture();
         if (!front->getTextureObject(state.getContextID()))
             front->apply(state);
-        osg::Texture3D* texture = _buffers->backTexture();
+        osg::Texture3D* texture = buffers.backTexture();
         texture->apply(state);
         state.haveAppliedTextureAttribute(UNIT_LIGHT_UPLOAD, texture);
     }
 
-private:
     osg::ref_ptr<CloudTechnique::LightBuffers> _buffers;
+    osg::ref_ptr<CloudTechnique::LightBuffers> _scattered;
 };
 
 // Reads its context's GL_MAX_3D_TEXTURE_SIZE (queried by OSG when the context was first made
@@ -669,6 +693,9 @@ void CloudTechnique::buildStateSet()
     _stateSet->addUniform(new osg::Uniform("u_skipZBounds", int(UNIT_SKIP_Z)));
     _stateSet->addUniform(new osg::Uniform("u_sceneDepth", int(UNIT_SCENE_DEPTH)));
     _stateSet->addUniform(new osg::Uniform("u_lightPrevious", int(UNIT_LIGHT_PREVIOUS)));
+    _stateSet->addUniform(new osg::Uniform("u_scattered", int(UNIT_SCATTERED)));
+    _stateSet->addUniform(new osg::Uniform("u_scatteredPrevious", int(UNIT_SCATTERED_PREVIOUS)));
+    _stateSet->addUniform(new osg::Uniform("u_scatteredZCentres", int(UNIT_SCATTERED_Z)));
     _lightBlend = new osg::Uniform("u_lightBlend", 1.0f);
     _stateSet->addUniform(_lightBlend.get());
     _steps = new osg::Uniform("u_steps", _settings.steps);
@@ -804,6 +831,7 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_SEPARATE_WEIGHTS", _separateWeights);
     define("CLOUDS_LIGHT_BLEND", _blendFrame > 0);
     define("CLOUDS_MS_OCTAVES", _settings.msOctaves > 0);
+    define("CLOUDS_SCATTERED", _scattered);
     define("CLOUDS_TINT", _sunColorValue != osg::Vec3d(1.0, 1.0, 1.0) || _skyColorValue != osg::Vec3d(1.0, 1.0, 1.0));
 }
 
@@ -878,11 +906,16 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     _light = nullptr;
     _pendingLight = nullptr;
     _lightBuffers = nullptr;
+    _scatteredBuffers = nullptr;
+    _scatteredZCentres = nullptr;
+    _scattered = false;
     _medium = nullptr;
     _lobeWeights = nullptr;
     _densityZCentres = nullptr;
     _lightZCentres = nullptr;
     for (int unit = UNIT_MEDIUM; unit <= UNIT_SKIP_Z; ++unit)
+        _stateSet->removeTextureAttribute(unit, osg::StateAttribute::TEXTURE);
+    for (int unit = UNIT_SCATTERED; unit <= UNIT_SCATTERED_Z; ++unit)
         _stateSet->removeTextureAttribute(unit, osg::StateAttribute::TEXTURE);
     _skipMax = nullptr;
     _skipZ = nullptr;
@@ -925,6 +958,9 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     _stateSet->addUniform(
         new osg::Uniform("u_lobeParam", osg::Vec4(float(lobes.param[0]), float(lobes.param[1]),
                                                   float(lobes.param[2]), float(lobes.param[3]))));
+    const glm::dvec4 spread = lobeSpreadG(lobes.kind, lobes.param);
+    _stateSet->addUniform(new osg::Uniform(
+        "u_lobeSpreadG", osg::Vec4(float(spread[0]), float(spread[1]), float(spread[2]), float(spread[3]))));
 
     const osg::BoundingBoxd box = g.bounds();
     const osg::Vec3d size(box.xMax() - box.xMin(), box.yMax() - box.yMin(), box.zMax() - box.zMin());
@@ -965,11 +1001,21 @@ void CloudTechnique::setLight(const LightVolume* light)
     const VolumeGrid& lg = light->getGrid();
     // Storage is allocated per light grid size: another size builds both buffers anew (and shows
     // the new light once it is uploaded, as always).
-    if (!_lightBuffers.valid() || !_lightBuffers->fits(lg))
+    // The scattered light likewise, on its own grid; a light without one, or of another size,
+    // starts both anew.
+    const bool scattered = light->hasScattered();
+    const VolumeGrid& sg = light->getScattered().grid;
+    const bool scatteredFits =
+        scattered ? _scatteredBuffers.valid() && _scatteredBuffers->fits(sg) : !_scatteredBuffers.valid();
+    if (!_lightBuffers.valid() || !_lightBuffers->fits(lg) || !scatteredFits)
     {
         _lightBuffers = new LightBuffers(lg.nx, lg.ny, lg.nz);
+        _scatteredBuffers = scattered ? new LightBuffers(sg.nx, sg.ny, sg.nz, 4) : nullptr;
+        _scatteredZCentres = nullptr;
         _stateSet->removeTextureAttribute(UNIT_LIGHT, osg::StateAttribute::TEXTURE);
         _stateSet->removeTextureAttribute(UNIT_LIGHT_PREVIOUS, osg::StateAttribute::TEXTURE);
+        for (int unit = UNIT_SCATTERED; unit <= UNIT_SCATTERED_Z; ++unit)
+            _stateSet->removeTextureAttribute(unit, osg::StateAttribute::TEXTURE);
         _light = nullptr;
         _blendFrame = 0;
         updateDefines();
@@ -980,9 +1026,16 @@ void CloudTechnique::setLight(const LightVolume* light)
     // The back texture holds the previous light while it fades out: the new one goes in after.
     if (_blendFrame == 0)
     {
-        _lightBuffers->back()->setLight(light, _uploadSlabs);
-        _pendingHanded = true;
+        handPendingLight();
     }
+}
+
+void CloudTechnique::handPendingLight()
+{
+    _lightBuffers->back()->setLight(_pendingLight.get(), _uploadSlabs);
+    if (_scatteredBuffers.valid())
+        _scatteredBuffers->back()->setLight(_pendingLight.get(), _uploadSlabs);
+    _pendingHanded = true;
 }
 
 bool CloudTechnique::advanceLight()
@@ -994,17 +1047,16 @@ bool CloudTechnique::advanceLight()
         {
             _blendFrame = 0;
             _stateSet->removeTextureAttribute(UNIT_LIGHT_PREVIOUS, osg::StateAttribute::TEXTURE);
+            _stateSet->removeTextureAttribute(UNIT_SCATTERED_PREVIOUS, osg::StateAttribute::TEXTURE);
             updateDefines();
         }
         else
             _lightBlend->set(float(_blendFrame) / float(_blendFrames + 1));
     }
     if (_pendingLight.valid() && !_pendingHanded && _blendFrame == 0)
-    {
-        _lightBuffers->back()->setLight(_pendingLight.get(), _uploadSlabs);
-        _pendingHanded = true;
-    }
-    if (!_pendingLight.valid() || !_pendingHanded || !_lightBuffers->back()->complete())
+        handPendingLight();
+    if (!_pendingLight.valid() || !_pendingHanded || !_lightBuffers->back()->complete() ||
+        (_scatteredBuffers.valid() && !_scatteredBuffers->back()->complete()))
         return false;
     // Every context that draws has the whole new light: it becomes the one drawn, with its
     // uniforms, in this update traversal (no frame sees half of one light and half of another).
@@ -1018,11 +1070,18 @@ bool CloudTechnique::advanceLight()
     }
     _lightBuffers->swap();
     _stateSet->setTextureAttribute(UNIT_LIGHT, _lightBuffers->frontTexture());
+    if (_scatteredBuffers.valid())
+    {
+        _scatteredBuffers->swap();
+        _stateSet->setTextureAttribute(UNIT_SCATTERED, _scatteredBuffers->frontTexture());
+    }
     if (fade)
     {
         _blendFrame = 1;
         _lightBlend->set(1.0f / float(_blendFrames + 1));
         _stateSet->setTextureAttribute(UNIT_LIGHT_PREVIOUS, _lightBuffers->backTexture());
+        if (_scatteredBuffers.valid())
+            _stateSet->setTextureAttribute(UNIT_SCATTERED_PREVIOUS, _scatteredBuffers->backTexture());
         updateDefines();
     }
     const LightVolume* light = _pendingLight.get();
@@ -1034,9 +1093,22 @@ bool CloudTechnique::advanceLight()
     _stateSet->addUniform(new osg::Uniform("u_lightOrigin", osg::Vec3(gridMinCorner(lg) - gridMinCorner(g))));
     _stateSet->addUniform(new osg::Uniform("u_lightCells", cells(lg)));
     _stateSet->addUniform(new osg::Uniform("u_lightInvSpacing", invSpacing(lg)));
+    const bool scattered = _scatteredBuffers.valid();
+    const VolumeGrid& sg = light->getScattered().grid;
+    if (scattered)
+    {
+        _stateSet->addUniform(new osg::Uniform("u_scatteredOrigin", osg::Vec3(gridMinCorner(sg) - gridMinCorner(g))));
+        _stateSet->addUniform(new osg::Uniform("u_scatteredCells", cells(sg)));
+        _stateSet->addUniform(new osg::Uniform("u_scatteredInvSpacing", invSpacing(sg)));
+    }
+    if (scattered != _scattered)
+    {
+        _scattered = scattered;
+        updateDefines();
+    }
 
     // CLOUDS_NONUNIFORM_Z applies to both grids once either is non-uniform.
-    const bool nonUniform = !g.isUniformZ() || !lg.isUniformZ();
+    const bool nonUniform = !g.isUniformZ() || !lg.isUniformZ() || (scattered && !sg.isUniformZ());
     if (nonUniform)
     {
         if (!_densityZCentres.valid())
@@ -1050,6 +1122,12 @@ bool CloudTechnique::advanceLight()
         {
             _lightZCentres = makeLevelCentres(lg, gridMinCorner(g).z());
             _stateSet->setTextureAttribute(UNIT_LIGHT_Z, _lightZCentres.get());
+        }
+        if (scattered && !_scatteredZCentres.valid())
+        {
+            // Made with the buffers (a new scattered grid makes new buffers).
+            _scatteredZCentres = makeLevelCentres(sg, gridMinCorner(g).z());
+            _stateSet->setTextureAttribute(UNIT_SCATTERED_Z, _scatteredZCentres.get());
         }
     }
     if (nonUniform != _nonUniformZ)
@@ -1076,10 +1154,11 @@ osg::Drawable* CloudTechnique::viewUploader(osgUtil::CullVisitor* cv)
 {
     std::lock_guard<std::mutex> lock(_viewMutex);
     ViewState& view = _views[cv];
-    if (view.uploaderBuffers != _lightBuffers)
+    if (view.uploaderBuffers != _lightBuffers || view.uploaderScattered != _scatteredBuffers)
     {
-        view.lightUploader = new LightUploader(_lightBuffers.get());
+        view.lightUploader = new LightUploader(_lightBuffers.get(), _scatteredBuffers.get());
         view.uploaderBuffers = _lightBuffers;
+        view.uploaderScattered = _scatteredBuffers;
     }
     return view.lightUploader.get();
 }
@@ -1220,6 +1299,8 @@ void CloudTechnique::resizeGLObjectBuffers(unsigned int maxSize)
     _transform->resizeGLObjectBuffers(maxSize);
     if (_lightBuffers.valid())
         _lightBuffers->resizeGLObjectBuffers(maxSize);
+    if (_scatteredBuffers.valid())
+        _scatteredBuffers->resizeGLObjectBuffers(maxSize);
     for (osg::Texture* t : {static_cast<osg::Texture*>(_skipMax.get()), static_cast<osg::Texture*>(_skipZ.get())})
         if (t)
             t->resizeGLObjectBuffers(maxSize);
@@ -1242,6 +1323,8 @@ void CloudTechnique::releaseGLObjects(osg::State* state) const
     _transform->releaseGLObjects(state);
     if (_lightBuffers.valid())
         _lightBuffers->releaseGLObjects(state);
+    if (_scatteredBuffers.valid())
+        _scatteredBuffers->releaseGLObjects(state);
     _stateSet->releaseGLObjects(state);
     std::lock_guard<std::mutex> lock(_viewMutex);
     for (const auto& view : _views)

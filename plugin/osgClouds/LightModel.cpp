@@ -29,6 +29,8 @@
 
 #include <osgClouds/LightModel>
 
+#include "LightInputs.h"
+#include "ScatteredLight.h"
 #include "WorkerPool.h"
 
 #include <osgClouds/Random>
@@ -67,6 +69,10 @@ std::string LightModel::validate() const
         e << "LightModel: downsample = " << downsample << " is not in [1, 64]";
     else if (threads < 0 || threads > 1024)
         e << "LightModel: threads = " << threads << " is not in [0, 1024]";
+    else if (photons < 0 || photons > (1 << 26))
+        e << "LightModel: photons = " << photons << " is not in [0, 2^26]";
+    else if (photonDownsample < 0 || photonDownsample > 64)
+        e << "LightModel: photonDownsample = " << photonDownsample << " is not in [0, 64]";
     return e.str();
 }
 
@@ -74,7 +80,18 @@ bool LightModel::operator==(const LightModel& rhs) const
 {
     return mode == rhs.mode && sampler == rhs.sampler && directions == rhs.directions &&
            coneHalfAngleDeg == rhs.coneHalfAngleDeg && forwardSolidAngle == rhs.forwardSolidAngle &&
-           downsample == rhs.downsample && seed == rhs.seed && threads == rhs.threads;
+           downsample == rhs.downsample && seed == rhs.seed && threads == rhs.threads && photons == rhs.photons &&
+           photonDownsample == rhs.photonDownsample && photonSeed == rhs.photonSeed;
+}
+
+int LightModel::photonFactor(const VolumeGrid& grid) const
+{
+    if (photonDownsample > 0)
+        return photonDownsample;
+    for (int f = 1; f < 64; ++f)
+        if (lightGrid(grid, f).voxelCount() <= kAutoPhotonCells)
+            return f;
+    return 64;
 }
 
 LightModel LightModel::converged(Mode m, int n)
@@ -122,136 +139,12 @@ LightVolume::~LightVolume() {}
 
 namespace
 {
-const int kMaxLobes = 4;
 
 // exp(-x) for x >= 0, flushed to zero before float denormals (x > 80: e^-80 = 1.8e-35), so that
 // a dense volume costs no more than a thin one.
 inline float attenuation(float x)
 {
     return x > 80.0f ? 0.0f : std::exp(-x);
-}
-
-// The fields lighting reads, at light resolution: the volume's own arrays when downsample is 1,
-// otherwise owned averages.
-struct LightInputs
-{
-    VolumeGrid grid;
-    const float* sigma = nullptr;
-    const float* albedo = nullptr;
-    const float* weights = nullptr; // lobes per cell, not normalised; null: one isotropic lobe
-    int lobes = 1;
-    glm::ivec4 kind = glm::ivec4(optics::CLOUDS_PHASE_ISOTROPIC);
-    glm::dvec4 param = glm::dvec4(0.0);
-    std::vector<float> ownSigma, ownAlbedo, ownWeights;
-};
-
-// The light grid of density grid g at downsample f: blocks of f x f x f cells (a partial last
-// block counts), the levels every f-th of g's.
-VolumeGrid lightGrid(const VolumeGrid& g, int f)
-{
-    if (f == 1)
-        return g;
-    VolumeGrid c;
-    c.nx = (g.nx + f - 1) / f;
-    c.ny = (g.ny + f - 1) / f;
-    c.nz = (g.nz + f - 1) / f;
-    c.origin = g.origin;
-    c.dx = g.dx * g.nx / c.nx;
-    c.dy = g.dy * g.ny / c.ny;
-    c.zLevels.clear();
-    for (int k = 0; k < c.nz; ++k)
-        c.zLevels.push_back(g.zLevels[std::size_t(k) * f]);
-    c.zLevels.push_back(g.zLevels[g.nz]);
-    return c;
-}
-
-// Averages over blocks of downsample^3 cells: extinction by volume, albedo by extinction,
-// lobe weights by scattering (so the block scatters what its cells scatter).
-void prepareInputs(const CloudVolume& volume, int f, LightInputs& in)
-{
-    const VolumeGrid& g = volume.getGrid();
-    const PhaseLobes& lobes = volume.getLobes();
-    in.lobes = lobes.count > 0 ? lobes.count : 1;
-    if (lobes.count > 0)
-    {
-        in.kind = lobes.kind;
-        in.param = lobes.param;
-    }
-    const bool hasWeights = lobes.count > 0 && !volume.getPhaseWeights().empty();
-    if (f == 1)
-    {
-        in.grid = g;
-        in.sigma = volume.getExtinction().data();
-        in.albedo = volume.getAlbedo().data();
-        in.weights = hasWeights ? volume.getPhaseWeights().data() : nullptr;
-        return;
-    }
-    in.grid = lightGrid(g, f);
-    const VolumeGrid& c = in.grid;
-
-    const std::size_t n = c.voxelCount();
-    std::vector<double> vol(n, 0.0), ext(n, 0.0), sca(n, 0.0), w(n * in.lobes, 0.0),
-        wPlain(n * in.lobes, 0.0);
-    const float* sigma = volume.getExtinction().data();
-    const float* albedo = volume.getAlbedo().data();
-    const float* weights = volume.getPhaseWeights().data();
-    for (int k = 0; k < g.nz; ++k)
-        for (int j = 0; j < g.ny; ++j)
-            for (int i = 0; i < g.nx; ++i)
-            {
-                int ci = std::min(c.nx - 1, int((i + 0.5) * c.nx / g.nx));
-                int cj = std::min(c.ny - 1, int((j + 0.5) * c.ny / g.ny));
-                std::size_t cell = c.index(ci, cj, k / f), fine = g.index(i, j, k);
-                double v = g.dz(k);
-                double s = double(sigma[fine]) * v, a = s * double(albedo[fine]);
-                vol[cell] += v;
-                ext[cell] += s;
-                sca[cell] += a;
-                double sum = 0.0;
-                for (int l = 0; l < in.lobes; ++l)
-                    sum += hasWeights ? std::max(0.0f, weights[fine * in.lobes + l]) : 1.0;
-                for (int l = 0; l < in.lobes; ++l)
-                {
-                    double wl = hasWeights ? std::max(0.0f, weights[fine * in.lobes + l]) : 1.0;
-                    double norm = sum > 0.0 ? wl / sum : 0.0;
-                    w[cell * in.lobes + l] += a * norm;
-                    wPlain[cell * in.lobes + l] += v * norm;
-                }
-            }
-    in.ownSigma.resize(n);
-    in.ownAlbedo.resize(n);
-    in.ownWeights.resize(n * in.lobes);
-    for (std::size_t cell = 0; cell < n; ++cell)
-    {
-        in.ownSigma[cell] = float(ext[cell] / vol[cell]);
-        in.ownAlbedo[cell] = ext[cell] > 0.0 ? float(sca[cell] / ext[cell]) : 0.0f;
-        for (int l = 0; l < in.lobes; ++l)
-            in.ownWeights[cell * in.lobes + l] =
-                float(sca[cell] > 0.0 ? w[cell * in.lobes + l] / sca[cell]
-                                      : wPlain[cell * in.lobes + l] / vol[cell]);
-    }
-    in.sigma = in.ownSigma.data();
-    in.albedo = in.ownAlbedo.data();
-    in.weights = in.ownWeights.data();
-}
-
-// Normalised lobe weights of a cell.
-inline void cellWeights(const LightInputs& in, std::size_t cell, float* out)
-{
-    if (!in.weights)
-    {
-        out[0] = 1.0f;
-        return;
-    }
-    float sum = 0.0f;
-    for (int l = 0; l < in.lobes; ++l)
-    {
-        float w = in.weights[cell * in.lobes + l];
-        out[l] = w > 0.0f ? w : 0.0f;
-        sum += out[l];
-    }
-    for (int l = 0; l < in.lobes; ++l)
-        out[l] = sum > 0.0f ? out[l] / sum : (l == 0 ? 1.0f : 0.0f);
 }
 
 // One axis of the grid: cell centres and the two faces.
@@ -547,9 +440,11 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     }
     osg::Vec3d sun = sunDirection / sunDirection.length();
 
+    ScatteredLight scattered;
     auto finish = [&](const VolumeGrid& grid, std::vector<float>& radiance)
     {
         result.light = new LightVolume(grid, std::move(radiance), sun, model);
+        result.light->setScattered(std::move(scattered));
         result.light->computeMs = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
         return result;
     };
@@ -559,6 +454,8 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     {
         const VolumeGrid grid = lightGrid(volume.getGrid(), model.downsample);
         std::vector<float> zeros(grid.voxelCount(), 0.0f);
+        if (model.photons > 0)
+            scattered = darkScatteredLight(volume, model);
         return finish(grid, zeros);
     }
 
@@ -747,6 +644,22 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
         std::swap(prevI, curI);
         std::swap(prevSig, curSig);
         std::swap(prevEff, curEff);
+    }
+    if (model.photons > 0)
+    {
+        // What the sweep keeps in the beam, the photons do not carry.
+        ForwardCone forward;
+        if (model.mode == LightModel::CONE)
+            forward.cosCone = std::cos(model.coneHalfAngleDeg * M_PI / 180.0);
+        else if (model.mode == LightModel::FORWARD)
+            forward.cosCone = 1.0 - model.forwardSolidAngle / (2.0 * M_PI);
+        for (int l = 0; l < in.lobes; ++l)
+            forward.mass[l] = model.mode == LightModel::SINGLE ? 0.0 : lobeMass[l];
+        if (!traceScatteredLight(volume, in, radiance, sun, model, forward, pool, cancel, pacer, scattered))
+        {
+            result.cancelled = true;
+            return result;
+        }
     }
     return finish(g, radiance);
 }

@@ -1,5 +1,7 @@
 #include <osgClouds/Optics>
 
+#include <osgClouds/CloudEffects>
+
 namespace osgClouds
 {
 namespace
@@ -65,4 +67,14 @@ bool parseSampler(const std::string& name, int& sampler)
 {
     return parseName(kSamplers, name, sampler);
 }
+glm::dvec4 lobeSpreadG(const glm::ivec4& kind, const glm::dvec4& param)
+{
+    glm::dvec4 g(0.0);
+    for (int l = 0; l < 4; ++l)
+        g[l] = kind[l] == optics::CLOUDS_PHASE_SCHLICK ? schlickGFromK(param[l])
+               : kind[l] == optics::CLOUDS_PHASE_HG    ? param[l]
+                                                       : 0.0;
+    return g;
+}
+
 } // namespace osgClouds

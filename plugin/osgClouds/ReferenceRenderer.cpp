@@ -106,7 +106,8 @@ double viewJitterOffset(std::uint32_t x, std::uint32_t y, std::uint32_t seed)
 ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolume& light,
                                      const ReferenceRenderSettings& settings)
     : _volume(&volume), _light(&light), _settings(settings), _densitySampler(usable(volume.getGrid())),
-      _lightSampler(usable(light.getGrid()))
+      _lightSampler(usable(light.getGrid())),
+      _scatteredSampler(usable(light.hasScattered() ? light.getScattered().grid : light.getGrid()))
 {
     std::string error = settings.validate();
     const VolumeGrid& grid = volume.getGrid();
@@ -138,6 +139,22 @@ ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolum
                 error = "light volume: " + m;
         }
     }
+    if (error.empty() && light.hasScattered())
+    {
+        const ScatteredLight& sc = light.getScattered();
+        const std::string g = sc.grid.validate();
+        if (!g.empty())
+            error = "scattered light: " + g;
+        else if (sc.moments.size() != sc.grid.voxelCount() * 4)
+            error = "scattered light: " + std::to_string(sc.moments.size()) + " values for " +
+                    std::to_string(sc.grid.voxelCount()) + " cells (4 a cell)";
+        else if (grid.voxelCount() > 0)
+        {
+            const std::string m = boundsMismatch(grid.bounds(), sc.grid.bounds());
+            if (!m.empty())
+                error = "scattered light: " + m;
+        }
+    }
     _sun = light.getSunDirection();
     if (error.empty() && (!finite(_sun) || !(_sun.length() > 0.0)))
         error = "light volume: its sun direction is not finite and non-zero";
@@ -148,6 +165,8 @@ ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolum
         return;
     }
     _sun.normalize();
+    _hasScattered = light.hasScattered() && grid.voxelCount() > 0;
+    _lobeSpreadG = lobeSpreadG(volume.getLobes().kind, volume.getLobes().param);
     _box = grid.bounds();
     _localOrigin = grid.origin + osg::Vec3d(0.0, 0.0, grid.zLevels.empty() ? 0.0 : grid.zLevels.front());
     _invSpacing = osg::Vec3d(1.0 / grid.dx, 1.0 / grid.dy,
@@ -215,6 +234,7 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     const float* albedoField = volume.getAlbedo().data();
     const float* weightField = volume.getPhaseWeights().data();
     const float* lightField = _light->getRadiance().data();
+    const float* scatteredField = _hasScattered ? _light->getScattered().moments.data() : nullptr;
     optics::PhaseMixture mixture;
     mixture.kind = lobes.kind;
     mixture.param = lobes.param;
@@ -272,6 +292,23 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
             b *= _settings.msExtinction;
             c *= _settings.msAnisotropy;
             sun += a * (c * phase + (1.0 - c) * kInv4Pi) * std::pow(light, b);
+        }
+        // 5c. The scattered light's in-scattering.
+        if (_hasScattered)
+        {
+            const float* m = scatteredField;
+            const double phi = double(_scatteredSampler.sample(m, p, 4, 0));
+            if (phi > 0.0)
+            {
+                const osg::Vec3d F(double(_scatteredSampler.sample(m, p, 4, 1)),
+                                   double(_scatteredSampler.sample(m, p, 4, 2)),
+                                   double(_scatteredSampler.sample(m, p, 4, 3)));
+                const double fl = F.length();
+                const double gs = optics::cloudsScatteredSpread(phi, fl);
+                const double cs = fl > 0.0 ? optics::cloudsClampCos(-(F * dir) / fl) : 0.0;
+                sun += phi * optics::phaseMixtureOfValues(
+                                 mixture.beta, optics::phaseLobeSpreadValues(lobes.kind, lobes.param, _lobeSpreadG, gs, cs));
+            }
         }
         const double S = albedo * (sun + ambient);
         radiance += T * (1.0 - Ts) * S;

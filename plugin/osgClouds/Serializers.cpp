@@ -249,6 +249,28 @@ bool readLightModel(osgDB::InputStream& is, CloudNode& node)
     return true;
 }
 
+// The light model's photons of scattered light: a property of their own, so that a text file
+// written before them (matched by property name) still reads, with the node's default.
+bool checkScatteredLight(const CloudNode&)
+{
+    return true;
+}
+
+bool writeScatteredLight(osgDB::OutputStream& os, const CloudNode& node)
+{
+    const LightModel& m = node.getLightModel();
+    os << m.photons << m.photonDownsample << m.photonSeed << std::endl;
+    return true;
+}
+
+bool readScatteredLight(osgDB::InputStream& is, CloudNode& node)
+{
+    LightModel m = node.getLightModel();
+    is >> m.photons >> m.photonDownsample >> m.photonSeed;
+    node.setLightModel(m); // refused (and logged) when invalid
+    return true;
+}
+
 bool checkRenderSettings(const CloudNode&)
 {
     return true;
@@ -523,6 +545,7 @@ REGISTER_OBJECT_WRAPPER(osgClouds_CloudNode, new osgClouds::CloudNode, osgClouds
     ADD_USER_SERIALIZER(LightModel);
     ADD_USER_SERIALIZER(RenderSettings);
     ADD_USER_SERIALIZER(Effects);
+    ADD_USER_SERIALIZER(ScatteredLight);
 }
 } // namespace nodeWrapper
 

@@ -1,0 +1,99 @@
+/* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
+#include "LightInputs.h"
+
+#include <algorithm>
+
+namespace osgClouds
+{
+
+// The light grid of density grid g at downsample f: blocks of f x f x f cells (a partial last
+// block counts), the levels every f-th of g's.
+VolumeGrid lightGrid(const VolumeGrid& g, int f)
+{
+    if (f == 1)
+        return g;
+    VolumeGrid c;
+    c.nx = (g.nx + f - 1) / f;
+    c.ny = (g.ny + f - 1) / f;
+    c.nz = (g.nz + f - 1) / f;
+    c.origin = g.origin;
+    c.dx = g.dx * g.nx / c.nx;
+    c.dy = g.dy * g.ny / c.ny;
+    c.zLevels.clear();
+    for (int k = 0; k < c.nz; ++k)
+        c.zLevels.push_back(g.zLevels[std::size_t(k) * f]);
+    c.zLevels.push_back(g.zLevels[g.nz]);
+    return c;
+}
+
+// Averages over blocks of downsample^3 cells: extinction by volume, albedo by extinction,
+// lobe weights by scattering (so the block scatters what its cells scatter).
+void prepareInputs(const CloudVolume& volume, int f, LightInputs& in)
+{
+    const VolumeGrid& g = volume.getGrid();
+    const PhaseLobes& lobes = volume.getLobes();
+    in.lobes = lobes.count > 0 ? lobes.count : 1;
+    if (lobes.count > 0)
+    {
+        in.kind = lobes.kind;
+        in.param = lobes.param;
+    }
+    const bool hasWeights = lobes.count > 0 && !volume.getPhaseWeights().empty();
+    if (f == 1)
+    {
+        in.grid = g;
+        in.sigma = volume.getExtinction().data();
+        in.albedo = volume.getAlbedo().data();
+        in.weights = hasWeights ? volume.getPhaseWeights().data() : nullptr;
+        return;
+    }
+    in.grid = lightGrid(g, f);
+    const VolumeGrid& c = in.grid;
+
+    const std::size_t n = c.voxelCount();
+    std::vector<double> vol(n, 0.0), ext(n, 0.0), sca(n, 0.0), w(n * in.lobes, 0.0),
+        wPlain(n * in.lobes, 0.0);
+    const float* sigma = volume.getExtinction().data();
+    const float* albedo = volume.getAlbedo().data();
+    const float* weights = volume.getPhaseWeights().data();
+    for (int k = 0; k < g.nz; ++k)
+        for (int j = 0; j < g.ny; ++j)
+            for (int i = 0; i < g.nx; ++i)
+            {
+                int ci = std::min(c.nx - 1, int((i + 0.5) * c.nx / g.nx));
+                int cj = std::min(c.ny - 1, int((j + 0.5) * c.ny / g.ny));
+                std::size_t cell = c.index(ci, cj, k / f), fine = g.index(i, j, k);
+                double v = g.dz(k);
+                double s = double(sigma[fine]) * v, a = s * double(albedo[fine]);
+                vol[cell] += v;
+                ext[cell] += s;
+                sca[cell] += a;
+                double sum = 0.0;
+                for (int l = 0; l < in.lobes; ++l)
+                    sum += hasWeights ? std::max(0.0f, weights[fine * in.lobes + l]) : 1.0;
+                for (int l = 0; l < in.lobes; ++l)
+                {
+                    double wl = hasWeights ? std::max(0.0f, weights[fine * in.lobes + l]) : 1.0;
+                    double norm = sum > 0.0 ? wl / sum : 0.0;
+                    w[cell * in.lobes + l] += a * norm;
+                    wPlain[cell * in.lobes + l] += v * norm;
+                }
+            }
+    in.ownSigma.resize(n);
+    in.ownAlbedo.resize(n);
+    in.ownWeights.resize(n * in.lobes);
+    for (std::size_t cell = 0; cell < n; ++cell)
+    {
+        in.ownSigma[cell] = float(ext[cell] / vol[cell]);
+        in.ownAlbedo[cell] = ext[cell] > 0.0 ? float(sca[cell] / ext[cell]) : 0.0f;
+        for (int l = 0; l < in.lobes; ++l)
+            in.ownWeights[cell * in.lobes + l] =
+                float(sca[cell] > 0.0 ? w[cell * in.lobes + l] / sca[cell]
+                                      : wPlain[cell * in.lobes + l] / vol[cell]);
+    }
+    in.sigma = in.ownSigma.data();
+    in.albedo = in.ownAlbedo.data();
+    in.weights = in.ownWeights.data();
+}
+
+} // namespace osgClouds

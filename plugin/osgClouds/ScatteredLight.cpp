@@ -1,0 +1,317 @@
+/* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
+// The scattered light of a relight: the sunlight that leaves the direct beam by scattering, and
+// every order of scattering after it, traced as photons through the medium.
+//
+// Split with the direct light. The sweep (LightModel.cpp) keeps in the beam what scatters into
+// the forward cone (CONE: the cone of half-angle coneHalfAngleDeg; FORWARD: the solid angle
+// gamma; SINGLE: nothing), so the beam loses sigma_t (1 - a m) per metre, m the cell's phase mass
+// in the cone. This is the similarity (delta-scaling) split of Joseph, Wiscombe and Weinman (1976)
+// and of Harris and Lastra (2001) for the forward peak: the photons carry the rest. A cell emits
+// the power sigma_t a (1 - m) I V (I the direct light at its centre, V its volume) into the
+// directions outside the cone; the photons then travel through the scaled medium, extinction
+// sigma_t (1 - a m), albedo a (1 - m) / (1 - a m), phase function the cell's mixture outside the
+// cone (renormalised), in which every scattering into the cone is folded into going straight on.
+// With no cone (SINGLE) this is the full transport, emission from the first scattering.
+//
+// Estimator. Each flight's path length is tallied in every cell of the photon grid it crosses
+// (the track-length estimator of the fluence: phi = sum w l / V, F = sum w l omega / V), weight
+// w = total emitted power / photons, times the albedo at each collision, Russian roulette below a
+// tenth of the start weight. The photon grid is the density grid in blocks of photonDownsample^3
+// cells (the medium averaged as for a coarse light grid); flights are exact through its
+// piecewise-constant cells (CellWalk, the path tracer's walk).
+//
+// No flicker, no dependence on threads. Photon i takes the emission cell at position
+// (i + s) / N of the emitted power's cumulative distribution (one shift s for all: stratified)
+// and every other random number from its own stream (photonSeed, i): the same photons every
+// relight, so a small move of the sun moves each path a little instead of drawing new noise.
+// Photons are tallied in a fixed number of chunks summed in order, whatever the thread count.
+#include "ScatteredLight.h"
+
+#include "CellWalk.h"
+
+#include <osgClouds/Random>
+
+#include <osg/Timer>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace osgClouds
+{
+
+namespace
+{
+/** Chunks of photons with tallies of their own (summed in order at the end): at most 8, fewer
+ *  when their tallies would pass 128 MB (the count depends on the grid only). */
+const int kMaxChunks = 8;
+const std::size_t kTallyBytes = std::size_t(128) << 20;
+/** Scatterings after which a photon stops (in a medium of albedo 1 it only ends by leaving). */
+const int kMaxCollisions = 100000;
+
+/** The scaled medium the photons travel through, per cell of the photon grid. */
+struct PhotonMedium
+{
+    std::vector<float> sigma;  // sigma_t (1 - a m)
+    std::vector<float> albedo; // a (1 - m) / (1 - a m)
+    std::vector<float> lobeCdf; // per cell kMaxLobes: cumulative lobe choice w_l (1 - m_l), normalised
+};
+
+double cellVolume(const VolumeGrid& g, int k)
+{
+    return g.dx * g.dy * g.dz(k);
+}
+
+/** The cell's mixture outside the cone, drawn around the propagation direction dir. */
+glm::dvec3 sampleOutsideCone(const LightInputs& in, const float* lobeCdf, const double* fc, const glm::dvec3& dir,
+                             Pcg32& rng)
+{
+    const double ul = rng.nextDouble();
+    int lobe = in.lobes - 1;
+    for (int l = 0; l < in.lobes; ++l)
+        if (ul < lobeCdf[l])
+        {
+            lobe = l;
+            break;
+        }
+    // P(cos <= c) restricted to c <= cos_cone: u scaled into [0, F(cos_cone)].
+    const double u = rng.nextDouble() * fc[lobe];
+    const int kind = in.kind[lobe];
+    const double param = in.param[lobe];
+    const glm::dvec2 om = kind == optics::CLOUDS_PHASE_RAYLEIGH  ? optics::cloudsInvCdfRayleigh(u)
+                          : kind == optics::CLOUDS_PHASE_SCHLICK ? optics::cloudsInvCdfSchlick(param, u)
+                          : kind == optics::CLOUDS_PHASE_HG      ? optics::cloudsInvCdfHG(param, u)
+                                                                 : optics::cloudsInvCdfUniform(u);
+    return optics::cloudsDirection(dir, om, rng.nextDouble());
+}
+
+void lobeChoice(const LightInputs& in, std::size_t cell, const ForwardCone& cone, float* cdf, double& keep)
+{
+    float w[kMaxLobes];
+    cellWeights(in, cell, w);
+    double acc = 0.0, m = 0.0;
+    for (int l = 0; l < in.lobes; ++l)
+    {
+        m += w[l] * cone.mass[l];
+        acc += w[l] * (1.0 - cone.mass[l]);
+        cdf[l] = float(acc);
+    }
+    for (int l = 0; l < in.lobes; ++l)
+        cdf[l] = acc > 0.0 ? float(cdf[l] / acc) : float(l + 1) / float(in.lobes);
+    cdf[in.lobes - 1] = 1.0f;
+    keep = m;
+}
+} // namespace
+
+ScatteredLight darkScatteredLight(const CloudVolume& volume, const LightModel& model)
+{
+    ScatteredLight out;
+    out.grid = lightGrid(volume.getGrid(), model.photonFactor(volume.getGrid()));
+    out.moments.assign(out.grid.voxelCount() * 4, 0.0f);
+    return out;
+}
+
+bool traceScatteredLight(const CloudVolume& volume, const LightInputs& light, const std::vector<float>& direct,
+                         const osg::Vec3d& sun, const LightModel& model, const ForwardCone& cone, WorkerPool& pool,
+                         const std::atomic<bool>* cancel, LightPacer* pacer, ScatteredLight& out)
+{
+    const osg::Timer_t start = osg::Timer::instance()->tick();
+    out = ScatteredLight();
+    if (pacer)
+        pacer->beforeSlab();
+
+    // The photon grid and its scaled medium.
+    LightInputs in;
+    prepareInputs(volume, model.photonFactor(volume.getGrid()), in);
+    const VolumeGrid& g = in.grid;
+    const std::size_t n = g.voxelCount();
+    out.grid = g;
+    out.moments.assign(n * 4, 0.0f);
+    if (n == 0 || model.photons <= 0)
+        return true;
+    double fc[kMaxLobes];
+    for (int l = 0; l < kMaxLobes; ++l)
+        fc[l] = l < in.lobes ? 1.0 - cone.mass[l] : 1.0;
+    PhotonMedium med;
+    med.sigma.resize(n);
+    med.albedo.resize(n);
+    med.lobeCdf.resize(n * kMaxLobes);
+    for (std::size_t c = 0; c < n; ++c)
+    {
+        double m = 0.0;
+        lobeChoice(in, c, cone, &med.lobeCdf[c * kMaxLobes], m);
+        const double a = std::clamp(double(in.albedo[c]), 0.0, 1.0);
+        const double keep = 1.0 - a * m;
+        med.sigma[c] = float(std::max(0.0, double(in.sigma[c]) * keep));
+        med.albedo[c] = keep > 0.0 ? float(a * (1.0 - m) / keep) : 0.0f;
+    }
+
+    // The emitted power per light cell: sigma_t a (1 - m) I V, its cumulative distribution over
+    // the cells that emit.
+    if (pacer)
+        pacer->beforeSlab();
+    const VolumeGrid& lg = light.grid;
+    std::vector<std::uint32_t> emitters;
+    std::vector<double> cumulative;
+    double total = 0.0;
+    for (int k = 0; k < lg.nz; ++k)
+    {
+        const double v = cellVolume(lg, k);
+        for (int j = 0; j < lg.ny; ++j)
+            for (int i = 0; i < lg.nx; ++i)
+            {
+                const std::size_t c = lg.index(i, j, k);
+                const double I = direct[c];
+                const double sigma = light.sigma[c];
+                if (!(I > 0.0 && sigma > 0.0))
+                    continue;
+                float w[kMaxLobes];
+                cellWeights(light, c, w);
+                double m = 0.0;
+                for (int l = 0; l < light.lobes; ++l)
+                    m += w[l] * cone.mass[l];
+                const double p = sigma * std::clamp(double(light.albedo[c]), 0.0, 1.0) * (1.0 - m) * I * v;
+                if (!(p > 0.0))
+                    continue;
+                total += p;
+                emitters.push_back(std::uint32_t(c));
+                cumulative.push_back(total);
+            }
+    }
+    out.emitted = total;
+    if (emitters.empty())
+    {
+        out.ms = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
+        return true;
+    }
+
+    const cellwalk::GridAxes axes(g);
+    const std::uint64_t N = std::uint64_t(model.photons);
+    const double w0 = total / double(N);
+    const double shift = Pcg32(model.photonSeed, 0x5ca7).nextDouble();
+    const glm::dvec3 beam(-sun.x(), -sun.y(), -sun.z());
+    const double inf = std::numeric_limits<double>::infinity();
+    const int kChunks = int(std::clamp<std::size_t>(kTallyBytes / (n * 4 * sizeof(float)), 1, kMaxChunks));
+    std::vector<std::vector<float>> tallies(kChunks, std::vector<float>(n * 4, 0.0f));
+    std::uint64_t collisions[kMaxChunks] = {0}, capped[kMaxChunks] = {0};
+
+    // Photon i of chunk c: index c * perChunk + i; rounds of photons between cancel checks.
+    const std::uint64_t perChunk = (N + kChunks - 1) / kChunks;
+    const int rounds = int(std::min<std::uint64_t>(32, std::max<std::uint64_t>(1, perChunk / 64)));
+    for (int round = 0; round < rounds; ++round)
+    {
+        if (pacer)
+            pacer->beforeSlab();
+        if (cancel && cancel->load(std::memory_order_relaxed))
+            return false;
+        pool.run(std::size_t(kChunks), [&](std::size_t cBegin, std::size_t cEnd) {
+            for (std::size_t chunk = cBegin; chunk < cEnd; ++chunk)
+            {
+                float* tally = tallies[chunk].data();
+                const std::uint64_t first = chunk * perChunk;
+                const std::uint64_t last = std::min(N, first + perChunk);
+                const std::uint64_t span = last > first ? last - first : 0;
+                const std::uint64_t b = first + span * std::uint64_t(round) / std::uint64_t(rounds);
+                const std::uint64_t e = first + span * std::uint64_t(round + 1) / std::uint64_t(rounds);
+                for (std::uint64_t photon = b; photon < e; ++photon)
+                {
+                    Pcg32 rng(model.photonSeed, photon + 1);
+                    // Stratified emission cell; a uniform point inside it.
+                    const double target = (double(photon) + shift) / double(N) * total;
+                    std::size_t e0 = std::size_t(std::lower_bound(cumulative.begin(), cumulative.end(), target) -
+                                                 cumulative.begin());
+                    e0 = std::min(e0, emitters.size() - 1);
+                    const std::size_t lc = emitters[e0];
+                    const int li = int(lc % std::size_t(lg.nx));
+                    const int lj = int((lc / std::size_t(lg.nx)) % std::size_t(lg.ny));
+                    const int lk = int(lc / (std::size_t(lg.nx) * std::size_t(lg.ny)));
+                    double p[3] = {lg.origin.x() + (li + rng.nextDouble()) * lg.dx,
+                                   lg.origin.y() + (lj + rng.nextDouble()) * lg.dy,
+                                   lg.origin.z() + lg.zLevels[lk] + rng.nextDouble() * lg.dz(lk)};
+                    // The first direction: the mixture at the photon's cell, outside the cone.
+                    int cell[3] = {axes.axis[0].cellOf(p[0]), axes.axis[1].cellOf(p[1]), axes.axis[2].cellOf(p[2])};
+                    if (cell[0] < 0 || cell[1] < 0 || cell[2] < 0)
+                        continue;
+                    std::size_t pc = axes.index(cell[0], cell[1], cell[2]);
+                    glm::dvec3 dir = sampleOutsideCone(in, &med.lobeCdf[pc * kMaxLobes], fc, beam, rng);
+                    double w = w0;
+                    for (int bounce = 0;; ++bounce)
+                    {
+                        if (bounce >= kMaxCollisions)
+                        {
+                            ++capped[chunk];
+                            break;
+                        }
+                        double tau = -std::log(1.0 - rng.nextDouble());
+                        bool hit = false;
+                        double tHit = 0.0;
+                        const double d[3] = {dir.x, dir.y, dir.z};
+                        const float wf = float(w);
+                        axes.walk(p, d, inf, [&](const cellwalk::CellSpan& s) {
+                            const double sig = med.sigma[s.index];
+                            const double len = s.t1 - s.t0;
+                            double l = len;
+                            const double need = sig * len;
+                            if (need >= tau)
+                            {
+                                l = tau / sig;
+                                tHit = s.t0 + l;
+                                pc = s.index;
+                                hit = true;
+                            }
+                            else
+                                tau -= need;
+                            float* t = tally + s.index * 4;
+                            const float wl = wf * float(l);
+                            t[0] += wl;
+                            t[1] += wl * float(d[0]);
+                            t[2] += wl * float(d[1]);
+                            t[3] += wl * float(d[2]);
+                            return !hit;
+                        });
+                        if (!hit)
+                            break;
+                        ++collisions[chunk];
+                        for (int a = 0; a < 3; ++a)
+                            p[a] += d[a] * tHit;
+                        w *= med.albedo[pc];
+                        if (w < 0.1 * w0)
+                        {
+                            if (rng.nextDouble() >= 0.5)
+                                break;
+                            w *= 2.0;
+                        }
+                        dir = sampleOutsideCone(in, &med.lobeCdf[pc * kMaxLobes], fc, dir, rng);
+                    }
+                }
+            }
+        });
+    }
+
+    // Sum the chunks in order; per unit volume.
+    for (int c = 0; c < kChunks; ++c)
+    {
+        out.collisions += collisions[c];
+        out.capped += capped[c];
+    }
+    out.photons = N;
+    pool.run(std::size_t(g.nz), [&](std::size_t kBegin, std::size_t kEnd) {
+        for (std::size_t k = kBegin; k < kEnd; ++k)
+        {
+            const double inv = 1.0 / cellVolume(g, int(k));
+            const std::size_t b = k * std::size_t(g.nx) * std::size_t(g.ny) * 4;
+            const std::size_t e = b + std::size_t(g.nx) * std::size_t(g.ny) * 4;
+            for (std::size_t x = b; x < e; ++x)
+            {
+                double s = 0.0;
+                for (int c = 0; c < kChunks; ++c)
+                    s += tallies[c][x];
+                out.moments[x] = float(s * inv);
+            }
+        }
+    });
+    out.ms = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
+    return true;
+}
+
+} // namespace osgClouds

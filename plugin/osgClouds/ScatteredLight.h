@@ -1,0 +1,40 @@
+// Private to the library (not installed): the scattered light of a relight, traced as photons
+// (LightVolume::getScattered(), ScatteredLight in <osgClouds/LightModel>).
+#ifndef OSGCLOUDS_SCATTEREDLIGHT_H
+#define OSGCLOUDS_SCATTEREDLIGHT_H
+
+#include "LightInputs.h"
+#include "WorkerPool.h"
+
+#include <osgClouds/LightModel>
+
+#include <atomic>
+#include <vector>
+
+namespace osgClouds
+{
+
+/** What the direct light keeps: the cosine of the forward cone around the beam and each lobe's
+ *  phase mass inside it (the mass the sweep leaves in the beam); cosCone 1 and masses 0 for
+ *  direct light without forward scattering (LightModel::SINGLE). */
+struct ForwardCone
+{
+    double cosCone = 1.0;
+    double mass[kMaxLobes] = {0, 0, 0, 0};
+};
+
+/** Traces model.photons photons of the light the direct beam loses by scattering out of cone,
+ *  emitted from the cells of light (the light grid's inputs) in proportion to the direct light
+ *  direct (on light.grid) they scatter, and tallies their path lengths on the grid of blocks of
+ *  model.photonDownsample^3 cells of volume. Between rounds of photons it checks *cancel and
+ *  calls pacer. Returns false when cancelled. */
+bool traceScatteredLight(const CloudVolume& volume, const LightInputs& light, const std::vector<float>& direct,
+                         const osg::Vec3d& sun, const LightModel& model, const ForwardCone& cone, WorkerPool& pool,
+                         const std::atomic<bool>* cancel, LightPacer* pacer, ScatteredLight& out);
+
+/** The scattered light of no light (a sun below the horizon): zeros on the photon grid. */
+ScatteredLight darkScatteredLight(const CloudVolume& volume, const LightModel& model);
+
+} // namespace osgClouds
+
+#endif
