@@ -237,6 +237,7 @@ if(OSGCLOUDS_BUILD_DEMO)
 endif()
 osgclouds_add_test(test_lighting test_lighting.cpp)
 osgclouds_add_test(test_lighting_engine test_lighting_engine.cpp)
+osgclouds_add_test(test_scattered_light test_scattered_light.cpp)
 if(OSGCLOUDS_BUILD_DEMO)
     # The path tracer's slab: the documented results (tests/SLAB_REFERENCES.md) and bad arguments.
     osgclouds_bench_test(SlabAlbedoOneConservesEnergy 0

@@ -230,7 +230,10 @@ protected:
         const VolumeGrid& g = volume.getGrid();
         const VolumeGrid& lg = light.getGrid();
         const ReferenceRenderSettings& s = scene.settings;
-        const bool nonUniform = (!g.isUniformZ() || !lg.isUniformZ()) && !options.forceUniformZ;
+        const bool scattered = light.hasScattered();
+        const VolumeGrid& sg = light.getScattered().grid;
+        const bool nonUniform =
+            (!g.isUniformZ() || !lg.isUniformZ() || (scattered && !sg.isUniformZ())) && !options.forceUniformZ;
         // The medium is uploaded as RG32F with the weights in their own texture: the variant a
         // node uses for 3 or 4 lobes (test_cloudnode covers the packed one).
         std::vector<std::string> defines = {"CLOUDS_SEPARATE_WEIGHTS"};
@@ -240,6 +243,8 @@ protected:
             defines.push_back("CLOUDS_EARLY_EXIT");
         if (nonUniform)
             defines.push_back("CLOUDS_NONUNIFORM_Z");
+        if (scattered)
+            defines.push_back("CLOUDS_SCATTERED");
         GLuint prog = program(defines, options);
         if (!prog)
             return image;
@@ -270,6 +275,16 @@ protected:
             textures.push_back(levelCentres(g, g.origin.z()));
             glActiveTexture(GL_TEXTURE4);
             textures.push_back(levelCentres(lg, g.origin.z()));
+        }
+        if (scattered)
+        {
+            glActiveTexture(GL_TEXTURE10);
+            textures.push_back(texture3D(GL_RGBA32F, GL_RGBA, sg, light.getScattered().moments));
+            if (nonUniform)
+            {
+                glActiveTexture(GL_TEXTURE12);
+                textures.push_back(levelCentres(sg, g.origin.z()));
+            }
         }
         glActiveTexture(GL_TEXTURE0);
 
@@ -309,6 +324,19 @@ protected:
         {
             glUniform1i(loc("u_densityZCentres"), 3);
             glUniform1i(loc("u_lightZCentres"), 4);
+        }
+        if (scattered)
+        {
+            const osg::Vec3d so = sg.origin - o;
+            const glm::dvec4 spread = lobeSpreadG(pl.kind, pl.param);
+            glUniform1i(loc("u_scattered"), 10);
+            glUniform1i(loc("u_scatteredZCentres"), 12);
+            glUniform3f(loc("u_scatteredOrigin"), float(so.x()), float(so.y()), float(so.z()));
+            glUniform3f(loc("u_scatteredCells"), float(sg.nx), float(sg.ny), float(sg.nz));
+            glUniform3f(loc("u_scatteredInvSpacing"), float(1.0 / sg.dx), float(1.0 / sg.dy),
+                        float(sg.nz / (sg.zLevels.back() - sg.zLevels.front())));
+            glUniform4f(loc("u_lobeSpreadG"), float(spread[0]), float(spread[1]), float(spread[2]),
+                        float(spread[3]));
         }
         if (s.jitter)
         {
@@ -484,6 +512,48 @@ TEST_F(GlslRaycast, MatchesTheReferenceOnNonUniformLevels)
 {
     Scene s = nonUniformScene();
     expectParity(s, "outside, non-uniform z, light downsample 2, 64 steps");
+}
+
+// The scattered light (item 5c): the default preset's photons, on a grid of its own (2x coarser),
+// uniform and non-uniform levels.
+TEST_F(GlslRaycast, MatchesTheReferenceWithScatteredLight)
+{
+    LightModel model;
+    model.mode = LightModel::SINGLE;
+    model.photons = 1 << 14;
+    model.photonDownsample = 2;
+    Scene s = uniformScene(model);
+    ASSERT_TRUE(s.light->hasScattered());
+    EXPECT_EQ(s.light->getScattered().grid.nx, (s.volume->getGrid().nx + 1) / 2);
+    // Without the term the image differs by far more than the tolerance (the term is seen).
+    ReferenceRenderSettings plain = s.settings;
+    const RenderedImage with = renderReference(*s.volume, *s.light, s.camera, s.settings);
+    osg::ref_ptr<LightVolume> bare = new LightVolume(s.light->getGrid(), s.light->getRadiance(),
+                                                     s.light->getSunDirection(), s.light->getModel());
+    const RenderedImage without = renderReference(*s.volume, *bare, s.camera, plain);
+    double sumWith = 0.0, sumWithout = 0.0;
+    for (std::size_t k = 0; k < with.radiance.size(); ++k)
+    {
+        sumWith += with.radiance[k];
+        sumWithout += without.radiance[k];
+    }
+    EXPECT_GT(sumWith, 1.2 * sumWithout) << "the scattered light adds to the image";
+    expectParity(s, "outside, uniform z, scattered light on a 2x coarser grid, 64 steps");
+}
+
+TEST_F(GlslRaycast, MatchesTheReferenceWithScatteredLightOnNonUniformLevels)
+{
+    Scene s = nonUniformScene();
+    LightModel model;
+    model.downsample = 2;
+    model.photons = 1 << 14;
+    model.photonDownsample = 3;
+    LightResult r = computeLight(*s.volume, kSun, model);
+    ASSERT_TRUE(r.error.empty()) << r.error;
+    s.light = r.light;
+    ASSERT_TRUE(s.light->hasScattered());
+    EXPECT_FALSE(s.light->getScattered().grid.isUniformZ());
+    expectParity(s, "outside, non-uniform z, scattered light on a 3x coarser grid of its own, 64 steps");
 }
 
 TEST_F(GlslRaycast, MatchesTheReferenceWithJitter)

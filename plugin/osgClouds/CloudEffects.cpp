@@ -66,7 +66,7 @@ bool CloudEffects::parsePhase(const std::string& name, Phase& phase)
 namespace
 {
 // The product's scattered light: photons a relight (LightModel::photons).
-const int kDefaultPhotons = 1 << 18;
+const int kDefaultPhotons = 1 << 16;
 } // namespace
 
 bool CloudMode::preset(const std::string& name, CloudMode& mode)

@@ -655,7 +655,7 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
             forward.cosCone = 1.0 - model.forwardSolidAngle / (2.0 * M_PI);
         for (int l = 0; l < in.lobes; ++l)
             forward.mass[l] = model.mode == LightModel::SINGLE ? 0.0 : lobeMass[l];
-        if (!traceScatteredLight(volume, in, radiance, sun, model, forward, pool, cancel, pacer, scattered))
+        if (!traceScatteredLight(volume, sun, model, forward, pool, cancel, pacer, scattered))
         {
             result.cancelled = true;
             return result;

@@ -7,23 +7,24 @@
 // gamma; SINGLE: nothing), so the beam loses sigma_t (1 - a m) per metre, m the cell's phase mass
 // in the cone. This is the similarity (delta-scaling) split of Joseph, Wiscombe and Weinman (1976)
 // and of Harris and Lastra (2001) for the forward peak: the photons carry the rest. A cell emits
-// the power sigma_t a (1 - m) I V (I the direct light at its centre, V its volume) into the
-// directions outside the cone; the photons then travel through the scaled medium, extinction
+// sunlight as photons from a plane across the beam upstream of the grid (irradiance 1); a photon's
+// first collision, in the scaled medium below, is where it leaves the beam, and only from then on
+// is it tallied (the direct light before it is the sweep's). The medium is scaled: extinction
 // sigma_t (1 - a m), albedo a (1 - m) / (1 - a m), phase function the cell's mixture outside the
 // cone (renormalised), in which every scattering into the cone is folded into going straight on.
 // With no cone (SINGLE) this is the full transport, emission from the first scattering.
 //
 // Estimator. Each flight's path length is tallied in every cell of the photon grid it crosses
 // (the track-length estimator of the fluence: phi = sum w l / V, F = sum w l omega / V), weight
-// w = total emitted power / photons, times the albedo at each collision, Russian roulette below a
+// w = the rectangle's area / photons, times the albedo at each collision, Russian roulette below a
 // tenth of the start weight. The photon grid is the density grid in blocks of photonDownsample^3
 // cells (the medium averaged as for a coarse light grid); flights are exact through its
 // piecewise-constant cells (CellWalk, the path tracer's walk).
 //
-// No flicker, no dependence on threads. Photon i takes the emission cell at position
-// (i + s) / N of the emitted power's cumulative distribution (one shift s for all: stratified)
-// and every other random number from its own stream (photonSeed, i): the same photons every
-// relight, so a small move of the sun moves each path a little instead of drawing new noise.
+// No flicker, no dependence on threads. Photon i starts at point i of a rank-1 lattice over a
+// rectangle across the beam, in a frame that turns smoothly with the sun, and takes every other
+// random number from its own stream (photonSeed, i): the same photons every relight, so a small
+// move of the sun moves each path a little instead of drawing new noise.
 // Photons are tallied in a fixed number of chunks summed in order, whatever the thread count.
 #include "ScatteredLight.h"
 
@@ -111,8 +112,7 @@ ScatteredLight darkScatteredLight(const CloudVolume& volume, const LightModel& m
     return out;
 }
 
-bool traceScatteredLight(const CloudVolume& volume, const LightInputs& light, const std::vector<float>& direct,
-                         const osg::Vec3d& sun, const LightModel& model, const ForwardCone& cone, WorkerPool& pool,
+bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const LightModel& model, const ForwardCone& cone, WorkerPool& pool,
                          const std::atomic<bool>* cancel, LightPacer* pacer, ScatteredLight& out)
 {
     const osg::Timer_t start = osg::Timer::instance()->tick();
@@ -146,51 +146,31 @@ bool traceScatteredLight(const CloudVolume& volume, const LightInputs& light, co
         med.albedo[c] = keep > 0.0 ? float(a * (1.0 - m) / keep) : 0.0f;
     }
 
-    // The emitted power per light cell: sigma_t a (1 - m) I V, its cumulative distribution over
-    // the cells that emit.
-    if (pacer)
-        pacer->beforeSlab();
-    const VolumeGrid& lg = light.grid;
-    std::vector<std::uint32_t> emitters;
-    std::vector<double> cumulative;
-    double total = 0.0;
-    for (int k = 0; k < lg.nz; ++k)
-    {
-        const double v = cellVolume(lg, k);
-        for (int j = 0; j < lg.ny; ++j)
-            for (int i = 0; i < lg.nx; ++i)
-            {
-                const std::size_t c = lg.index(i, j, k);
-                const double I = direct[c];
-                const double sigma = light.sigma[c];
-                if (!(I > 0.0 && sigma > 0.0))
-                    continue;
-                float w[kMaxLobes];
-                cellWeights(light, c, w);
-                double m = 0.0;
-                for (int l = 0; l < light.lobes; ++l)
-                    m += w[l] * cone.mass[l];
-                const double p = sigma * std::clamp(double(light.albedo[c]), 0.0, 1.0) * (1.0 - m) * I * v;
-                if (!(p > 0.0))
-                    continue;
-                total += p;
-                emitters.push_back(std::uint32_t(c));
-                cumulative.push_back(total);
-            }
-    }
-    out.emitted = total;
-    if (emitters.empty())
-    {
-        out.ms = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
-        return true;
-    }
-
+    // The beam's sources: a rectangle across it holding the box's shadow, upstream of the box,
+    // in a frame that turns smoothly with the sun (cloudsTangentDownward), so each lattice point
+    // moves a little when the sun does.
     const cellwalk::GridAxes axes(g);
     const std::uint64_t N = std::uint64_t(model.photons);
-    const double w0 = total / double(N);
-    const double shift = Pcg32(model.photonSeed, 0x5ca7).nextDouble();
     const glm::dvec3 beam(-sun.x(), -sun.y(), -sun.z());
+    const glm::dvec3 e1 = glm::normalize(optics::cloudsTangentDownward(beam));
+    const glm::dvec3 e2 = glm::cross(beam, e1);
+    const osg::BoundingBoxd box = g.bounds();
+    const glm::dvec3 centre(box.center().x(), box.center().y(), box.center().z());
+    double spanU = 0.0, spanV = 0.0;
+    for (int c = 0; c < 8; ++c)
+    {
+        const osg::Vec3d k = box.corner(c);
+        const glm::dvec3 r = glm::dvec3(k.x(), k.y(), k.z()) - centre;
+        spanU = std::max(spanU, 2.0 * std::fabs(glm::dot(r, e1)));
+        spanV = std::max(spanV, 2.0 * std::fabs(glm::dot(r, e2)));
+    }
+    const double reach = box.radius() * 1.01;
+    const double w0 = spanU * spanV / double(N); // irradiance 1 over the rectangle
+    const double shift = Pcg32(model.photonSeed, 0x5ca7).nextDouble();
+    const double shift2 = Pcg32(model.photonSeed, 0x5ca8).nextDouble();
+    const double kGolden = 0.61803398874989484820;
     const double inf = std::numeric_limits<double>::infinity();
+    std::vector<double> emitted(kMaxChunks, 0.0);
     const int kChunks = int(std::clamp<std::size_t>(kTallyBytes / (n * 4 * sizeof(float)), 1, kMaxChunks));
     std::vector<std::vector<float>> tallies(kChunks, std::vector<float>(n * 4, 0.0f));
     std::uint64_t collisions[kMaxChunks] = {0}, capped[kMaxChunks] = {0};
@@ -216,25 +196,42 @@ bool traceScatteredLight(const CloudVolume& volume, const LightInputs& light, co
                 for (std::uint64_t photon = b; photon < e; ++photon)
                 {
                     Pcg32 rng(model.photonSeed, photon + 1);
-                    // Stratified emission cell; a uniform point inside it.
-                    const double target = (double(photon) + shift) / double(N) * total;
-                    std::size_t e0 = std::size_t(std::lower_bound(cumulative.begin(), cumulative.end(), target) -
-                                                 cumulative.begin());
-                    e0 = std::min(e0, emitters.size() - 1);
-                    const std::size_t lc = emitters[e0];
-                    const int li = int(lc % std::size_t(lg.nx));
-                    const int lj = int((lc / std::size_t(lg.nx)) % std::size_t(lg.ny));
-                    const int lk = int(lc / (std::size_t(lg.nx) * std::size_t(lg.ny)));
-                    double p[3] = {lg.origin.x() + (li + rng.nextDouble()) * lg.dx,
-                                   lg.origin.y() + (lj + rng.nextDouble()) * lg.dy,
-                                   lg.origin.z() + lg.zLevels[lk] + rng.nextDouble() * lg.dz(lk)};
-                    // The first direction: the mixture at the photon's cell, outside the cone.
-                    int cell[3] = {axes.axis[0].cellOf(p[0]), axes.axis[1].cellOf(p[1]), axes.axis[2].cellOf(p[2])};
-                    if (cell[0] < 0 || cell[1] < 0 || cell[2] < 0)
+                    // A point of the stratified lattice on the plane across the beam, upstream of
+                    // the box, and its first collision (until then it is the direct light, the
+                    // sweep's).
+                    const double u = std::fmod((double(photon) + shift) / double(N), 1.0);
+                    const double v = std::fmod(double(photon) * kGolden + shift2, 1.0);
+                    const glm::dvec3 origin = centre + (u - 0.5) * spanU * e1 + (v - 0.5) * spanV * e2 - beam * reach;
+                    double p[3] = {origin.x, origin.y, origin.z};
+                    const double d0[3] = {beam.x, beam.y, beam.z};
+                    double tau0 = -std::log(1.0 - rng.nextDouble());
+                    bool entered = false;
+                    std::size_t pc = 0;
+                    double tFirst = 0.0;
+                    axes.walk(p, d0, inf, [&](const cellwalk::CellSpan& s) {
+                        const double sig = med.sigma[s.index];
+                        const double need = sig * (s.t1 - s.t0);
+                        if (need >= tau0)
+                        {
+                            tFirst = s.t0 + tau0 / sig;
+                            pc = s.index;
+                            entered = true;
+                            return false;
+                        }
+                        tau0 -= need;
+                        return true;
+                    });
+                    if (!entered)
                         continue;
-                    std::size_t pc = axes.index(cell[0], cell[1], cell[2]);
+                    for (int a = 0; a < 3; ++a)
+                        p[a] += d0[a] * tFirst;
+                    // The first scattering, out of the cone: what the beam loses there to the
+                    // photons.
+                    double w = w0 * med.albedo[pc];
+                    emitted[chunk] += w;
+                    if (!(w > 0.0))
+                        continue;
                     glm::dvec3 dir = sampleOutsideCone(in, &med.lobeCdf[pc * kMaxLobes], fc, beam, rng);
-                    double w = w0;
                     for (int bounce = 0;; ++bounce)
                     {
                         if (bounce >= kMaxCollisions)
@@ -291,6 +288,7 @@ bool traceScatteredLight(const CloudVolume& volume, const LightInputs& light, co
     // Sum the chunks in order; per unit volume.
     for (int c = 0; c < kChunks; ++c)
     {
+        out.emitted += emitted[c];
         out.collisions += collisions[c];
         out.capped += capped[c];
     }

@@ -23,14 +23,13 @@ struct ForwardCone
     double mass[kMaxLobes] = {0, 0, 0, 0};
 };
 
-/** Traces model.photons photons of the light the direct beam loses by scattering out of cone,
- *  emitted from the cells of light (the light grid's inputs) in proportion to the direct light
- *  direct (on light.grid) they scatter, and tallies their path lengths on the grid of blocks of
- *  model.photonDownsample^3 cells of volume. Between rounds of photons it checks *cancel and
- *  calls pacer. Returns false when cancelled. */
-bool traceScatteredLight(const CloudVolume& volume, const LightInputs& light, const std::vector<float>& direct,
-                         const osg::Vec3d& sun, const LightModel& model, const ForwardCone& cone, WorkerPool& pool,
-                         const std::atomic<bool>* cancel, LightPacer* pacer, ScatteredLight& out);
+/** Traces model.photons photons of sunlight (sun: unit, toward the sun) from their first
+ *  scattering out of cone on, and tallies their path lengths on the grid of blocks of
+ *  model.photonFactor()^3 cells of volume. Between rounds of photons it checks *cancel and calls
+ *  pacer. Returns false when cancelled. */
+bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const LightModel& model,
+                         const ForwardCone& cone, WorkerPool& pool, const std::atomic<bool>* cancel, LightPacer* pacer,
+                         ScatteredLight& out);
 
 /** The scattered light of no light (a sun below the horizon): zeros on the photon grid. */
 ScatteredLight darkScatteredLight(const CloudVolume& volume, const LightModel& model);

@@ -1,0 +1,210 @@
+// The scattered light of the light volume (LightModel::photons, ReferenceRenderer item 5c): the
+// photons against the path tracer on a thick slab, a pattern that moves smoothly with the sun,
+// results independent of the thread count, and refused settings.
+#include <osgClouds/CloudEffects>
+#include <osgClouds/LightModel>
+#include <osgClouds/PathTracer>
+#include <osgClouds/ReferenceRenderer>
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+
+using namespace osgClouds;
+
+namespace
+{
+// A wide homogeneous slab (40 km x 40 km, 1 km thick, 12.5 m levels) of optical depth tau, the
+// field's Rayleigh 5 % + Schlick k 0.98 lobes.
+osg::ref_ptr<CloudVolume> slab(double tau, float albedo, int nz = 80)
+{
+    CloudVolume::Fields f;
+    const double W = 40000.0, H = 1000.0;
+    f.grid = VolumeGrid::uniform(40, 40, nz, osg::Vec3d(-W / 2, -W / 2, 1000.0), osg::Vec3d(W / 40, W / 40, H / nz));
+    f.extinction.assign(f.grid.voxelCount(), float(tau / H));
+    f.albedo.assign(f.grid.voxelCount(), albedo);
+    f.lobes = PhaseLobes::rayleighSchlick(0.98);
+    f.phaseWeights.resize(f.grid.voxelCount() * 2);
+    for (std::size_t i = 0; i < f.grid.voxelCount(); ++i)
+    {
+        f.phaseWeights[2 * i] = 0.05f;
+        f.phaseWeights[2 * i + 1] = 0.95f;
+    }
+    CloudVolume::Report report;
+    osg::ref_ptr<CloudVolume> v = CloudVolume::create(std::move(f), CloudVolume::REJECT, report);
+    EXPECT_TRUE(v.valid()) << report.error;
+    return v;
+}
+
+const osg::Vec3d kSun60(0.5, 0.0, std::sqrt(3.0) / 2.0);
+
+// Straight down onto the slab's centre, 10 km of it in view (10 photon columns a side).
+ReferenceCamera nadir(int size)
+{
+    ReferenceCamera c;
+    c.center = osg::Vec3d(0, 0, 2000.0);
+    c.eye = osg::Vec3d(0, 0, 30000.0);
+    c.up = osg::Vec3d(0, 1, 0);
+    c.fovyDeg = 20.0;
+    c.width = c.height = size;
+    return c;
+}
+
+double mean(const std::vector<float>& v)
+{
+    double s = 0.0;
+    for (float x : v)
+        s += x;
+    return s / double(v.size());
+}
+
+LightModel photonModel(int photons)
+{
+    LightModel m;
+    m.mode = LightModel::SINGLE;
+    m.photons = photons;
+    return m;
+}
+
+double relativeRms(const std::vector<float>& a, const std::vector<float>& b)
+{
+    double d = 0.0, s = 0.0;
+    for (std::size_t k = 0; k < a.size(); k += 4) // the fluence
+    {
+        d += (double(a[k]) - b[k]) * (double(a[k]) - b[k]);
+        s += double(b[k]) * b[k];
+    }
+    return std::sqrt(d / s);
+}
+} // namespace
+
+// A slab of optical depth 30 seen straight down under a 60 degree sun: the reflectance the view
+// pass draws with the photons agrees with the path tracer's (full multiple scattering, the same
+// medium: the slab is constant, so the trilinear and the constant reconstruction coincide).
+// Without the photons it is a small part of it.
+TEST(ScatteredLight, AThickSlabReflectsWhatThePathTracerReflects)
+{
+    osg::ref_ptr<CloudVolume> v = slab(30.0, 0.999f);
+    LightResult lit = computeLight(*v, kSun60, photonModel(1 << 17));
+    ASSERT_TRUE(lit.error.empty()) << lit.error;
+    ASSERT_TRUE(lit.light->hasScattered());
+    const ScatteredLight& sc = lit.light->getScattered();
+    EXPECT_EQ(sc.photons, 1u << 17);
+    EXPECT_EQ(sc.capped, 0u);
+    // The beam loses nearly all it brings to scattering: mu0 times the slab's area, less what
+    // the slab's sides let out (the sun is 30 degrees from the vertical over 40 km).
+    EXPECT_NEAR(sc.emitted / (0.5 * std::sqrt(3.0) * 40000.0 * 40000.0), 1.0, 0.03);
+
+    ReferenceRenderSettings rs;
+    rs.steps = 256;
+    const ReferenceCamera cam = nadir(12);
+    const double view = mean(renderReference(*v, *lit.light, cam, rs).radiance);
+    osg::ref_ptr<LightVolume> direct = new LightVolume(lit.light->getGrid(), lit.light->getRadiance(),
+                                                       lit.light->getSunDirection(), lit.light->getModel());
+    const double single = mean(renderReference(*v, *direct, cam, rs).radiance);
+
+    PathTracerSettings ps;
+    ps.paths = 160;
+    ps.seed = 5;
+    const ReferenceImage pt = pathTraceImage(*v, kSun60, cam, ps);
+    ASSERT_TRUE(pt.error.empty()) << pt.error;
+    double sum = 0.0, var = 0.0;
+    for (std::size_t k = 0; k < pt.radiance.size(); ++k)
+    {
+        sum += pt.radiance[k];
+        var += double(pt.stdError[k]) * pt.stdError[k];
+    }
+    const double traced = sum / double(pt.radiance.size());
+    const double se = std::sqrt(var) / double(pt.radiance.size());
+    const double mu0 = kSun60.z();
+    std::printf("[ slab ] pi L / mu0: view pass %.4f (direct alone %.4f), path tracer %.4f +- %.4f\n",
+                M_PI * view / mu0, M_PI * single / mu0, M_PI * traced / mu0, M_PI * se / mu0);
+    EXPECT_LT(se / traced, 0.03) << "the tracer's own noise";
+    EXPECT_NEAR(view / traced, 1.0, 0.06);
+    EXPECT_LT(single / traced, 0.5);
+}
+
+// The photons are the same every relight: a sun moved by 0.2 degrees changes the fluence by far
+// less than another photon pattern (a new seed) does, so a moving sun does not flicker.
+TEST(ScatteredLight, ASmallSunStepChangesItSmoothly)
+{
+    osg::ref_ptr<CloudVolume> v = slab(10.0, 0.99f, 20);
+    const LightModel m = photonModel(1 << 14);
+    LightModel other = m;
+    other.photonSeed = 2;
+    const double a = 60.0 * M_PI / 180.0, b = 60.2 * M_PI / 180.0;
+    const osg::Vec3d sunB(std::cos(b), 0.0, std::sin(b));
+    const LightResult base = computeLight(*v, osg::Vec3d(std::cos(a), 0, std::sin(a)), m);
+    const std::vector<float>& keep = base.light->getScattered().moments;
+    const double step = relativeRms(computeLight(*v, sunB, m).light->getScattered().moments, keep);
+    const double reseed = relativeRms(computeLight(*v, osg::Vec3d(std::cos(a), 0, std::sin(a)), other).light->getScattered().moments, keep);
+    std::printf("[ flicker ] fluence RMS change: sun step 0.2 deg %.4f, new photon seed %.4f\n", step, reseed);
+    EXPECT_GT(reseed, 0.0);
+    EXPECT_LT(step, 0.25 * reseed);
+}
+
+// The photons' result does not depend on the number of threads.
+TEST(ScatteredLight, IsTheSameOnAnyNumberOfThreads)
+{
+    osg::ref_ptr<CloudVolume> v = slab(10.0, 0.99f, 20);
+    LightModel one = photonModel(1 << 13);
+    one.threads = 1;
+    LightModel three = one;
+    three.threads = 3;
+    const LightResult a = computeLight(*v, kSun60, one);
+    const LightResult b = computeLight(*v, kSun60, three);
+    EXPECT_EQ(a.light->getScattered().moments, b.light->getScattered().moments);
+    EXPECT_EQ(a.light->getScattered().collisions, b.light->getScattered().collisions);
+}
+
+// Albedo flows into the term: a less white cloud scatters less light out again.
+TEST(ScatteredLight, LessAlbedoLessScatteredLight)
+{
+    const LightModel m = photonModel(1 << 13);
+    const double white = mean(computeLight(*slab(10.0, 0.9999f, 20), kSun60, m).light->getScattered().moments);
+    const double grey = mean(computeLight(*slab(10.0, 0.9f, 20), kSun60, m).light->getScattered().moments);
+    EXPECT_LT(grey, 0.6 * white);
+}
+
+TEST(ScatteredLight, NightGivesZerosAndCancelStops)
+{
+    osg::ref_ptr<CloudVolume> v = slab(10.0, 0.99f, 20);
+    const LightResult night = computeLight(*v, osg::Vec3d(0.3, 0.0, -0.2), photonModel(1 << 12));
+    ASSERT_TRUE(night.light.valid());
+    ASSERT_TRUE(night.light->hasScattered());
+    for (float x : night.light->getScattered().moments)
+        ASSERT_EQ(x, 0.0f);
+    std::atomic<bool> cancel{true};
+    const LightResult stopped = computeLight(*v, kSun60, photonModel(1 << 16), &cancel);
+    EXPECT_TRUE(stopped.cancelled);
+    EXPECT_FALSE(stopped.light.valid());
+}
+
+TEST(ScatteredLight, BadSettingsAreRefusedByName)
+{
+    LightModel m;
+    m.photons = -1;
+    EXPECT_NE(m.validate().find("photons = -1"), std::string::npos) << m.validate();
+    m.photons = (1 << 26) + 1;
+    EXPECT_NE(m.validate().find("photons"), std::string::npos);
+    m.photons = 10;
+    m.photonDownsample = 65;
+    EXPECT_NE(m.validate().find("photonDownsample = 65"), std::string::npos) << m.validate();
+    osg::ref_ptr<CloudVolume> v = slab(10.0, 0.99f, 20);
+    EXPECT_FALSE(computeLight(*v, kSun60, m).error.empty());
+}
+
+// The default preset carries the photons; the paper's modes are as published, without; the
+// effect off (CloudEffects::multipleScattering) leaves them out.
+TEST(ScatteredLight, TheDefaultPresetUsesItThePapersModesDoNot)
+{
+    for (const std::string& name : CloudMode::presetNames())
+    {
+        CloudMode m;
+        ASSERT_TRUE(CloudMode::preset(name, m));
+        const bool product = name == "default" || name == "naive";
+        EXPECT_EQ(m.lightModel.photons > 0, product) << name;
+        EXPECT_EQ(m.renderSettings.msOctaves, 0) << name;
+    }
+}
