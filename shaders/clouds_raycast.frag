@@ -73,6 +73,7 @@
 //   sampler3D u_scattered      the scattered light's grid, RGBA: phi, Fx, Fy, Fz (5c.).
 //   vec3  u_scatteredOrigin, u_scatteredCells, u_scatteredInvSpacing   as for the light grid.
 //   vec4  u_lobeSpreadG        each lobe's g for the spread lobes (lobeSpreadG()).
+//   int   u_scatteredEvery     steps that share one fetch of it (ReferenceRenderSettings).
 //   sampler1D u_scatteredZCentres  CLOUDS_NONUNIFORM_Z: its level centres.
 //   sampler3D u_scatteredPrevious  CLOUDS_LIGHT_BLEND: the previous light's, faded out with it.
 //   CLOUDS_SCENE_DEPTH:
@@ -181,6 +182,7 @@ uniform vec3 u_scatteredOrigin;
 uniform vec3 u_scatteredCells;
 uniform vec3 u_scatteredInvSpacing;
 uniform vec4 u_lobeSpreadG;
+uniform int u_scatteredEvery;
 #ifdef CLOUDS_NONUNIFORM_Z
 uniform sampler1D u_scatteredZCentres;
 #endif
@@ -272,11 +274,10 @@ vec4 cloudsRayLobeValues(float cosTheta)
 }
 
 #ifdef CLOUDS_SCATTERED
-// 5c. The in-scattering of the scattered light of moments m = (phi, F) toward the eye along -dir.
-float cloudsScatteredTerm(vec4 m, vec4 beta, vec3 dir)
+// 5c. Every lobe's spread value for the scattered light of moments m = (phi, F) toward the eye
+// along -dir (the step mixes them with its weights and multiplies by phi).
+vec4 cloudsScatteredValues(vec4 m, vec3 dir)
 {
-    if (!(m.x > 0.0))
-        return 0.0;
     float fl = length(m.yzw);
     float gs = cloudsScatteredSpread(m.x, fl);
     float cs = fl > 0.0 ? cloudsClampCos(-dot(m.yzw, dir) / fl) : 0.0;
@@ -286,7 +287,7 @@ float cloudsScatteredTerm(vec4 m, vec4 beta, vec3 dir)
     vec4 v = vec4(phaseLobeSpread(u_lobeKind[0], u_lobeParam[0], u_lobeSpreadG[0], gs, cs),
                   phaseLobeSpread(u_lobeKind[1], u_lobeParam[1], u_lobeSpreadG[1], gs, cs), 0.0, 0.0);
 #endif
-    return m.x * phaseMixtureOfValues(beta, v);
+    return v;
 }
 #endif
 
@@ -414,6 +415,9 @@ void main()
     vec3 scatteredScale = u_scatteredInvSpacing / u_scatteredCells;
     vec3 scatteredA = (u_eyeLocal - u_scatteredOrigin) * scatteredScale, scatteredB = dir * scatteredScale;
     vec3 scatteredLo = 0.5 / u_scatteredCells, scatteredHi = 1.0 - scatteredLo;
+    int scatteredNext = 0; // 5c. the hold's end
+    float heldPhi = 0.0;
+    vec4 heldValues = vec4(0.0);
 #endif
     for (int i = 0; i < n;)
     {
@@ -433,6 +437,7 @@ void main()
             }
         }
 #endif
+        int stepIndex = i;
         ++i;
         vec3 cd = clamp(densityA + densityB * t, densityLo, densityHi);
 #ifdef CLOUDS_NONUNIFORM_Z
@@ -467,17 +472,25 @@ void main()
         sunTerm = mix(previous, sunTerm, u_lightBlend);
 #endif
 #ifdef CLOUDS_SCATTERED
-        // 5c.
-        vec3 cs = clamp(scatteredA + scatteredB * t, scatteredLo, scatteredHi);
+        // 5c. One fetch for scatteredEvery steps, at shaded steps only (as on the CPU, which
+        // shades no step without extinction).
+        if (sigma > 0.0 && stepIndex >= scatteredNext)
+        {
+            vec3 cs = clamp(scatteredA + scatteredB * t, scatteredLo, scatteredHi);
 #ifdef CLOUDS_NONUNIFORM_Z
-        cs.z = (cloudsLevelIndex(u_scatteredZCentres, scatteredLevels, p.z - u_scatteredOrigin.z) + 0.5) /
-               u_scatteredCells.z;
+            cs.z = (cloudsLevelIndex(u_scatteredZCentres, scatteredLevels, p.z - u_scatteredOrigin.z) + 0.5) /
+                   u_scatteredCells.z;
 #endif
-        vec4 moments = textureLod(u_scattered, cs, 0.0);
+            vec4 moments = textureLod(u_scattered, cs, 0.0);
 #ifdef CLOUDS_LIGHT_BLEND
-        moments = mix(textureLod(u_scatteredPrevious, cs, 0.0), moments, u_lightBlend);
+            moments = mix(textureLod(u_scatteredPrevious, cs, 0.0), moments, u_lightBlend);
 #endif
-        sunTerm += cloudsScatteredTerm(moments, beta, dir);
+            heldPhi = moments.x;
+            heldValues = cloudsScatteredValues(moments, dir);
+            scatteredNext = stepIndex + u_scatteredEvery;
+        }
+        if (heldPhi > 0.0)
+            sunTerm += heldPhi * phaseMixtureOfValues(beta, heldValues);
 #endif
 
         // 5. S = albedo (phase I_light + ambient); 1 - Ts as such (GLSL has no expm1).

@@ -330,6 +330,7 @@ protected:
             const osg::Vec3d so = sg.origin - o;
             const glm::dvec4 spread = lobeSpreadG(pl.kind, pl.param);
             glUniform1i(loc("u_scattered"), 10);
+            glUniform1i(loc("u_scatteredEvery"), s.scatteredEvery);
             glUniform1i(loc("u_scatteredZCentres"), 12);
             glUniform3f(loc("u_scatteredOrigin"), float(so.x()), float(so.y()), float(so.z()));
             glUniform3f(loc("u_scatteredCells"), float(sg.nx), float(sg.ny), float(sg.nz));
@@ -553,7 +554,11 @@ TEST_F(GlslRaycast, MatchesTheReferenceWithScatteredLightOnNonUniformLevels)
     s.light = r.light;
     ASSERT_TRUE(s.light->hasScattered());
     EXPECT_FALSE(s.light->getScattered().grid.isUniformZ());
-    expectParity(s, "outside, non-uniform z, scattered light on a 3x coarser grid of its own, 64 steps");
+    s.settings.scatteredEvery = 3;
+    s.settings.jitter = true;
+    s.settings.jitterSeed = 5;
+    expectParity(s, "outside, non-uniform z, scattered light on a 3x coarser grid of its own, a fetch every 3rd "
+                    "shaded step, jitter, 64 steps");
 }
 
 TEST_F(GlslRaycast, MatchesTheReferenceWithJitter)

@@ -710,6 +710,8 @@ void CloudTechnique::buildStateSet()
                                                          float(_settings.msAnisotropy)));
     _stateSet->addUniform(_msOctaves.get());
     _stateSet->addUniform(_msParams.get());
+    _scatteredEvery = new osg::Uniform("u_scatteredEvery", _settings.scatteredEvery);
+    _stateSet->addUniform(_scatteredEvery.get());
     _sunColor = new osg::Uniform("u_sunColor", osg::Vec3(_sunColorValue));
     _skyColor = new osg::Uniform("u_skyColor", osg::Vec3(_skyColorValue));
     for (osg::Uniform* u : {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get(),
@@ -770,6 +772,7 @@ void CloudTechnique::setRenderSettings(const ReferenceRenderSettings& settings)
     _jitterSeed->set(static_cast<unsigned int>(_settings.jitterSeed));
     _earlyExit->set(float(_settings.earlyExitTransmittance));
     _msOctaves->set(_settings.msOctaves);
+    _scatteredEvery->set(_settings.scatteredEvery);
     _msParams->set(osg::Vec3(float(_settings.msEnergy), float(_settings.msExtinction), float(_settings.msAnisotropy)));
     if (skipChanged || !_settings.skipEmpty)
         updateEmptySpace();

@@ -80,6 +80,8 @@ std::string ReferenceRenderSettings::validate() const
         return "ReferenceRenderSettings: stepCells = " + formatValue(stepCells) + " is not finite and >= 0";
     if (msOctaves < 0 || msOctaves > 8)
         return "ReferenceRenderSettings: msOctaves = " + std::to_string(msOctaves) + " is not in [0, 8]";
+    if (scatteredEvery < 1 || scatteredEvery > 64)
+        return "ReferenceRenderSettings: scatteredEvery = " + std::to_string(scatteredEvery) + " is not in [1, 64]";
     for (const auto& f : {std::make_pair("msEnergy", msEnergy), std::make_pair("msExtinction", msExtinction),
                           std::make_pair("msAnisotropy", msAnisotropy)})
         if (!(f.second > 0.0 && f.second <= 1.0))
@@ -255,6 +257,9 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     double T = 1.0, radiance = 0.0;
     double cellEnd = -1.0; // 8. where the ray leaves the last macro cell looked up
     int i = 0, marched = 0;
+    int scatteredNext = 0; // 5c. the hold's end
+    double heldPhi = 0.0;
+    glm::dvec4 heldValues(0.0);
     while (i < n)
     {
         const double t = t0 + (double(i) + offset) * dt;
@@ -272,6 +277,7 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
                 continue;
             }
         }
+        const int stepIndex = i;
         ++i;
         ++marched;
         const double sigma = double(_densitySampler.sample(sigmaField, p));
@@ -296,19 +302,21 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
         // 5c. The scattered light's in-scattering.
         if (_hasScattered)
         {
-            const float* m = scatteredField;
-            const double phi = double(_scatteredSampler.sample(m, p, 4, 0));
-            if (phi > 0.0)
+            if (stepIndex >= scatteredNext)
             {
+                const float* m = scatteredField;
+                heldPhi = double(_scatteredSampler.sample(m, p, 4, 0));
                 const osg::Vec3d F(double(_scatteredSampler.sample(m, p, 4, 1)),
                                    double(_scatteredSampler.sample(m, p, 4, 2)),
                                    double(_scatteredSampler.sample(m, p, 4, 3)));
                 const double fl = F.length();
-                const double gs = optics::cloudsScatteredSpread(phi, fl);
+                const double gs = optics::cloudsScatteredSpread(heldPhi, fl);
                 const double cs = fl > 0.0 ? optics::cloudsClampCos(-(F * dir) / fl) : 0.0;
-                sun += phi * optics::phaseMixtureOfValues(
-                                 mixture.beta, optics::phaseLobeSpreadValues(lobes.kind, lobes.param, _lobeSpreadG, gs, cs));
+                heldValues = optics::phaseLobeSpreadValues(lobes.kind, lobes.param, _lobeSpreadG, gs, cs);
+                scatteredNext = stepIndex + _settings.scatteredEvery;
             }
+            if (heldPhi > 0.0)
+                sun += heldPhi * optics::phaseMixtureOfValues(mixture.beta, heldValues);
         }
         const double S = albedo * (sun + ambient);
         radiance += T * (1.0 - Ts) * S;

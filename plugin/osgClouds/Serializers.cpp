@@ -259,15 +259,17 @@ bool checkScatteredLight(const CloudNode&)
 bool writeScatteredLight(osgDB::OutputStream& os, const CloudNode& node)
 {
     const LightModel& m = node.getLightModel();
-    os << m.photons << m.photonDownsample << m.photonSeed << std::endl;
+    os << m.photons << m.photonDownsample << m.photonSeed << node.getRenderSettings().scatteredEvery << std::endl;
     return true;
 }
 
 bool readScatteredLight(osgDB::InputStream& is, CloudNode& node)
 {
     LightModel m = node.getLightModel();
-    is >> m.photons >> m.photonDownsample >> m.photonSeed;
+    ReferenceRenderSettings s = node.getRenderSettings();
+    is >> m.photons >> m.photonDownsample >> m.photonSeed >> s.scatteredEvery;
     node.setLightModel(m); // refused (and logged) when invalid
+    node.setRenderSettings(s);
     return true;
 }
 
