@@ -208,3 +208,19 @@ TEST(ScatteredLight, TheDefaultPresetUsesItThePapersModesDoNot)
         EXPECT_EQ(m.renderSettings.msOctaves, 0) << name;
     }
 }
+
+// A uniform density grid keeps a uniform photon grid even where the factor does not divide its
+// level count: a non-uniform one would switch the whole view pass to walking its levels
+// (CLOUDS_NONUNIFORM_Z), which cost the 400 x 400 x 50 field twice the frame time at factor 4.
+TEST(ScatteredLight, AUniformGridGetsAUniformPhotonGrid)
+{
+    osg::ref_ptr<CloudVolume> v = slab(10.0, 0.99f, 20);
+    LightModel m = photonModel(1 << 10);
+    m.photonDownsample = 3;
+    const LightResult r = computeLight(*v, kSun60, m);
+    const VolumeGrid& g = r.light->getScattered().grid;
+    EXPECT_EQ(g.nz, 7);
+    EXPECT_TRUE(g.isUniformZ());
+    EXPECT_DOUBLE_EQ(g.zLevels.back(), v->getGrid().zLevels.back());
+    EXPECT_EQ(g.nx, 14);
+}

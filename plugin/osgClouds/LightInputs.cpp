@@ -26,9 +26,22 @@ VolumeGrid lightGrid(const VolumeGrid& g, int f)
     return c;
 }
 
+VolumeGrid photonGrid(const VolumeGrid& g, int f)
+{
+    VolumeGrid c = lightGrid(g, f);
+    if (f == 1 || !g.isUniformZ() || g.nz % f == 0)
+        return c;
+    // A partial last block would make the levels non-uniform, and the view pass would then walk
+    // the levels of every grid (CLOUDS_NONUNIFORM_Z): uniform levels over the same height instead.
+    const double lo = g.zLevels.front(), hi = g.zLevels.back();
+    for (int k = 0; k <= c.nz; ++k)
+        c.zLevels[std::size_t(k)] = k == c.nz ? hi : lo + (hi - lo) * double(k) / double(c.nz);
+    return c;
+}
+
 // Averages over blocks of downsample^3 cells: extinction by volume, albedo by extinction,
 // lobe weights by scattering (so the block scatters what its cells scatter).
-void prepareInputs(const CloudVolume& volume, int f, LightInputs& in)
+void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool uniformLevels)
 {
     const VolumeGrid& g = volume.getGrid();
     const PhaseLobes& lobes = volume.getLobes();
@@ -47,8 +60,17 @@ void prepareInputs(const CloudVolume& volume, int f, LightInputs& in)
         in.weights = hasWeights ? volume.getPhaseWeights().data() : nullptr;
         return;
     }
-    in.grid = lightGrid(g, f);
+    in.grid = uniformLevels ? photonGrid(g, f) : lightGrid(g, f);
     const VolumeGrid& c = in.grid;
+    // Each fine level goes to the coarse level holding its centre (for lightGrid's levels, every
+    // f-th of the fine ones, that is level k / f).
+    std::vector<int> coarseLevel(std::size_t(g.nz));
+    for (int k = 0; k < g.nz; ++k)
+    {
+        const double zc = 0.5 * (g.zLevels[std::size_t(k)] + g.zLevels[std::size_t(k) + 1]);
+        const int ck = int(std::upper_bound(c.zLevels.begin(), c.zLevels.end(), zc) - c.zLevels.begin()) - 1;
+        coarseLevel[std::size_t(k)] = std::clamp(ck, 0, c.nz - 1);
+    }
 
     const std::size_t n = c.voxelCount();
     std::vector<double> vol(n, 0.0), ext(n, 0.0), sca(n, 0.0), w(n * in.lobes, 0.0),
@@ -62,7 +84,7 @@ void prepareInputs(const CloudVolume& volume, int f, LightInputs& in)
             {
                 int ci = std::min(c.nx - 1, int((i + 0.5) * c.nx / g.nx));
                 int cj = std::min(c.ny - 1, int((j + 0.5) * c.ny / g.ny));
-                std::size_t cell = c.index(ci, cj, k / f), fine = g.index(i, j, k);
+                std::size_t cell = c.index(ci, cj, coarseLevel[std::size_t(k)]), fine = g.index(i, j, k);
                 double v = g.dz(k);
                 double s = double(sigma[fine]) * v, a = s * double(albedo[fine]);
                 vol[cell] += v;

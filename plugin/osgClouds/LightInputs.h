@@ -33,9 +33,14 @@ struct LightInputs
  *  block counts), the levels every f-th of g's. */
 VolumeGrid lightGrid(const VolumeGrid& g, int f);
 
+/** The photon grid at downsample f: lightGrid's, except that a uniform density grid whose level
+ *  count f does not divide gets uniform levels over the same height (not a shorter last one). */
+VolumeGrid photonGrid(const VolumeGrid& g, int f);
+
 /** The inputs at downsample f: the volume's own arrays at 1, otherwise averages over blocks
- *  (extinction by volume, albedo by extinction, lobe weights by scattering). */
-void prepareInputs(const CloudVolume& volume, int f, LightInputs& in);
+ *  (extinction by volume, albedo by extinction, lobe weights by scattering) on lightGrid's grid,
+ *  or photonGrid's with uniformLevels. */
+void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool uniformLevels = false);
 
 /** Normalised lobe weights of a cell. */
 inline void cellWeights(const LightInputs& in, std::size_t cell, float* out)

@@ -107,7 +107,7 @@ void lobeChoice(const LightInputs& in, std::size_t cell, const ForwardCone& cone
 ScatteredLight darkScatteredLight(const CloudVolume& volume, const LightModel& model)
 {
     ScatteredLight out;
-    out.grid = lightGrid(volume.getGrid(), model.photonFactor(volume.getGrid()));
+    out.grid = photonGrid(volume.getGrid(), model.photonFactor(volume.getGrid()));
     out.moments.assign(out.grid.voxelCount() * 4, 0.0f);
     return out;
 }
@@ -122,7 +122,7 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
 
     // The photon grid and its scaled medium.
     LightInputs in;
-    prepareInputs(volume, model.photonFactor(volume.getGrid()), in);
+    prepareInputs(volume, model.photonFactor(volume.getGrid()), in, true);
     const VolumeGrid& g = in.grid;
     const std::size_t n = g.voxelCount();
     out.grid = g;
