@@ -80,7 +80,35 @@ struct LightingProbe
 {
     double dawnHours = 0.0, noonHours = 0.0, dawnElevation = 0.0, noonElevation = 0.0;
     double difference = std::nan("");
+    /** The noon sun on the layer's tops, seen from above (tops.png): the mean display luminance
+     *  (Rec. 709 weights of the 8-bit sRGB values, 0..1) of the pixels the clouds change (by more
+     *  than 8 of 255 against the same frame without them), and how many they are. */
+    double topsLuminance = std::nan("");
+    long long topsPixels = 0;
 };
+
+// Mean Rec. 709 luminance of the display values of withClouds where it differs from without.
+double cloudLuminance(const osg::Image& withClouds, const osg::Image& without, long long& pixels)
+{
+    pixels = 0;
+    if (withClouds.s() != without.s() || withClouds.t() != without.t())
+        return std::nan("");
+    double sum = 0.0;
+    for (int y = 0; y < withClouds.t(); ++y)
+        for (int x = 0; x < withClouds.s(); ++x)
+        {
+            const unsigned char* a = withClouds.data(x, y);
+            const unsigned char* b = without.data(x, y);
+            int diff = 0;
+            for (int ch = 0; ch < 3; ++ch)
+                diff = std::max(diff, std::abs(int(a[ch]) - int(b[ch])));
+            if (diff <= 8)
+                continue;
+            sum += (0.2126 * a[0] + 0.7152 * a[1] + 0.0722 * a[2]) / 255.0;
+            ++pixels;
+        }
+    return pixels ? sum / double(pixels) : std::nan("");
+}
 
 double meanDifference(const osg::Image& a, const osg::Image& b)
 {
@@ -145,6 +173,39 @@ LightingProbe probeLighting(DemoScene& scene, headless::HeadlessViewer& viewer, 
         images[k] = viewer.readRGBA8();
         if (images[k].valid())
             headless::HeadlessViewer::writeImage(*images[k], o.outDir + (k == 0 ? "/dawn.png" : "/noon.png"));
+    }
+    // The tops: the noon sun (still set), an eye 4 km above the layer's top and 8 km from the
+    // volume's centre on the sun's side, looking at the centre at the top's height (the sun
+    // behind the camera); the frame with the clouds and without them.
+    if (scene.getClouds()->getVolume() && !scene.getClouds()->isNight())
+    {
+        const osg::BoundingBoxd box = scene.getClouds()->getVolume()->getGrid().bounds();
+        osg::Vec3d toSun = scene.getCurrentSun().direction;
+        toSun.z() = 0.0;
+        if (toSun.length2() < 1e-12)
+            toSun = osg::Vec3d(1.0, 0.0, 0.0);
+        toSun.normalize();
+        const osg::Vec3d center(box.center().x(), box.center().y(), scene.getLayerTop());
+        const osg::Vec3d eye = center + toSun * 8000.0 + osg::Vec3d(0.0, 0.0, 4000.0);
+        viewer.getCamera()->setViewMatrixAsLookAt(eye, center, osg::Vec3d(0.0, 0.0, 1.0));
+        osg::ref_ptr<osg::Image> tops[2];
+        for (int k = 0; k < 2; ++k)
+        {
+            scene.getClouds()->setNodeMask(k == 0 ? ~0u : 0u);
+            // A few frames: the view's light reaches the new view's textures (already drawn).
+            for (int f = 0; f < 3; ++f)
+            {
+                scene.update(0.0, viewer.getCamera(), false, 0.0, false);
+                viewer.renderFrame(0.0);
+            }
+            tops[k] = viewer.readRGBA8();
+        }
+        scene.getClouds()->setNodeMask(~0u);
+        if (tops[0].valid() && tops[1].valid())
+        {
+            headless::HeadlessViewer::writeImage(*tops[0], o.outDir + "/tops.png");
+            p.topsLuminance = cloudLuminance(*tops[0], *tops[1], p.topsPixels);
+        }
     }
     scene.setLocalHoursOverride(std::nan(""));
     scene.setHudVisible(true);
@@ -297,7 +358,8 @@ int runFlight(const Options& o)
       << ",\"lighting_probe\":{\"dawn_png\":\"dawn.png\",\"dawn_local_h\":" << number(probe.dawnHours)
       << ",\"dawn_elevation\":" << number(probe.dawnElevation) << ",\"noon_png\":\"noon.png\",\"noon_local_h\":"
       << number(probe.noonHours) << ",\"noon_elevation\":" << number(probe.noonElevation)
-      << ",\"difference\":" << number(probe.difference) << "}"
+      << ",\"difference\":" << number(probe.difference) << ",\"tops_png\":\"tops.png\",\"tops_luminance\":"
+      << number(probe.topsLuminance) << ",\"tops_cloud_pixels\":" << probe.topsPixels << "}"
       << ",\"gif\":" << (gif.empty() ? "null" : "\"" + gif + "\"") << ",\"pngs\":[";
     for (std::size_t i = 0; i < pngs.size(); ++i)
         j << (i ? "," : "") << "\"" << pngs[i] << "\"";
