@@ -17,6 +17,26 @@
 // null collisions wherever a cloud is thinner than its majorant, which for real clouds (sparse,
 // with dense cores) is most of the volume.
 //
+// The trilinear medium (PathTracerSettings::TRILINEAR) is the one the view pass samples
+// (ReferenceRenderer item 4, GridSampler): no longer constant per cell, so there is no exact
+// cell-by-cell inversion. Free flights use delta tracking (Woodcock tracking; see Novak et al.,
+// "Monte Carlo methods for volumetric light transport simulation", Computer Graphics Forum 37(2),
+// 2018) under a majorant per macro cell: the largest extinction any point of the macro cell can
+// read (EmptySpaceGrid, the view pass's own skipping grid), which bounds the trilinear value
+// there since a trilinear value lies between the eight centre values it blends. Tentative
+// collisions at rate majorant are accepted with probability sigma(x) / majorant, else the flight
+// goes on; macro cells with majorant 0 are crossed at once, and at a macro cell's boundary the
+// flight restarts under the next majorant (the exponential has no memory). This samples the true
+// free-path distribution of the trilinear field, so the tracer stays unbiased. A collision
+// scatters with the trilinear albedo and lobe weights at its point (GridSampler, the same
+// reconstruction). The optical depth toward the sun needs no sampling: between two crossings of
+// cell-centre planes (the dual cells, with the box's faces where the field is clamped) the
+// fractional coordinates are linear along a line, so the trilinear extinction is a cubic in the
+// distance, and two-point Gauss-Legendre per dual cell integrates it exactly. Deep in a cloud a
+// shadow ray whose transmittance falls below kShadowRoulette plays Russian roulette (kept with
+// probability T / kShadowRoulette at transmittance kShadowRoulette), which ends most of them
+// early and leaves every expectation unchanged.
+//
 // Scattering: the new direction comes from optics::samplePhase with the exact mixture sampler
 // (CLOUDS_SAMPLER_MIXTURE): pick a lobe by its weight, invert its CDF; value / pdf is then exactly 1,
 // so the throughput changes only by the albedo (implicit capture: the weight is multiplied by the
@@ -35,6 +55,7 @@
 // Pcg32(seed', stream = k), its samples in order. Work goes in chunks of fixed size; each chunk's
 // sums are formed in order and the chunks are reduced in index order, so the result is
 // bit-identical for any thread count.
+#include <osgClouds/GridSampling>
 #include <osgClouds/PathTracer>
 #include <osgClouds/Random>
 
@@ -72,6 +93,16 @@ const int kRouletteAfter = 3;
 const std::uint64_t kMaxPaths = 10000000000ull;
 /** Largest slab optical thickness accepted. */
 const double kMaxSlabTau = 1e4;
+/** TRILINEAR: density cells per macro cell and axis of the majorant grid. 4 was the fastest of
+ *  2, 4 and 8 on the bench's cumulus (physics). */
+const int kMajorantBlock = 4;
+/** TRILINEAR: the majorants are raised by this factor, so a float blend rounding an ulp above
+ *  its largest corner stays below them. */
+const double kMajorantMargin = 1.0 + 1e-6;
+/** TRILINEAR: transmittance below which a shadow ray plays Russian roulette. */
+const double kShadowRoulette = 1e-4;
+/** 1 / sqrt(3): the two-point Gauss-Legendre nodes on [-1, 1]. */
+const double kGaussNode = 0.57735026918962576451;
 
 
 // SplitMix64 finaliser (Steele, Lea, Flood 2014): spreads a user seed such as 1, 2, 3 over the
@@ -107,8 +138,10 @@ struct Collision
 // ---------------------------------------------------------------------------------------------
 // The shared tracer core.
 
-/** Follows one path from p along unit d. Tally::collide(p, d, collision, weight) is called at
- *  every scattering event before the direction changes (weight before the albedo is applied),
+/** Follows one path from p along unit d. Medium::flight(p, d, rng, collision) samples the next
+ *  collision (false: the photon leaves the medium). Tally::collide(p, d, collision, weight, rng)
+ *  is called at every scattering event before the direction changes (weight before the albedo
+ *  is applied),
  *  Tally::escape(d, weight, scatterings) when the photon leaves the medium. maxBounces < 0: no
  *  limit. A path whose tally cannot gain from later events (stopAfterLastBounce) ends at its last
  *  allowed scattering. */
@@ -120,7 +153,7 @@ void tracePath(const Medium& medium, dvec3 p, dvec3 d, Pcg32& rng, int maxBounce
     Collision c;
     for (;;)
     {
-        if (!medium.flight(p, d, sampleOpticalDepth(rng), c))
+        if (!medium.flight(p, d, rng, c))
         {
             tally.escape(d, weight, scatterings);
             return;
@@ -128,7 +161,7 @@ void tracePath(const Medium& medium, dvec3 p, dvec3 d, Pcg32& rng, int maxBounce
         // A collision beyond the allowed number of scatterings ends the path (counted nowhere).
         if (maxBounces >= 0 && scatterings >= maxBounces)
             return;
-        tally.collide(c.p, d, c, weight);
+        tally.collide(c.p, d, c, weight, rng);
         weight *= c.albedo;
         ++scatterings;
         if (!(weight > 0.0))
@@ -162,8 +195,9 @@ public:
     {
     }
 
-    bool flight(const dvec3& p, const dvec3& d, double tauStar, Collision& c) const
+    bool flight(const dvec3& p, const dvec3& d, Pcg32& rng, Collision& c) const
     {
+        const double tauStar = sampleOpticalDepth(rng);
         // The photon leaves when the distance it may travel reaches the face it is heading for;
         // ">=" makes a zero-thickness slab transmit everything exactly.
         if (d.z > 0.0)
@@ -200,13 +234,13 @@ public:
         dvec3 size;
         for (int a = 0; a < 3; ++a)
             size[a] = _axes.axis[a].hi() - _axes.axis[a].lo();
-        _diagonal = glm::length(size);
+        // Shadow rays run to a point surely outside the grid; opticalDepth clips to the grid.
+        _reach = 2.0 * glm::length(size) + 1.0;
     }
 
-    double diagonal() const { return _diagonal; }
-
-    bool flight(const dvec3& p, const dvec3& d, double tauStar, Collision& c) const
+    bool flight(const dvec3& p, const dvec3& d, Pcg32& rng, Collision& c) const
     {
+        double tauStar = sampleOpticalDepth(rng);
         // The cells along the ray in order (CellWalk.h); each takes sigma_t * length from tauStar
         // until what is left ends inside one, where the collision is. walk() is true exactly when
         // the visitor stopped it there.
@@ -230,12 +264,185 @@ public:
                           });
     }
 
+    /** exp(-tau) toward the sun, tau the exact optical depth to the edge of the grid. */
+    double sunTransmittance(const dvec3& p, const dvec3& sun, Pcg32&) const
+    {
+        const dvec3 far = p + _reach * sun;
+        return std::exp(-_volume.opticalDepth(osg::Vec3d(p.x, p.y, p.z), osg::Vec3d(far.x, far.y, far.z)));
+    }
+
+    double opticalDepth(const dvec3& p, const dvec3& d, double length) const
+    {
+        const dvec3 b = p + length * d;
+        return _volume.opticalDepth(osg::Vec3d(p.x, p.y, p.z), osg::Vec3d(b.x, b.y, b.z));
+    }
+
 private:
     const CloudVolume& _volume;
     cellwalk::GridAxes _axes;
     const float* _sigma = nullptr;
     const float* _albedo = nullptr;
-    double _diagonal = 0.0;
+    double _reach = 0.0;
+};
+
+/** A CloudVolume as the view pass samples it (PathTracerSettings::TRILINEAR): delta tracking
+ *  under the macro cells' majorants, exact optical depths over the dual cells (the header of this
+ *  file). Both walks are CellWalk.h's, over axes of their own: the macro cells' boundaries, and
+ *  the dual cells' (the box's faces and every cell centre between them). Holds pointers into its
+ *  own boundary lists, so it is neither copied nor moved. */
+class TrilinearMedium
+{
+public:
+    explicit TrilinearMedium(const CloudVolume& volume)
+        : _sampler(volume.getGrid()), _lobes(volume.getLobes()), _macro(volume.getGrid()),
+          _dual(volume.getGrid()), _sigma(volume.getExtinction().data()), _albedo(volume.getAlbedo().data()),
+          _weights(volume.getPhaseWeights().data())
+    {
+        const VolumeGrid& g = volume.getGrid();
+        const EmptySpaceGrid macro = EmptySpaceGrid::build(volume, kMajorantBlock);
+        _majorant = macro.maxExtinction;
+        const int b = macro.block;
+        const int n[3] = {g.nx, g.ny, g.nz};
+        const int macroCells[3] = {macro.nx, macro.ny, macro.nz};
+        const double spacing[3] = {g.dx, g.dy, 0.0};
+        const double origin[3] = {g.origin.x(), g.origin.y(), g.origin.z()};
+        for (int a = 0; a < 3; ++a)
+        {
+            // Boundaries relative to the axis origin: a uniform axis at i * spacing, z at its
+            // levels (GridAxis::boundary adds the origin, as for the density cells).
+            auto boundary = [&](int i) { return a < 2 ? double(i) * spacing[a] : g.zLevels[std::size_t(i)]; };
+            std::vector<double>& m = _macroLevels[a];
+            for (int c = 0; c <= macroCells[a]; ++c)
+                m.push_back(boundary(std::min(c * b, n[a])));
+            std::vector<double>& d = _dualLevels[a];
+            d.push_back(boundary(0));
+            for (int c = 0; c < n[a]; ++c)
+                d.push_back(0.5 * (boundary(c) + boundary(c + 1)));
+            d.push_back(boundary(n[a]));
+            _macro.axis[a] = cellwalk::GridAxis{macroCells[a], origin[a], 1.0, m.data()};
+            _dual.axis[a] = cellwalk::GridAxis{n[a] + 1, origin[a], 1.0, d.data()};
+        }
+        _macro.nx = std::size_t(macro.nx);
+        _macro.nxy = std::size_t(macro.nx) * std::size_t(macro.ny);
+        _dual.nx = std::size_t(g.nx + 1);
+        _dual.nxy = std::size_t(g.nx + 1) * std::size_t(g.ny + 1);
+    }
+    TrilinearMedium(const TrilinearMedium&) = delete;
+    TrilinearMedium& operator=(const TrilinearMedium&) = delete;
+
+    bool flight(const dvec3& p, const dvec3& d, Pcg32& rng, Collision& c) const
+    {
+        const double origin[3] = {p.x, p.y, p.z};
+        const double dir[3] = {d.x, d.y, d.z};
+        return _macro.walk(origin, dir, kInf,
+                           [&](const cellwalk::CellSpan& span)
+                           {
+                               const double majorant = double(_majorant[span.index]) * kMajorantMargin;
+                               if (!(majorant > 0.0))
+                                   return true;
+                               for (double t = span.t0;;)
+                               {
+                                   t += sampleOpticalDepth(rng) / majorant;
+                                   if (!(t < span.t1))
+                                       return true;
+                                   const dvec3 x = p + t * d;
+                                   // A real collision with probability sigma / majorant, else a null one.
+                                   if (rng.nextDouble() * majorant < sigmaAt(x))
+                                   {
+                                       scatterAt(x, c);
+                                       return false;
+                                   }
+                               }
+                           });
+    }
+
+    /** Exact transmittance toward the sun, with Russian roulette below kShadowRoulette. */
+    double sunTransmittance(const dvec3& p, const dvec3& sun, Pcg32& rng) const
+    {
+        double T = 1.0;
+        integrate(p, sun, kInf,
+                  [&](double tau)
+                  {
+                      T *= std::exp(-tau);
+                      if (T < kShadowRoulette)
+                      {
+                          if (rng.nextDouble() * kShadowRoulette >= T)
+                          {
+                              T = 0.0;
+                              return false;
+                          }
+                          T = kShadowRoulette;
+                      }
+                      return true;
+                  });
+        return T;
+    }
+
+    double opticalDepth(const dvec3& p, const dvec3& d, double length) const
+    {
+        double sum = 0.0;
+        integrate(p, d, length,
+                  [&](double tau)
+                  {
+                      sum += tau;
+                      return true;
+                  });
+        return sum;
+    }
+
+private:
+    double sigmaAt(const dvec3& x) const { return double(_sampler.sample(_sigma, osg::Vec3d(x.x, x.y, x.z))); }
+
+    void scatterAt(const dvec3& x, Collision& c) const
+    {
+        const osg::Vec3d xo(x.x, x.y, x.z);
+        c.p = x;
+        c.albedo = double(_sampler.sample(_albedo, xo));
+        c.phase.kind = _lobes.kind;
+        c.phase.param = _lobes.param;
+        c.phase.beta = glm::dvec4(0.0);
+        for (int l = 0; l < _lobes.count; ++l)
+            c.phase.beta[l] = double(_sampler.sample(_weights, xo, _lobes.count, l));
+    }
+
+    /** Calls add(tau) with the optical depth of each dual cell p + t d, t in [0, tMax], crosses
+     *  inside a macro cell that can hold extinction, in order, until add returns false. */
+    template <class Add> void integrate(const dvec3& p, const dvec3& d, double tMax, Add&& add) const
+    {
+        const double origin[3] = {p.x, p.y, p.z};
+        const double dir[3] = {d.x, d.y, d.z};
+        bool going = true;
+        _macro.walk(origin, dir, tMax,
+                    [&](const cellwalk::CellSpan& span)
+                    {
+                        if (!(_majorant[span.index] > 0.0f))
+                            return true;
+                        // The dual cells of this macro cell's stretch, from its entry point on.
+                        const dvec3 q = p + span.t0 * d;
+                        const double start[3] = {q.x, q.y, q.z};
+                        _dual.walk(start, dir, span.t1 - span.t0,
+                                   [&](const cellwalk::CellSpan& cell)
+                                   {
+                                       const double mid = 0.5 * (cell.t0 + cell.t1);
+                                       const double half = 0.5 * (cell.t1 - cell.t0);
+                                       const double off = half * kGaussNode;
+                                       going = add(half * (sigmaAt(q + (mid - off) * d) + sigmaAt(q + (mid + off) * d)));
+                                       return going;
+                                   });
+                        return going;
+                    });
+    }
+
+    GridSampler _sampler;
+    PhaseLobes _lobes;
+    std::vector<float> _majorant;
+    std::vector<double> _macroLevels[3];
+    std::vector<double> _dualLevels[3];
+    cellwalk::GridAxes _macro;
+    cellwalk::GridAxes _dual;
+    const float* _sigma = nullptr;
+    const float* _albedo = nullptr;
+    const float* _weights = nullptr;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -249,7 +456,7 @@ struct SlabTally
     double t = 0.0;
     bool direct = false;
 
-    void collide(const dvec3&, const dvec3&, const Collision&, double) {}
+    void collide(const dvec3&, const dvec3&, const Collision&, double, Pcg32&) {}
     void escape(const dvec3& d, double weight, int scatterings)
     {
         if (d.z < 0.0)
@@ -262,22 +469,20 @@ struct SlabTally
     }
 };
 
-/** Image: next-event estimation toward the sun at every collision. */
-struct SunTally
+/** Image: next-event estimation toward the sun at every collision, the transmittance the
+ *  medium's (Medium::sunTransmittance). */
+template <class Medium> struct SunTally
 {
     static const bool stopAfterLastBounce = true;
-    const CloudVolume* volume = nullptr;
+    const Medium* medium = nullptr;
     dvec3 sun;
-    double reach = 0.0;
     double radiance = 0.0;
 
-    void collide(const dvec3& p, const dvec3& d, const Collision& c, double weight)
+    void collide(const dvec3& p, const dvec3& d, const Collision& c, double weight, Pcg32& rng)
     {
         const double cosTheta = optics::cloudsClampCos(glm::dot(d, sun));
         const double phase = optics::phaseMixture(c.phase, cosTheta);
-        const dvec3 far = p + reach * sun;
-        const double tau = volume->opticalDepth(osg::Vec3d(p.x, p.y, p.z), osg::Vec3d(far.x, far.y, far.z));
-        radiance += weight * c.albedo * phase * std::exp(-tau);
+        radiance += weight * c.albedo * phase * medium->sunTransmittance(p, sun, rng);
     }
     void escape(const dvec3&, double, int) {}
 };
@@ -357,6 +562,8 @@ ChunkRun runChunks(std::size_t n, int threads, const PathTracerSettings& setting
 
 std::string validateSettings(const PathTracerSettings& s)
 {
+    if (s.medium != PathTracerSettings::PIECEWISE_CONSTANT && s.medium != PathTracerSettings::TRILINEAR)
+        return "medium = " + std::to_string(int(s.medium)) + " is not PIECEWISE_CONSTANT or TRILINEAR";
     if (s.paths < 1 || s.paths > kMaxPaths)
         return "paths = " + std::to_string(s.paths) + " is outside [1, " + std::to_string(kMaxPaths) + "]";
     if (s.maxBounces < -1)
@@ -556,6 +763,88 @@ SlabResult traceSlab(double albedo, double tau, const optics::PhaseMixture& phas
 // ---------------------------------------------------------------------------------------------
 // Image
 
+namespace
+{
+/** Empty when volume can be traced, otherwise what is wrong with it. */
+std::string validateVolume(const CloudVolume& volume)
+{
+    const VolumeGrid& grid = volume.getGrid();
+    const std::string g = grid.validate();
+    if (!g.empty())
+        return "volume: " + g;
+    if (grid.voxelCount() == 0)
+        return "volume: the grid has no cells";
+    if (volume.getExtinction().size() != grid.voxelCount() || volume.getAlbedo().size() != grid.voxelCount() ||
+        volume.getPhaseWeights().size() != grid.voxelCount() * std::size_t(volume.getLobes().count))
+        return "volume: fields do not match the grid (was it made by CloudVolume::create?)";
+    return std::string();
+}
+
+/** The pixels of an image through medium (one chunk per pixel, its samples drawn in order from
+ *  the pixel's own stream). */
+template <class Medium>
+ChunkRun traceImage(const Medium& medium, const dvec3& sun, const ReferenceCamera& camera,
+                    const PathTracerSettings& settings, ReferenceImage& image, std::atomic<bool>& unfinished)
+{
+    const std::size_t pixels = std::size_t(camera.width) * std::size_t(camera.height);
+    const dvec3 eye = toGlm(camera.eye);
+    const std::uint64_t paths = settings.paths;
+    const int maxBounces = settings.maxBounces;
+    const std::uint32_t seed = settings.seed;
+    const std::atomic<bool>* cancel = settings.cancel;
+    return runChunks(pixels, resolveThreadCount(settings.threads), settings,
+                     [&](std::size_t k)
+                     {
+                         const int x = int(k % std::size_t(camera.width));
+                         const int y = int(k / std::size_t(camera.width));
+                         Pcg32 rng = streamFor(seed, k);
+                         double sum = 0.0, sum2 = 0.0;
+                         std::uint64_t n = 0;
+                         for (; n < paths; ++n)
+                         {
+                             // Long pixels look at the cancel flag now and then; an unfinished pixel
+                             // stays NaN.
+                             if ((n & 4095u) == 4095u && cancel && cancel->load())
+                             {
+                                 unfinished = true;
+                                 return;
+                             }
+                             const double ox = rng.nextDouble();
+                             const double oy = rng.nextDouble();
+                             const dvec3 d = toGlm(camera.rayDirection(x, y, ox, oy));
+                             SunTally<Medium> tally;
+                             tally.medium = &medium;
+                             tally.sun = sun;
+                             tracePath(medium, eye, d, rng, maxBounces, tally);
+                             sum += tally.radiance;
+                             sum2 += tally.radiance * tally.radiance;
+                         }
+                         double mean, se;
+                         meanAndError(double(n), sum, sum2, mean, se);
+                         image.radiance[k] = float(mean);
+                         image.stdError[k] = float(se);
+                     });
+}
+
+/** How many of settings.paths free flights from p along unit d through medium make no
+ *  collision within length. */
+template <class Medium>
+std::uint64_t flightsThrough(const Medium& medium, const dvec3& p, const dvec3& d, double length,
+                             const PathTracerSettings& settings)
+{
+    std::uint64_t through = 0;
+    Pcg32 rng = streamFor(settings.seed, 0);
+    for (std::uint64_t n = 0; n < settings.paths; ++n)
+    {
+        Collision c;
+        // No collision in the grid, or one beyond b: the photon reaches b.
+        if (!medium.flight(p, d, rng, c) || glm::dot(c.p - p, d) > length)
+            ++through;
+    }
+    return through;
+}
+} // namespace
+
 ReferenceImage pathTraceImage(const CloudVolume& volume, const osg::Vec3d& sunDirection,
                               const ReferenceCamera& camera, const PathTracerSettings& settings)
 {
@@ -567,16 +856,7 @@ ReferenceImage pathTraceImage(const CloudVolume& volume, const osg::Vec3d& sunDi
     if (error.empty() && (!finite(sunDirection) || !(sunDirection.length() > 0.0)))
         error = "sunDirection must be finite and non-zero";
     if (error.empty())
-    {
-        const std::string grid = volume.getGrid().validate();
-        if (!grid.empty())
-            error = "volume: " + grid;
-        else if (volume.getGrid().voxelCount() == 0)
-            error = "volume: the grid has no cells";
-        else if (volume.getExtinction().size() != volume.getGrid().voxelCount() ||
-                 volume.getAlbedo().size() != volume.getGrid().voxelCount())
-            error = "volume: fields do not match the grid (was it made by CloudVolume::create?)";
-    }
+        error = validateVolume(volume);
     if (!error.empty())
     {
         image.error = "pathTraceImage: " + error;
@@ -590,58 +870,26 @@ ReferenceImage pathTraceImage(const CloudVolume& volume, const osg::Vec3d& sunDi
     image.radiance.assign(pixels, std::numeric_limits<float>::quiet_NaN());
     image.stdError.assign(pixels, std::numeric_limits<float>::quiet_NaN());
 
-    const VolumeMedium medium(volume);
     osg::Vec3d sunUnit = sunDirection;
     sunUnit.normalize();
     const dvec3 sun = toGlm(sunUnit);
-    const dvec3 eye = toGlm(camera.eye);
-    // Shadow rays run to a point surely outside the grid; opticalDepth clips to the grid.
-    const double reach = 2.0 * medium.diagonal() + 1.0;
-    const std::uint64_t paths = settings.paths;
-    const int maxBounces = settings.maxBounces;
-    const std::uint32_t seed = settings.seed;
-    const std::atomic<bool>* cancel = settings.cancel;
-
-    // One chunk per pixel, its samples drawn in order from the pixel's own stream.
     std::atomic<bool> unfinished(false);
-    ChunkRun run = runChunks(pixels, resolveThreadCount(settings.threads), settings,
-                             [&](std::size_t k)
-                             {
-                                 const int x = int(k % std::size_t(camera.width));
-                                 const int y = int(k / std::size_t(camera.width));
-                                 Pcg32 rng = streamFor(seed, k);
-                                 double sum = 0.0, sum2 = 0.0;
-                                 std::uint64_t n = 0;
-                                 for (; n < paths; ++n)
-                                 {
-                                     // Long pixels look at the cancel flag now and then; an unfinished pixel
-                                     // stays NaN.
-                                     if ((n & 4095u) == 4095u && cancel && cancel->load())
-                                     {
-                                         unfinished = true;
-                                         return;
-                                     }
-                                     const double ox = rng.nextDouble();
-                                     const double oy = rng.nextDouble();
-                                     const dvec3 d = toGlm(camera.rayDirection(x, y, ox, oy));
-                                     SunTally tally;
-                                     tally.volume = &volume;
-                                     tally.sun = sun;
-                                     tally.reach = reach;
-                                     tracePath(medium, eye, d, rng, maxBounces, tally);
-                                     sum += tally.radiance;
-                                     sum2 += tally.radiance * tally.radiance;
-                                 }
-                                 double mean, se;
-                                 meanAndError(double(n), sum, sum2, mean, se);
-                                 image.radiance[k] = float(mean);
-                                 image.stdError[k] = float(se);
-                             });
+    ChunkRun run;
+    if (settings.medium == PathTracerSettings::TRILINEAR)
+    {
+        const TrilinearMedium medium(volume);
+        run = traceImage(medium, sun, camera, settings, image, unfinished);
+    }
+    else
+    {
+        const VolumeMedium medium(volume);
+        run = traceImage(medium, sun, camera, settings, image, unfinished);
+    }
     image.cancelled = run.cancelled || unfinished.load();
     if (!run.error.empty())
         image.error = "pathTraceImage: " + run.error;
     image.ms = elapsedMs(start);
-    OSG_INFO << LC << "image " << image.width << " x " << image.height << ", " << paths
+    OSG_INFO << LC << "image " << image.width << " x " << image.height << ", " << settings.paths
              << " paths per pixel in " << image.ms << " ms" << (image.cancelled ? " (cancelled)" : "")
              << std::endl;
     return image;
@@ -654,8 +902,8 @@ TransmittanceEstimate traceTransmittance(const CloudVolume& volume, const osg::V
     std::string error = validateSettings(settings);
     if (error.empty() && (!finite(a) || !finite(b)))
         error = "the segment's ends must be finite";
-    if (error.empty() && volume.getGrid().voxelCount() == 0)
-        error = "volume: the grid has no cells";
+    if (error.empty())
+        error = validateVolume(volume);
     if (!error.empty())
     {
         result.error = "traceTransmittance: " + error;
@@ -667,21 +915,27 @@ TransmittanceEstimate traceTransmittance(const CloudVolume& volume, const osg::V
         result.T = 1.0;
         return result;
     }
-    const VolumeMedium medium(volume);
     const dvec3 p = toGlm(a), d = toGlm((b - a) / length);
     std::uint64_t through = 0;
-    Pcg32 rng = streamFor(settings.seed, 0);
-    for (std::uint64_t n = 0; n < settings.paths; ++n)
-    {
-        Collision c;
-        // No collision in the grid, or one beyond b: the photon reaches b.
-        if (!medium.flight(p, d, sampleOpticalDepth(rng), c) || glm::dot(c.p - p, d) > length)
-            ++through;
-    }
+    if (settings.medium == PathTracerSettings::TRILINEAR)
+        through = flightsThrough(TrilinearMedium(volume), p, d, length, settings);
+    else
+        through = flightsThrough(VolumeMedium(volume), p, d, length, settings);
     result.paths = settings.paths;
     result.T = double(through) / double(settings.paths);
     result.se = std::sqrt(result.T * (1.0 - result.T) / double(settings.paths));
     return result;
+}
+
+double tracedOpticalDepth(const CloudVolume& volume, const osg::Vec3d& a, const osg::Vec3d& b,
+                          PathTracerSettings::Medium medium)
+{
+    if (medium != PathTracerSettings::TRILINEAR)
+        return volume.opticalDepth(a, b);
+    const double length = (b - a).length();
+    if (!(length > 0.0) || !finite(a) || !finite(b) || !validateVolume(volume).empty())
+        return 0.0;
+    return TrilinearMedium(volume).opticalDepth(toGlm(a), toGlm((b - a) / length), length);
 }
 
 } // namespace osgClouds
