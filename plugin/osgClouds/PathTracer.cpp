@@ -19,23 +19,24 @@
 //
 // The trilinear medium (PathTracerSettings::TRILINEAR) is the one the view pass samples
 // (ReferenceRenderer item 4, GridSampler): no longer constant per cell, so there is no exact
-// cell-by-cell inversion. Free flights use delta tracking (Woodcock tracking; see Novak et al.,
-// "Monte Carlo methods for volumetric light transport simulation", Computer Graphics Forum 37(2),
-// 2018) under a majorant per macro cell: the largest extinction any point of the macro cell can
-// read (EmptySpaceGrid, the view pass's own skipping grid), which bounds the trilinear value
-// there since a trilinear value lies between the eight centre values it blends. Tentative
+// cell-by-cell inversion. Its natural cells are the dual cells, between two neighbouring planes of
+// cell centres (the first and last on an axis from the box's face, where the field is clamped):
+// inside one, each point blends the same eight centre values with weights linear along any line.
+// Free flights use delta tracking (Woodcock tracking; see Novak et al., "Monte Carlo methods for
+// volumetric light transport simulation", Computer Graphics Forum 37(2), 2018) under a majorant
+// per dual cell, the largest of its eight centre values, which bounds every trilinear value in
+// it (a convex blend). The walk goes dual cell by dual cell (CellWalk.h); in each, tentative
 // collisions at rate majorant are accepted with probability sigma(x) / majorant, else the flight
-// goes on; macro cells with majorant 0 are crossed at once, and at a macro cell's boundary the
-// flight restarts under the next majorant (the exponential has no memory). This samples the true
+// goes on; cells with majorant 0 are crossed at once, and at a cell's far side the flight
+// restarts under the next majorant (the exponential has no memory). This samples the true
 // free-path distribution of the trilinear field, so the tracer stays unbiased. A collision
 // scatters with the trilinear albedo and lobe weights at its point (GridSampler, the same
-// reconstruction). The optical depth toward the sun needs no sampling: between two crossings of
-// cell-centre planes (the dual cells, with the box's faces where the field is clamped) the
-// fractional coordinates are linear along a line, so the trilinear extinction is a cubic in the
-// distance, and two-point Gauss-Legendre per dual cell integrates it exactly. Deep in a cloud a
-// shadow ray whose transmittance falls below kShadowRoulette plays Russian roulette (kept with
-// probability T / kShadowRoulette at transmittance kShadowRoulette), which ends most of them
-// early and leaves every expectation unchanged.
+// reconstruction). The optical depth toward the sun needs no sampling: along a line through a
+// dual cell the trilinear extinction is a cubic in the distance, which two-point Gauss-Legendre
+// integrates exactly. Deep in a cloud a shadow ray whose transmittance falls below
+// kShadowRoulette plays Russian roulette (kept with probability T / kShadowRoulette at
+// transmittance kShadowRoulette), which ends most of them early and leaves every expectation
+// unchanged.
 //
 // Scattering: the new direction comes from optics::samplePhase with the exact mixture sampler
 // (CLOUDS_SAMPLER_MIXTURE): pick a lobe by its weight, invert its CDF; value / pdf is then exactly 1,
@@ -93,14 +94,11 @@ const int kRouletteAfter = 3;
 const std::uint64_t kMaxPaths = 10000000000ull;
 /** Largest slab optical thickness accepted. */
 const double kMaxSlabTau = 1e4;
-/** TRILINEAR: density cells per macro cell and axis of the majorant grid. 4 was the fastest of
- *  2, 4 and 8 on the bench's cumulus (physics). */
-const int kMajorantBlock = 4;
 /** TRILINEAR: the majorants are raised by this factor, so a float blend rounding an ulp above
  *  its largest corner stays below them. */
 const double kMajorantMargin = 1.0 + 1e-6;
 /** TRILINEAR: transmittance below which a shadow ray plays Russian roulette. */
-const double kShadowRoulette = 1e-4;
+const double kShadowRoulette = 1e-2;
 /** 1 / sqrt(3): the two-point Gauss-Legendre nodes on [-1, 1]. */
 const double kGaussNode = 0.57735026918962576451;
 
@@ -286,46 +284,67 @@ private:
 };
 
 /** A CloudVolume as the view pass samples it (PathTracerSettings::TRILINEAR): delta tracking
- *  under the macro cells' majorants, exact optical depths over the dual cells (the header of this
- *  file). Both walks are CellWalk.h's, over axes of their own: the macro cells' boundaries, and
- *  the dual cells' (the box's faces and every cell centre between them). Holds pointers into its
- *  own boundary lists, so it is neither copied nor moved. */
+ *  and exact optical depths over the dual cells (the header of this file), walked by CellWalk.h
+ *  over axes of their own: the box's faces and every cell centre between them. Holds pointers
+ *  into its own boundary lists, so it is neither copied nor moved. */
 class TrilinearMedium
 {
 public:
     explicit TrilinearMedium(const CloudVolume& volume)
-        : _sampler(volume.getGrid()), _lobes(volume.getLobes()), _macro(volume.getGrid()),
-          _dual(volume.getGrid()), _sigma(volume.getExtinction().data()), _albedo(volume.getAlbedo().data()),
+        : _sampler(volume.getGrid()), _lobes(volume.getLobes()), _dual(volume.getGrid()),
+          _sigma(volume.getExtinction().data()), _albedo(volume.getAlbedo().data()),
           _weights(volume.getPhaseWeights().data())
     {
         const VolumeGrid& g = volume.getGrid();
-        const EmptySpaceGrid macro = EmptySpaceGrid::build(volume, kMajorantBlock);
-        _majorant = macro.maxExtinction;
-        const int b = macro.block;
-        const int n[3] = {g.nx, g.ny, g.nz};
-        const int macroCells[3] = {macro.nx, macro.ny, macro.nz};
-        const double spacing[3] = {g.dx, g.dy, 0.0};
-        const double origin[3] = {g.origin.x(), g.origin.y(), g.origin.z()};
-        for (int a = 0; a < 3; ++a)
-        {
-            // Boundaries relative to the axis origin: a uniform axis at i * spacing, z at its
-            // levels (GridAxis::boundary adds the origin, as for the density cells).
-            auto boundary = [&](int i) { return a < 2 ? double(i) * spacing[a] : g.zLevels[std::size_t(i)]; };
-            std::vector<double>& m = _macroLevels[a];
-            for (int c = 0; c <= macroCells[a]; ++c)
-                m.push_back(boundary(std::min(c * b, n[a])));
-            std::vector<double>& d = _dualLevels[a];
-            d.push_back(boundary(0));
-            for (int c = 0; c < n[a]; ++c)
-                d.push_back(0.5 * (boundary(c) + boundary(c + 1)));
-            d.push_back(boundary(n[a]));
-            _macro.axis[a] = cellwalk::GridAxis{macroCells[a], origin[a], 1.0, m.data()};
-            _dual.axis[a] = cellwalk::GridAxis{n[a] + 1, origin[a], 1.0, d.data()};
-        }
-        _macro.nx = std::size_t(macro.nx);
-        _macro.nxy = std::size_t(macro.nx) * std::size_t(macro.ny);
+        // Dual cell c on an axis spans from the centre of cell c - 1 to that of cell c, the first
+        // and the last from the box's face (where the field is clamped): x and y as uniform axes
+        // half a cell out (their outer halves beyond the box are never walked: every walk is
+        // clipped to the box first), z through the level centres.
+        _dual.axis[0] = cellwalk::GridAxis{g.nx + 1, g.origin.x() - 0.5 * g.dx, g.dx, nullptr};
+        _dual.axis[1] = cellwalk::GridAxis{g.ny + 1, g.origin.y() - 0.5 * g.dy, g.dy, nullptr};
+        _levels.push_back(g.zLevels.front());
+        for (int k = 0; k < g.nz; ++k)
+            _levels.push_back(0.5 * (g.zLevels[std::size_t(k)] + g.zLevels[std::size_t(k) + 1]));
+        _levels.push_back(g.zLevels.back());
+        _dual.axis[2] = cellwalk::GridAxis{g.nz + 1, g.origin.z(), 1.0, _levels.data()};
         _dual.nx = std::size_t(g.nx + 1);
         _dual.nxy = std::size_t(g.nx + 1) * std::size_t(g.ny + 1);
+        const osg::BoundingBoxd box = g.bounds();
+        for (int a = 0; a < 3; ++a)
+        {
+            _lo[a] = box._min[a];
+            _hi[a] = box._max[a];
+        }
+
+        // Each dual cell's majorant: the largest of the (up to) eight centres its points blend.
+        const std::vector<float>& sigma = volume.getExtinction();
+        _majorant.assign(_dual.nxy * std::size_t(g.nz + 1), 0.0f);
+        for (int k = 0; k <= g.nz; ++k)
+            for (int j = 0; j <= g.ny; ++j)
+                for (int i = 0; i <= g.nx; ++i)
+                {
+                    float m = 0.0f;
+                    for (int dk = -1; dk <= 0; ++dk)
+                        for (int dj = -1; dj <= 0; ++dj)
+                            for (int di = -1; di <= 0; ++di)
+                                m = std::max(m, sigma[g.index(std::clamp(i + di, 0, g.nx - 1),
+                                                              std::clamp(j + dj, 0, g.ny - 1),
+                                                              std::clamp(k + dk, 0, g.nz - 1))]);
+                    _majorant[_dual.index(i, j, k)] = m;
+                }
+        // A field equal in every cell blends to that value exactly (a + t (a - a) = a): it needs
+        // no sampling.
+        auto uniform = [](const std::vector<float>& field, std::size_t stride, std::size_t offset)
+        {
+            for (std::size_t i = offset; i < field.size(); i += stride)
+                if (field[i] != field[offset])
+                    return false;
+            return true;
+        };
+        _uniform[0] = uniform(sigma, 1, 0);
+        _uniform[1] = uniform(volume.getAlbedo(), 1, 0);
+        for (int l = 0; l < _lobes.count; ++l)
+            _uniform[2 + l] = uniform(volume.getPhaseWeights(), std::size_t(_lobes.count), std::size_t(l));
     }
     TrilinearMedium(const TrilinearMedium&) = delete;
     TrilinearMedium& operator=(const TrilinearMedium&) = delete;
@@ -334,26 +353,29 @@ public:
     {
         const double origin[3] = {p.x, p.y, p.z};
         const double dir[3] = {d.x, d.y, d.z};
-        return _macro.walk(origin, dir, kInf,
-                           [&](const cellwalk::CellSpan& span)
-                           {
-                               const double majorant = double(_majorant[span.index]) * kMajorantMargin;
-                               if (!(majorant > 0.0))
-                                   return true;
-                               for (double t = span.t0;;)
-                               {
-                                   t += sampleOpticalDepth(rng) / majorant;
-                                   if (!(t < span.t1))
-                                       return true;
-                                   const dvec3 x = p + t * d;
-                                   // A real collision with probability sigma / majorant, else a null one.
-                                   if (rng.nextDouble() * majorant < sigmaAt(x))
-                                   {
-                                       scatterAt(x, c);
-                                       return false;
-                                   }
-                               }
-                           });
+        double tIn, tOut;
+        if (!clip(origin, dir, kInf, tIn, tOut))
+            return false;
+        return _dual.walk(origin, dir, tOut,
+                          [&](const cellwalk::CellSpan& span)
+                          {
+                              const double majorant = double(_majorant[span.index]) * kMajorantMargin;
+                              if (!(majorant > 0.0) || !(span.t1 > tIn))
+                                  return true;
+                              for (double t = std::max(span.t0, tIn);;)
+                              {
+                                  t += sampleOpticalDepth(rng) / majorant;
+                                  if (!(t < span.t1))
+                                      return true;
+                                  const dvec3 x = p + t * d;
+                                  // A real collision with probability sigma / majorant, else a null one.
+                                  if (rng.nextDouble() * majorant < sigmaAt(x))
+                                  {
+                                      scatterAt(x, c);
+                                      return false;
+                                  }
+                              }
+                          });
     }
 
     /** Exact transmittance toward the sun, with Russian roulette below kShadowRoulette. */
@@ -391,58 +413,81 @@ public:
     }
 
 private:
-    double sigmaAt(const dvec3& x) const { return double(_sampler.sample(_sigma, osg::Vec3d(x.x, x.y, x.z))); }
+    double sigmaAt(const dvec3& x) const
+    {
+        return double(_uniform[0] ? _sigma[0] : _sampler.sample(_sigma, osg::Vec3d(x.x, x.y, x.z)));
+    }
+
+    /** The parameter interval [t0, t1] of p + t d, t in [0, tMax], inside the grid's box, as
+     *  cellwalk::GridAxes::clip does for the density cells. */
+    bool clip(const double p[3], const double d[3], double tMax, double& t0, double& t1) const
+    {
+        t0 = 0.0;
+        t1 = tMax;
+        for (int a = 0; a < 3; ++a)
+        {
+            if (d[a] == 0.0)
+            {
+                if (!(p[a] >= _lo[a] && p[a] <= _hi[a]))
+                    return false;
+                continue;
+            }
+            double s0 = (_lo[a] - p[a]) / d[a];
+            double s1 = (_hi[a] - p[a]) / d[a];
+            if (s0 > s1)
+                std::swap(s0, s1);
+            t0 = std::max(t0, s0);
+            t1 = std::min(t1, s1);
+        }
+        return t0 < t1;
+    }
 
     void scatterAt(const dvec3& x, Collision& c) const
     {
         const osg::Vec3d xo(x.x, x.y, x.z);
         c.p = x;
-        c.albedo = double(_sampler.sample(_albedo, xo));
+        c.albedo = double(_uniform[1] ? _albedo[0] : _sampler.sample(_albedo, xo));
         c.phase.kind = _lobes.kind;
         c.phase.param = _lobes.param;
         c.phase.beta = glm::dvec4(0.0);
         for (int l = 0; l < _lobes.count; ++l)
-            c.phase.beta[l] = double(_sampler.sample(_weights, xo, _lobes.count, l));
+            c.phase.beta[l] = double(_uniform[2 + l] ? _weights[l] : _sampler.sample(_weights, xo, _lobes.count, l));
     }
 
-    /** Calls add(tau) with the optical depth of each dual cell p + t d, t in [0, tMax], crosses
-     *  inside a macro cell that can hold extinction, in order, until add returns false. */
+    /** Calls add(tau) with the optical depth of each dual cell with extinction that p + t d, t in
+     *  [0, tMax], crosses, in order, until add returns false. */
     template <class Add> void integrate(const dvec3& p, const dvec3& d, double tMax, Add&& add) const
     {
         const double origin[3] = {p.x, p.y, p.z};
         const double dir[3] = {d.x, d.y, d.z};
-        bool going = true;
-        _macro.walk(origin, dir, tMax,
-                    [&](const cellwalk::CellSpan& span)
-                    {
-                        if (!(_majorant[span.index] > 0.0f))
-                            return true;
-                        // The dual cells of this macro cell's stretch, from its entry point on.
-                        const dvec3 q = p + span.t0 * d;
-                        const double start[3] = {q.x, q.y, q.z};
-                        _dual.walk(start, dir, span.t1 - span.t0,
-                                   [&](const cellwalk::CellSpan& cell)
-                                   {
-                                       const double mid = 0.5 * (cell.t0 + cell.t1);
-                                       const double half = 0.5 * (cell.t1 - cell.t0);
-                                       const double off = half * kGaussNode;
-                                       going = add(half * (sigmaAt(q + (mid - off) * d) + sigmaAt(q + (mid + off) * d)));
-                                       return going;
-                                   });
-                        return going;
-                    });
+        double tIn, tOut;
+        if (!clip(origin, dir, tMax, tIn, tOut))
+            return;
+        _dual.walk(origin, dir, tOut,
+                   [&](const cellwalk::CellSpan& cell)
+                   {
+                       const double t0 = std::max(cell.t0, tIn);
+                       if (!(_majorant[cell.index] > 0.0f) || !(cell.t1 > t0))
+                           return true;
+                       const double mid = 0.5 * (t0 + cell.t1);
+                       const double half = 0.5 * (cell.t1 - t0);
+                       const double off = half * kGaussNode;
+                       return add(half * (sigmaAt(p + (mid - off) * d) + sigmaAt(p + (mid + off) * d)));
+                   });
     }
 
     GridSampler _sampler;
     PhaseLobes _lobes;
-    std::vector<float> _majorant;
-    std::vector<double> _macroLevels[3];
-    std::vector<double> _dualLevels[3];
-    cellwalk::GridAxes _macro;
+    std::vector<double> _levels;
     cellwalk::GridAxes _dual;
+    /** The grid's box. */
+    double _lo[3], _hi[3];
+    std::vector<float> _majorant;
     const float* _sigma = nullptr;
     const float* _albedo = nullptr;
     const float* _weights = nullptr;
+    /** Extinction, albedo and each lobe weight: the same in every cell. */
+    bool _uniform[6] = {false, false, false, false, false, false};
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -930,12 +975,33 @@ TransmittanceEstimate traceTransmittance(const CloudVolume& volume, const osg::V
 double tracedOpticalDepth(const CloudVolume& volume, const osg::Vec3d& a, const osg::Vec3d& b,
                           PathTracerSettings::Medium medium)
 {
+    const std::vector<double> tau = tracedOpticalDepths(volume, {a}, {b}, medium);
+    return tau.front();
+}
+
+std::vector<double> tracedOpticalDepths(const CloudVolume& volume, const std::vector<osg::Vec3d>& from,
+                                        const std::vector<osg::Vec3d>& to, PathTracerSettings::Medium medium)
+{
+    std::vector<double> tau;
+    if (from.size() != to.size())
+        return tau;
+    tau.assign(from.size(), 0.0);
     if (medium != PathTracerSettings::TRILINEAR)
-        return volume.opticalDepth(a, b);
-    const double length = (b - a).length();
-    if (!(length > 0.0) || !finite(a) || !finite(b) || !validateVolume(volume).empty())
-        return 0.0;
-    return TrilinearMedium(volume).opticalDepth(toGlm(a), toGlm((b - a) / length), length);
+    {
+        for (std::size_t i = 0; i < from.size(); ++i)
+            tau[i] = volume.opticalDepth(from[i], to[i]);
+        return tau;
+    }
+    if (!validateVolume(volume).empty())
+        return tau;
+    const TrilinearMedium m(volume);
+    for (std::size_t i = 0; i < from.size(); ++i)
+    {
+        const double length = (to[i] - from[i]).length();
+        if (length > 0.0 && finite(from[i]) && finite(to[i]))
+            tau[i] = m.opticalDepth(toGlm(from[i]), toGlm((to[i] - from[i]) / length), length);
+    }
+    return tau;
 }
 
 } // namespace osgClouds
