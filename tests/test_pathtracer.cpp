@@ -616,14 +616,16 @@ TEST(PathTraceImage, CancelAndBadInputs)
 
 namespace
 {
-/** A 5 x 4 x 4 field over [0, 50] x [0, 40] x non-uniform levels 0, 6, 16, 19, 32 m: extinction
- *  from a fixed pattern with empty cells among dense ones (0 to about 0.2 1/m), albedo 0.5 to
- *  0.95, and two lobes (isotropic, HG 0.7) whose weights change from cell to cell. */
-osg::ref_ptr<CloudVolume> patternedField()
+/** A 5 x 4 x 4 field over [0, 50] x [0, 40] x non-uniform levels 0, 6, 16, 19, 32 m (or uniform
+ *  ones, 8 m, from z = 3 m): extinction from a fixed pattern with empty cells among dense ones
+ *  (0 to about 0.2 1/m), albedo 0.5 to 0.95, and two lobes (isotropic, HG 0.7) whose weights
+ *  change from cell to cell. */
+osg::ref_ptr<CloudVolume> patternedField(bool uniformLevels = false)
 {
     CloudVolume::Fields f;
     f.grid = VolumeGrid::uniform(5, 4, 4, osg::Vec3d(0, 0, 0), osg::Vec3d(10, 10, 8));
-    f.grid.zLevels = {0.0, 6.0, 16.0, 19.0, 32.0};
+    f.grid.zLevels = uniformLevels ? std::vector<double>{3.0, 11.0, 19.0, 27.0, 35.0}
+                                   : std::vector<double>{0.0, 6.0, 16.0, 19.0, 32.0};
     const std::size_t n = f.grid.voxelCount();
     f.extinction.resize(n);
     f.albedo.resize(n);
@@ -697,20 +699,30 @@ PathTracerSettings trilinear(std::uint64_t paths, std::uint32_t seed = 7, int th
 
 TEST(PathTracerTrilinear, OpticalDepthIsTheIntegralOfTheTrilinearField)
 {
-    osg::ref_ptr<CloudVolume> v = patternedField();
     // Oblique segments through the box, one starting inside, one along a row of cell centres, one
-    // entering and leaving through the clamped margins, one crossing the non-uniform levels.
+    // entering and leaving through the clamped margins, one crossing every level; on non-uniform
+    // and on uniform levels (the tracer walks the two differently).
     const osg::Vec3d segments[][2] = {
         {osg::Vec3d(-5, 3, 2), osg::Vec3d(57, 36, 30)},  {osg::Vec3d(12, 7, 9), osg::Vec3d(44, 31, 25)},
         {osg::Vec3d(-10, 15, 11), osg::Vec3d(60, 15, 11)}, {osg::Vec3d(2, 38, -3), osg::Vec3d(48, 1, 35)},
         {osg::Vec3d(25, 20, -5), osg::Vec3d(25.5, 20.2, 40)}};
-    for (const auto& s : segments)
-    {
-        const double exact = tracedOpticalDepth(*v, s[0], s[1], PathTracerSettings::TRILINEAR);
-        const double fine = quadratureDepth(*v, s[0], s[1], 200000);
-        EXPECT_NEAR(exact, fine, 1e-6 * fine + 1e-9) << "from " << s[0].x() << ", " << s[0].y() << ", " << s[0].z();
-        EXPECT_GT(fine, 0.1);
-    }
+    for (bool uniformLevels : {false, true})
+        for (const auto& s : segments)
+        {
+            osg::ref_ptr<CloudVolume> field = patternedField(uniformLevels);
+            const double exact = tracedOpticalDepth(*field, s[0], s[1], PathTracerSettings::TRILINEAR);
+            const double fine = quadratureDepth(*field, s[0], s[1], 200000);
+            EXPECT_NEAR(exact, fine, 1e-6 * fine + 1e-9)
+                << "from " << s[0].x() << ", " << s[0].y() << ", " << s[0].z() << (uniformLevels ? ", uniform" : "");
+            EXPECT_GT(fine, 0.1);
+        }
+    osg::ref_ptr<CloudVolume> v = patternedField();
+    // Many segments at once: the same depths.
+    const std::vector<double> batch = tracedOpticalDepths(*v, {segments[0][0], segments[1][0]},
+                                                          {segments[0][1], segments[1][1]}, PathTracerSettings::TRILINEAR);
+    ASSERT_EQ(batch.size(), 2u);
+    EXPECT_EQ(batch[1], tracedOpticalDepth(*v, segments[1][0], segments[1][1], PathTracerSettings::TRILINEAR));
+    EXPECT_TRUE(tracedOpticalDepths(*v, {segments[0][0]}, {}, PathTracerSettings::TRILINEAR).empty());
     // The piecewise-constant medium is CloudVolume::opticalDepth.
     EXPECT_EQ(tracedOpticalDepth(*v, segments[0][0], segments[0][1], PathTracerSettings::PIECEWISE_CONSTANT),
               v->opticalDepth(segments[0][0], segments[0][1]));
@@ -724,15 +736,16 @@ TEST(PathTracerTrilinear, OpticalDepthIsTheIntegralOfTheTrilinearField)
 
 TEST(PathTracerTrilinear, TransmittanceOfDeltaTrackingIsExpMinusTheTrilinearDepth)
 {
-    osg::ref_ptr<CloudVolume> v = patternedField();
     const std::uint64_t n = 400000;
     const osg::Vec3d segments[][2] = {{osg::Vec3d(-5, 3, 2), osg::Vec3d(57, 36, 30)},
                                       {osg::Vec3d(12, 7, 9), osg::Vec3d(30, 20, 15)},
                                       {osg::Vec3d(48, 2, 31), osg::Vec3d(3, 37, 1)}};
-    for (const auto& s : segments)
+    for (bool uniformLevels : {false, true})
+        for (const auto& s : segments)
     {
+        osg::ref_ptr<CloudVolume> v = patternedField(uniformLevels);
         const double expected = std::exp(-quadratureDepth(*v, s[0], s[1], 200000));
-        ASSERT_GT(expected, 0.02);
+        ASSERT_GT(expected, 0.005);
         ASSERT_LT(expected, 0.98);
         const TransmittanceEstimate t = traceTransmittance(*v, s[0], s[1], trilinear(n, 3));
         ASSERT_TRUE(t.error.empty()) << t.error;

@@ -34,9 +34,10 @@
 // reconstruction). The optical depth toward the sun needs no sampling: along a line through a
 // dual cell the trilinear extinction is a cubic in the distance, which two-point Gauss-Legendre
 // integrates exactly. Deep in a cloud a shadow ray whose transmittance falls below
-// kShadowRoulette plays Russian roulette (kept with probability T / kShadowRoulette at
-// transmittance kShadowRoulette), which ends most of them early and leaves every expectation
-// unchanged.
+// kShadowTransmittance plays Russian roulette (kept with probability T / kShadowTransmittance at
+// transmittance kShadowTransmittance), which ends most of them early and leaves every expectation
+// unchanged; and an event worth little (a phase far below its isotropic value, as a forward
+// lobe is in most directions) traces its shadow ray only after Russian roulette (SunTally).
 //
 // Scattering: the new direction comes from optics::samplePhase with the exact mixture sampler
 // (CLOUDS_SAMPLER_MIXTURE): pick a lobe by its weight, invert its CDF; value / pdf is then exactly 1,
@@ -98,7 +99,11 @@ const double kMaxSlabTau = 1e4;
  *  its largest corner stays below them. */
 const double kMajorantMargin = 1.0 + 1e-6;
 /** TRILINEAR: transmittance below which a shadow ray plays Russian roulette. */
-const double kShadowRoulette = 1e-2;
+const double kShadowTransmittance = 1e-2;
+/** TRILINEAR: an event worth less than this (weight * albedo * phase) traces its shadow ray
+ *  after Russian roulette (SunTally): four times the isotropic phase value. Paths per second
+ *  over squared noise on the bench's cumulus was within 5 % from 1 to 16 times it, 4 the best. */
+const double kShadowWorth = 1.0 / M_PI;
 /** 1 / sqrt(3): the two-point Gauss-Legendre nodes on [-1, 1]. */
 const double kGaussNode = 0.57735026918962576451;
 
@@ -225,6 +230,10 @@ private:
 class VolumeMedium
 {
 public:
+    /** The estimator it was validated with stays as it was, bit for bit: no roulette before a
+     *  shadow ray (SunTally). */
+    static const bool kShadowRayRoulette = false;
+
     explicit VolumeMedium(const CloudVolume& volume)
         : _volume(volume), _axes(volume.getGrid()), _sigma(volume.getExtinction().data()),
           _albedo(volume.getAlbedo().data())
@@ -290,6 +299,8 @@ private:
 class TrilinearMedium
 {
 public:
+    static const bool kShadowRayRoulette = true;
+
     explicit TrilinearMedium(const CloudVolume& volume)
         : _sampler(volume.getGrid()), _lobes(volume.getLobes()), _dual(volume.getGrid()),
           _sigma(volume.getExtinction().data()), _albedo(volume.getAlbedo().data()),
@@ -299,14 +310,25 @@ public:
         // Dual cell c on an axis spans from the centre of cell c - 1 to that of cell c, the first
         // and the last from the box's face (where the field is clamped): x and y as uniform axes
         // half a cell out (their outer halves beyond the box are never walked: every walk is
-        // clipped to the box first), z through the level centres.
+        // clipped to the box first), z likewise when its levels are uniform, else through the
+        // level centres. (A point a rounding error on the other side of a dual boundary blends
+        // the corners the two cells share with weights next to nothing on the others, so it
+        // stays within its cell's majorant and kMajorantMargin.)
         _dual.axis[0] = cellwalk::GridAxis{g.nx + 1, g.origin.x() - 0.5 * g.dx, g.dx, nullptr};
         _dual.axis[1] = cellwalk::GridAxis{g.ny + 1, g.origin.y() - 0.5 * g.dy, g.dy, nullptr};
-        _levels.push_back(g.zLevels.front());
-        for (int k = 0; k < g.nz; ++k)
-            _levels.push_back(0.5 * (g.zLevels[std::size_t(k)] + g.zLevels[std::size_t(k) + 1]));
-        _levels.push_back(g.zLevels.back());
-        _dual.axis[2] = cellwalk::GridAxis{g.nz + 1, g.origin.z(), 1.0, _levels.data()};
+        if (g.isUniformZ())
+        {
+            const double dz = (g.zLevels.back() - g.zLevels.front()) / double(g.nz);
+            _dual.axis[2] = cellwalk::GridAxis{g.nz + 1, g.origin.z() + g.zLevels.front() - 0.5 * dz, dz, nullptr};
+        }
+        else
+        {
+            _levels.push_back(g.zLevels.front());
+            for (int k = 0; k < g.nz; ++k)
+                _levels.push_back(0.5 * (g.zLevels[std::size_t(k)] + g.zLevels[std::size_t(k) + 1]));
+            _levels.push_back(g.zLevels.back());
+            _dual.axis[2] = cellwalk::GridAxis{g.nz + 1, g.origin.z(), 1.0, _levels.data()};
+        }
         _dual.nx = std::size_t(g.nx + 1);
         _dual.nxy = std::size_t(g.nx + 1) * std::size_t(g.ny + 1);
         const osg::BoundingBoxd box = g.bounds();
@@ -378,7 +400,7 @@ public:
                           });
     }
 
-    /** Exact transmittance toward the sun, with Russian roulette below kShadowRoulette. */
+    /** Exact transmittance toward the sun, with Russian roulette below kShadowTransmittance. */
     double sunTransmittance(const dvec3& p, const dvec3& sun, Pcg32& rng) const
     {
         double T = 1.0;
@@ -386,14 +408,14 @@ public:
                   [&](double tau)
                   {
                       T *= std::exp(-tau);
-                      if (T < kShadowRoulette)
+                      if (T < kShadowTransmittance)
                       {
-                          if (rng.nextDouble() * kShadowRoulette >= T)
+                          if (rng.nextDouble() * kShadowTransmittance >= T)
                           {
                               T = 0.0;
                               return false;
                           }
-                          T = kShadowRoulette;
+                          T = kShadowTransmittance;
                       }
                       return true;
                   });
@@ -515,19 +537,34 @@ struct SlabTally
 };
 
 /** Image: next-event estimation toward the sun at every collision, the transmittance the
- *  medium's (Medium::sunTransmittance). */
+ *  medium's (Medium::sunTransmittance). A medium with Medium::kShadowRayRoulette plays Russian
+ *  roulette before the shadow ray of every event but a path's first: an event worth f = weight * albedo * phase at most (the
+ *  transmittance is at most 1) traces its shadow ray with probability q = min(1, f / kShadowWorth)
+ *  and counts it 1 / q times. A strongly forward phase is far below its isotropic value 1 / 4 pi
+ *  in most directions, so most shadow rays are skipped, while the variance it adds, at most
+ *  kShadowWorth f per event, is small beside that of the forward peak itself (Schlick k = 0.98:
+ *  the mean of phase^2 over the sphere is 30 times its squared mean). */
 template <class Medium> struct SunTally
 {
     static const bool stopAfterLastBounce = true;
     const Medium* medium = nullptr;
     dvec3 sun;
     double radiance = 0.0;
+    int events = 0;
 
     void collide(const dvec3& p, const dvec3& d, const Collision& c, double weight, Pcg32& rng)
     {
         const double cosTheta = optics::cloudsClampCos(glm::dot(d, sun));
         const double phase = optics::phaseMixture(c.phase, cosTheta);
-        radiance += weight * c.albedo * phase * medium->sunTransmittance(p, sun, rng);
+        double f = weight * c.albedo * phase;
+        // Not at a path's first event: that is the single scattering, one shadow ray a path.
+        if (Medium::kShadowRayRoulette && events++ > 0 && f < kShadowWorth)
+        {
+            if (!(rng.nextDouble() * kShadowWorth < f))
+                return;
+            f = kShadowWorth;
+        }
+        radiance += f * medium->sunTransmittance(p, sun, rng);
     }
     void escape(const dvec3&, double, int) {}
 };
