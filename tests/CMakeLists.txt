@@ -282,25 +282,78 @@ if(OSGCLOUDS_BUILD_DEMO)
         -DBENCH=$<TARGET_FILE:osgclouds_bench> -DFILE=${CMAKE_CURRENT_BINARY_DIR}/synthetic_wrf.nc
         -P ${CMAKE_CURRENT_SOURCE_DIR}/info_repairs.cmake)
     set_tests_properties(Bench.InfoCountsRepairsOnce PROPERTIES RESOURCE_LOCK synthetic_wrf)
-    # The physics table (lighting modes against the path tracer), at tiny settings, and bad arguments.
+    # The physics suite (lighting modes against the path tracer, view by view), at tiny settings:
+    # every key of two views and two modes there, and a finite number in each figure; then the
+    # table and the images; then bad arguments, each named.
+    set(num "~^-?[0-9]")
+    set(checks "command=physics|width=12|height=8|tracer.medium=trilinear|tracer.paths_per_pixel=4|tracer.seed=3"
+        "field.field_seed=2|field.peak_extinction_per_m~^0.05|field.column_optical_depth.median${num}"
+        "field.column_optical_depth.max${num}|wall_ms${num}|views.0.view=above|views.1.view=slab"
+        "views.0.sun_elevation_deg=60|views.1.sun_elevation_deg=60|views.1.mu0~^0.866"
+        "views.1.slab_reflectance${num}|views.1.slab_reflectance_stderr${num}|views.1.slab_flux_reflectance${num}"
+        "views.1.slab_flux_reflectance_stderr${num}|views.1.optical_depth.column_median>29.9|views.1.optical_depth.column_median<30.1")
+    foreach(v 0 1)
+        list(APPEND checks "views.${v}.tracer_noise${num}|views.${v}.cloud_pixels~^[1-9]|views.${v}.sees~."
+            "views.${v}.tracer.paths_per_pixel=4|views.${v}.tracer.ms${num}|views.${v}.camera.fovy_deg${num}"
+            "views.${v}.single_scatter_control.rmse${num}|views.${v}.single_scatter_control.brightness_ratio${num}"
+            "views.${v}.modes.0.mode=default|views.${v}.modes.1.mode=rtrc")
+        foreach(d view_median view_p90 view_max column_median column_max)
+            list(APPEND checks "views.${v}.optical_depth.${d}${num}")
+        endforeach()
+        foreach(m 0 1)
+            foreach(k rmse rmse_minus_noise brightness_ratio p90_ratio ms relight_ms render_ms)
+                list(APPEND checks "views.${v}.modes.${m}.${k}${num}")
+            endforeach()
+        endforeach()
+    endforeach()
+    list(APPEND checks "views.1.modes.0.reflectance${num}|views.1.modes.1.reflectance${num}")
+    string(REPLACE ";" "|" checks "${checks}")
     osgclouds_bench_test(PhysicsTinyJson 0
-        ARGS physics --paths 4 --size 16x12 --seed 5 --json
-        JSON "command=physics|scene.width=16|scene.height=12|scene.nx=32|scene.nz=16|scene.sun_elevation_deg=30|scene.cloud_pixels~^[1-9]|scene.optical_depth.view_median~^[0-9]|view_pass.steps=256|view_pass.ambient=0|modes.0.mode=single|modes.0.directions=|modes.1.mode=forward|modes.2.mode=cone|modes.2.directions=16|modes.3.mode=cone|modes.3.directions=4096|modes.0.image_rel_rmse~^[0-9]|modes.3.mean_ratio~^[0-9]|modes.1.relight_ms~^[0-9]|modes.2.render_ms~^[0-9]|pathtracer.paths_per_pixel=4|pathtracer.seed=5|pathtracer.mean_rel_stderr~^[0-9]|pathtracer.noise_rel_rmse~^[0-9]|pathtracer.single_scatter_control.single_mode_mean_ratio~^[0-9]")
+        ARGS physics --views above,slab --modes default,rtrc --paths 4 --size 12x8 --supersample 1 --trace-seed 3
+             --threads 2 --json
+        JSON "${checks}")
+    # Every mode's own light model and view pass, the albedo and the sun overridden.
+    osgclouds_bench_test(PhysicsOverridesJson 0
+        ARGS physics --views side --modes naive,paper,cvvr --paths 2 --size 8x6 --supersample 1 --seed 7
+             --albedo 0.9 --peak-extinction 0.03 --sun-elevation 45 --sun-azimuth 90 --no-control --json
+        JSON "field.field_seed=7|field.albedo~^0.9|field.peak_extinction_per_m>0.0299|field.peak_extinction_per_m<0.0301|views.0.sun_elevation_deg=45|views.0.sun_azimuth_deg=90|views.0.single_scatter_control=|views.0.modes.0.mode=naive|views.0.modes.2.mode=cvvr|views.0.modes.2.brightness_ratio${num}")
     osgclouds_bench_test(PhysicsTableAndPng 0
-        ARGS physics --paths 2 --size 12x8 --steps 32 --supersample 1 --threads 2 --out ${CMAKE_CURRENT_BINARY_DIR}/physics_png
-        ERR "wrote .*physics[.]png")
+        ARGS physics --views nadir,sun,flank --modes paper --paths 2 --size 12x8 --supersample 1 --threads 2
+             --out ${CMAKE_CURRENT_BINARY_DIR}/physics_png
+        ERR "wrote .*physics_nadir[.]png.*wrote .*physics_sun[.]png.*wrote .*physics_flank[.]png"
+        OUT "nadir: .*sun: .*flank: .*largest tracer noise")
     osgclouds_bench_test(RejectsPhysicsSizeWithoutX 2 ARGS physics --size 16 ERR "--size: '16' is not WxH")
     osgclouds_bench_test(RejectsPhysicsZeroWidth 2 ARGS physics --size 0x12 ERR "--size: 0 is outside")
     osgclouds_bench_test(RejectsPhysicsGarbageHeight 2 ARGS physics --size 16xa ERR "--size: 'a' is not an integer")
     osgclouds_bench_test(RejectsPhysicsZeroPaths 2 ARGS physics --paths 0 ERR "--paths: 0 is outside")
     osgclouds_bench_test(RejectsPhysicsNegativeSeed 2 ARGS physics --seed -1 ERR "--seed: -1 is outside")
-    osgclouds_bench_test(RejectsPhysicsZeroSteps 2 ARGS physics --steps 0 ERR "--steps: 0 is outside")
+    osgclouds_bench_test(RejectsPhysicsNegativeTraceSeed 2 ARGS physics --trace-seed -1 ERR "--trace-seed: -1 is outside")
     osgclouds_bench_test(RejectsPhysicsBigSupersample 2 ARGS physics --supersample 9 ERR "--supersample: 9 is outside")
     osgclouds_bench_test(RejectsPhysicsZeroExtinction 2 ARGS physics --peak-extinction 0 ERR "--peak-extinction = 0 is outside")
     osgclouds_bench_test(RejectsPhysicsNaNExtinction 2 ARGS physics --peak-extinction nan ERR "'nan' is not a finite number")
     osgclouds_bench_test(RejectsPhysicsBadAzimuth 2 ARGS physics --camera-azimuth 400 ERR "--camera-azimuth = 400 is outside")
+    osgclouds_bench_test(RejectsPhysicsUnknownView 2 ARGS physics --views above,up ERR "--views: unknown view 'up' \\(known: above, nadir, side, below, sun, slab, flank\\)")
+    osgclouds_bench_test(RejectsPhysicsRepeatedView 2 ARGS physics --views sun,sun ERR "--views: 'sun' given twice")
+    osgclouds_bench_test(RejectsPhysicsUnknownMode 2 ARGS physics --modes default,fancy ERR "--modes: unknown mode 'fancy' \\(known: naive, default, rtrc, cvvr, paper\\)")
+    osgclouds_bench_test(RejectsPhysicsBigAlbedo 2 ARGS physics --albedo 1.5 ERR "--albedo = 1.5 is outside")
+    osgclouds_bench_test(RejectsPhysicsZeroAlbedo 2 ARGS physics --albedo 0 ERR "--albedo = 0 is outside")
+    osgclouds_bench_test(RejectsPhysicsSunBelowHorizon 2 ARGS physics --sun-elevation -5 ERR "--sun-elevation = -5 is outside")
+    osgclouds_bench_test(RejectsPhysicsBadSunAzimuth 2 ARGS physics --sun-azimuth 400 ERR "--sun-azimuth = 400 is outside")
+    osgclouds_bench_test(RejectsPhysicsPathsWithTarget 2 ARGS physics --paths 100 --noise-target 0.05 ERR "--noise-target and --paths")
+    osgclouds_bench_test(RejectsPhysicsBadNoiseTarget 2 ARGS physics --noise-target 2 ERR "--noise-target = 2 is outside")
+    osgclouds_bench_test(RejectsPhysicsSmallMaxPaths 2 ARGS physics --max-paths 10 ERR "--max-paths: 10 is outside")
+    osgclouds_bench_test(RejectsPhysicsUnknownMedium 2 ARGS physics --medium fog ERR "--medium: unknown medium 'fog' \\(known: trilinear, piecewise\\)")
+    osgclouds_bench_test(RejectsPhysicsSteps 2 ARGS physics --steps 64 ERR "unknown argument '--steps'")
     osgclouds_bench_test(RejectsPhysicsMissingValue 2 ARGS physics --paths ERR "--paths needs a value")
     osgclouds_bench_test(RejectsPhysicsUnknownOption 2 ARGS physics --colour red ERR "unknown argument '--colour'")
+    # The whole default suite: every view's tracer noise at most 5 % (minutes; label long).
+    set(checks "tracer.noise_target~^0.05|tracer.max_noise<0.05")
+    foreach(v 0 1 2 3 4 5)
+        list(APPEND checks "views.${v}.tracer_noise<0.05|views.${v}.modes.3.mode=cvvr")
+    endforeach()
+    string(REPLACE ";" "|" checks "${checks}")
+    osgclouds_bench_test(PhysicsSuite 0 ARGS physics --json JSON "${checks}")
+    set_tests_properties(Bench.PhysicsSuite PROPERTIES TIMEOUT 3600 LABELS long)
 endif()
 if(OSGCLOUDS_BUILD_DEMO)
     # The price list on a tiny field, with the image error against the path tracer on physics' small cloud

@@ -26,10 +26,14 @@ void describe(osg::ApplicationUsage& usage)
     usage.addCommandLineOption("accuracy", "the price list: relight time and error of every lighting setting");
     usage.addCommandLineOption("slab", "Monte Carlo reference: R and T of a slab (--albedo, --tau, --mu0, --paths, "
                                        "--phase, --g, --seed, --threads, --max-bounces, --progress), published value");
-    usage.addCommandLineOption("physics", "each lighting mode against the path tracer's multiple scattering: image "
-                                          "error, relight and render time (--paths 8192, --size 64x40, --seed 1, "
-                                          "--steps 256, --supersample 2, --threads, --peak-extinction 0.02, "
-                                          "--camera-azimuth -60, --out DIR for physics.png)");
+    usage.addCommandLineOption("physics", "each mode against the path tracer's multiple scattering, view by view: "
+                                          "image error, brightness and p90 ratios, relight and render time "
+                                          "(--views above,nadir,side,below,sun,slab (or flank), --modes "
+                                          "default,paper,rtrc,cvvr, --sun-elevation, --sun-azimuth (every view's), "
+                                          "--seed 2 (the field), --trace-seed 1, --albedo, --peak-extinction 0.05, "
+                                          "--noise-target 0.05 with --max-paths 65536, or --paths N, --size 32x24, "
+                                          "--supersample 2, --medium trilinear|piecewise, --camera-azimuth -60 "
+                                          "(flank), --no-control, --threads, --out DIR for physics_<view>.png)");
     usage.addCommandLineOption("render", "frame time of each mode through OSG on OSMesa, image error against a "
                                          "512-step reference, the paper's Table 1 beside; a sun-change run "
                                          "(--size 640x480, --frames 10, --warmup 2, --modes naive,default,rtrc,"
