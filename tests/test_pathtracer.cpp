@@ -30,6 +30,7 @@
 #include <osgClouds/CloudVolume>
 #include <osgClouds/GridSampling>
 #include <osgClouds/PathTracer>
+#include <osgClouds/ReferenceRenderer>
 
 #include <gtest/gtest.h>
 
@@ -837,6 +838,36 @@ TEST(PathTracerTrilinear, SingleScatteringMatchesTheTrilinearIntegral)
     ASSERT_TRUE(cells.error.empty()) << cells.error;
     EXPECT_GT(std::fabs(cells.radiance[0] - expected), 10.0 * cells.stdError[0])
         << "the piecewise-constant cells give " << cells.radiance[0] << ", the trilinear field " << expected;
+}
+
+// The view pass marches the same medium: its transmittance along a ray, at many fixed steps,
+// is exp(-tracedOpticalDepth) of the trilinear medium (and not of the cells).
+TEST(PathTracerTrilinear, TheViewPassSeesTheSameMedium)
+{
+    for (bool uniformLevels : {false, true})
+    {
+        osg::ref_ptr<CloudVolume> v = patternedField(uniformLevels);
+        osg::ref_ptr<LightVolume> light = new LightVolume(
+            v->getGrid(), std::vector<float>(v->getGrid().voxelCount(), 0.0f), osg::Vec3d(0, 0, 1), LightModel());
+        ReferenceRenderSettings settings;
+        settings.steps = 20000;
+        osg::ref_ptr<ReferenceRenderer> renderer = new ReferenceRenderer(*v, *light, settings);
+        ASSERT_TRUE(renderer->valid()) << renderer->getError();
+        const osg::Vec3d rays[][2] = {{osg::Vec3d(-5, 3, 2), osg::Vec3d(57, 36, 30)},
+                                      {osg::Vec3d(48, 2, 31), osg::Vec3d(3, 37, 1)},
+                                      {osg::Vec3d(25, -10, 16), osg::Vec3d(26, 50, 17)}};
+        for (const auto& r : rays)
+        {
+            osg::Vec3d d = r[1] - r[0];
+            d.normalize();
+            const ViewRayResult view = renderer->marchRay(r[0], d);
+            ASSERT_TRUE(view.hit);
+            const double traced = tracedOpticalDepth(*v, r[0], r[0] + d * 1000.0, PathTracerSettings::TRILINEAR);
+            const double cells = v->opticalDepth(r[0], r[0] + d * 1000.0);
+            EXPECT_NEAR(-std::log(view.transmittance), traced, 1e-4 * traced) << (uniformLevels ? "uniform" : "");
+            EXPECT_GT(std::fabs(cells - traced), 0.01 * traced) << "a ray the two media see alike tells nothing";
+        }
+    }
 }
 
 // A homogeneous box is the same medium either way: full multiple scattering agrees within noise.

@@ -9,16 +9,20 @@
 //
 // The tracer's noise (tracer_noise = sqrt(mean(se^2)) / mean(pt) over the cloud pixels, se each
 // pixel's standard error of the mean over its paths, PhysicsScene.h) is at most 5 % on every
-// view at the defaults (48 x 32 pixels, 2048 paths a pixel); one run on this project's 2-core
-// machine measured 1.5 to 3.3 %, and the whole default suite (six views, four modes, the
-// controls) took about 3.5 minutes on 2 threads, the tracer nearly all of it.
+// view by default: each view is traced in rounds until it is (--noise-target 0.05, at most
+// --max-paths 65536 a pixel; --paths N traces N instead). The default run at 32 x 24 pixels took
+// 5120 (slab) to 18432 (side) paths a pixel and ended at 4.6 to 4.8 % noise; 484 s of CPU on 2
+// threads (7.5 minutes wall on this 2-core machine while other work shared it; 484 / 2 s, about
+// 4 minutes, on two idle cores), the tracer nearly all of it, the view below 40 % of it. Smaller images
+// cost proportionally less and leave the noise as it is.
 //
 // The single-scattering control, per view: the path tracer limited to one scattering
 // (maxBounces 1) is the exact single-scattering image of the same medium, and the default
 // preset with multiple scattering off, the volume's own phase and no octaves is the kit's
 // single scattering; the one against the other is the discretisation error alone (the light
 // grid, the view pass's steps, pixel sampling). What the modes lose beyond that against the full
-// tracer is the light of higher orders.
+// tracer is the light of higher orders. Seen from below a thick cloud, one scattering is next
+// to nothing of the light (2e-5 of it on the default field), and the control means nothing there.
 #include "BenchCommon.h"
 #include "Commands.h"
 #include "PhysicsScene.h"

@@ -16,22 +16,23 @@
 //          8 km from the main cloud at azimuth -60 degrees, 150 m above the ground, looking
 //          slightly up (18 degree field of view): the sunlit +x flank and the shadowed -y side, a
 //          scattering angle of about 112 degrees at the image centre.
-//   The suite's six, on the same field at peak extinction 0.05 1/m (a thick cumulus: columns
-//   through the main cloud of optical depth about 30 median, 45 max; the JSON has the measured
-//   values), each camera aimed at the main cloud (the extinction-weighted centre of the columns
+//   The suite's six, on the same field at peak extinction 0.05 1/m (a thick cumulus: the
+//   cloudy columns' optical depth 22 median, 45 max; the JSON has the measured values), each
+//   camera aimed at the main cloud (the extinction-weighted centre of the columns
 //   within 1.2 km of the densest one, so another --seed is framed too):
 //   above  from 6 km away on the sun's side, 40 degrees above the horizon, looking down at the
 //          cloud across its tops (24 degree field of view), the sun 60 degrees up behind the
 //          camera: the sunlit tops and the +x flank in backscatter (scattering angle about 160
 //          degrees at the centre), the cloud about half the frame;
-//   nadir  straight down from 8 km (22 degree field of view, image up = +y), the sun 60
-//          degrees up: the tops, their sunlit +x slopes and the -x slopes in their own shade;
+//   nadir  straight down from 8 km (22 degree field of view, image up = +y, +x to the right),
+//          the sun 60 degrees up: the tops and, at their edges, the slopes down to the base;
 //   side   level at the cloud's mid height from 6 km to the -y side (22 degree field of view),
 //          the sun 30 degrees up from the right (+x): the lit right half, the shadowed left, a
 //          scattering angle of about 90 degrees;
 //   below  from the ground under the cloud's centre, straight up (80 degree field of view,
-//          image up = +y), the sun 60 degrees up: the base, lit only by light that has crossed
-//          the cloud (the transmitted diffuse light);
+//          image up = +y, so +x, the sun's side, to the left), the sun 60 degrees up: the base,
+//          every pixel cloud, lit only by light that has crossed the cloud (optical depth about
+//          29 straight up);
 //   sun    toward the sun: the camera 4 km from the cloud's centre on its -x side, on the line
 //          to a sun 12 degrees up, so the sun is behind the cloud's centre (30 degree field of
 //          view): the thick core dark, its thin edges lit by forward scattering (the silver
@@ -42,6 +43,11 @@
 //          it), the sun 60 degrees up; its reflectance pi L / mu0 is compared, with traceSlab's
 //          flux reflectance R of the same slab beside it.
 //   Neither renderer has a ground or a sky: the sun is the only light.
+//
+// The tracer's effort: settings.paths a pixel, or with settings.noiseTarget, rounds of fresh
+// paths until its noise (noiseRelRmse below) is at most the target: 1024 a pixel first, then
+// what the noise so far says is missing (it falls as one over the square root of the paths),
+// 5 % more, in whole 1024s; the single-scattering control then takes kControlPaths.
 //
 // Measures, over the pixels the path tracer sees as cloud (the optical depth of the pixel's
 // centre ray through the traced medium is at least 0.1):
