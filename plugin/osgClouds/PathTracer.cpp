@@ -17,6 +17,28 @@
 // null collisions wherever a cloud is thinner than its majorant, which for real clouds (sparse,
 // with dense cores) is most of the volume.
 //
+// The trilinear medium (PathTracerSettings::TRILINEAR) is the one the view pass samples
+// (ReferenceRenderer item 4, GridSampler): no longer constant per cell, so there is no exact
+// cell-by-cell inversion. Its natural cells are the dual cells, between two neighbouring planes of
+// cell centres (the first and last on an axis from the box's face, where the field is clamped):
+// inside one, each point blends the same eight centre values with weights linear along any line.
+// Free flights use delta tracking (Woodcock tracking; see Novak et al., "Monte Carlo methods for
+// volumetric light transport simulation", Computer Graphics Forum 37(2), 2018) under a majorant
+// per dual cell, the largest of its eight centre values, which bounds every trilinear value in
+// it (a convex blend). The walk goes dual cell by dual cell (CellWalk.h); in each, tentative
+// collisions at rate majorant are accepted with probability sigma(x) / majorant, else the flight
+// goes on; cells with majorant 0 are crossed at once, and at a cell's far side the flight
+// restarts under the next majorant (the exponential has no memory). This samples the true
+// free-path distribution of the trilinear field, so the tracer stays unbiased. A collision
+// scatters with the trilinear albedo and lobe weights at its point (GridSampler, the same
+// reconstruction). The optical depth toward the sun needs no sampling: along a line through a
+// dual cell the trilinear extinction is a cubic in the distance, which two-point Gauss-Legendre
+// integrates exactly. Deep in a cloud a shadow ray whose transmittance falls below
+// kShadowTransmittance plays Russian roulette (kept with probability T / kShadowTransmittance at
+// transmittance kShadowTransmittance), which ends most of them early and leaves every expectation
+// unchanged; and an event worth little (a phase far below its isotropic value, as a forward
+// lobe is in most directions) traces its shadow ray only after Russian roulette (SunTally).
+//
 // Scattering: the new direction comes from optics::samplePhase with the exact mixture sampler
 // (CLOUDS_SAMPLER_MIXTURE): pick a lobe by its weight, invert its CDF; value / pdf is then exactly 1,
 // so the throughput changes only by the albedo (implicit capture: the weight is multiplied by the
@@ -35,6 +57,7 @@
 // Pcg32(seed', stream = k), its samples in order. Work goes in chunks of fixed size; each chunk's
 // sums are formed in order and the chunks are reduced in index order, so the result is
 // bit-identical for any thread count.
+#include <osgClouds/GridSampling>
 #include <osgClouds/PathTracer>
 #include <osgClouds/Random>
 
@@ -72,6 +95,17 @@ const int kRouletteAfter = 3;
 const std::uint64_t kMaxPaths = 10000000000ull;
 /** Largest slab optical thickness accepted. */
 const double kMaxSlabTau = 1e4;
+/** TRILINEAR: the majorants are raised by this factor, so a float blend rounding an ulp above
+ *  its largest corner stays below them. */
+const double kMajorantMargin = 1.0 + 1e-6;
+/** TRILINEAR: transmittance below which a shadow ray plays Russian roulette. */
+const double kShadowTransmittance = 1e-2;
+/** TRILINEAR: an event worth less than this (weight * albedo * phase) traces its shadow ray
+ *  after Russian roulette (SunTally): four times the isotropic phase value. Paths per second
+ *  over squared noise on the bench's cumulus was within 5 % from 1 to 16 times it, 4 the best. */
+const double kShadowWorth = 1.0 / M_PI;
+/** 1 / sqrt(3): the two-point Gauss-Legendre nodes on [-1, 1]. */
+const double kGaussNode = 0.57735026918962576451;
 
 
 // SplitMix64 finaliser (Steele, Lea, Flood 2014): spreads a user seed such as 1, 2, 3 over the
@@ -107,8 +141,10 @@ struct Collision
 // ---------------------------------------------------------------------------------------------
 // The shared tracer core.
 
-/** Follows one path from p along unit d. Tally::collide(p, d, collision, weight) is called at
- *  every scattering event before the direction changes (weight before the albedo is applied),
+/** Follows one path from p along unit d. Medium::flight(p, d, rng, collision) samples the next
+ *  collision (false: the photon leaves the medium). Tally::collide(p, d, collision, weight, rng)
+ *  is called at every scattering event before the direction changes (weight before the albedo
+ *  is applied),
  *  Tally::escape(d, weight, scatterings) when the photon leaves the medium. maxBounces < 0: no
  *  limit. A path whose tally cannot gain from later events (stopAfterLastBounce) ends at its last
  *  allowed scattering. */
@@ -120,7 +156,7 @@ void tracePath(const Medium& medium, dvec3 p, dvec3 d, Pcg32& rng, int maxBounce
     Collision c;
     for (;;)
     {
-        if (!medium.flight(p, d, sampleOpticalDepth(rng), c))
+        if (!medium.flight(p, d, rng, c))
         {
             tally.escape(d, weight, scatterings);
             return;
@@ -128,7 +164,7 @@ void tracePath(const Medium& medium, dvec3 p, dvec3 d, Pcg32& rng, int maxBounce
         // A collision beyond the allowed number of scatterings ends the path (counted nowhere).
         if (maxBounces >= 0 && scatterings >= maxBounces)
             return;
-        tally.collide(c.p, d, c, weight);
+        tally.collide(c.p, d, c, weight, rng);
         weight *= c.albedo;
         ++scatterings;
         if (!(weight > 0.0))
@@ -162,8 +198,9 @@ public:
     {
     }
 
-    bool flight(const dvec3& p, const dvec3& d, double tauStar, Collision& c) const
+    bool flight(const dvec3& p, const dvec3& d, Pcg32& rng, Collision& c) const
     {
+        const double tauStar = sampleOpticalDepth(rng);
         // The photon leaves when the distance it may travel reaches the face it is heading for;
         // ">=" makes a zero-thickness slab transmit everything exactly.
         if (d.z > 0.0)
@@ -193,6 +230,10 @@ private:
 class VolumeMedium
 {
 public:
+    /** The estimator it was validated with stays as it was, bit for bit: no roulette before a
+     *  shadow ray (SunTally). */
+    static const bool kShadowRayRoulette = false;
+
     explicit VolumeMedium(const CloudVolume& volume)
         : _volume(volume), _axes(volume.getGrid()), _sigma(volume.getExtinction().data()),
           _albedo(volume.getAlbedo().data())
@@ -200,13 +241,13 @@ public:
         dvec3 size;
         for (int a = 0; a < 3; ++a)
             size[a] = _axes.axis[a].hi() - _axes.axis[a].lo();
-        _diagonal = glm::length(size);
+        // Shadow rays run to a point surely outside the grid; opticalDepth clips to the grid.
+        _reach = 2.0 * glm::length(size) + 1.0;
     }
 
-    double diagonal() const { return _diagonal; }
-
-    bool flight(const dvec3& p, const dvec3& d, double tauStar, Collision& c) const
+    bool flight(const dvec3& p, const dvec3& d, Pcg32& rng, Collision& c) const
     {
+        double tauStar = sampleOpticalDepth(rng);
         // The cells along the ray in order (CellWalk.h); each takes sigma_t * length from tauStar
         // until what is left ends inside one, where the collision is. walk() is true exactly when
         // the visitor stopped it there.
@@ -230,12 +271,245 @@ public:
                           });
     }
 
+    /** exp(-tau) toward the sun, tau the exact optical depth to the edge of the grid. */
+    double sunTransmittance(const dvec3& p, const dvec3& sun, Pcg32&) const
+    {
+        const dvec3 far = p + _reach * sun;
+        return std::exp(-_volume.opticalDepth(osg::Vec3d(p.x, p.y, p.z), osg::Vec3d(far.x, far.y, far.z)));
+    }
+
+    double opticalDepth(const dvec3& p, const dvec3& d, double length) const
+    {
+        const dvec3 b = p + length * d;
+        return _volume.opticalDepth(osg::Vec3d(p.x, p.y, p.z), osg::Vec3d(b.x, b.y, b.z));
+    }
+
 private:
     const CloudVolume& _volume;
     cellwalk::GridAxes _axes;
     const float* _sigma = nullptr;
     const float* _albedo = nullptr;
-    double _diagonal = 0.0;
+    double _reach = 0.0;
+};
+
+/** A CloudVolume as the view pass samples it (PathTracerSettings::TRILINEAR): delta tracking
+ *  and exact optical depths over the dual cells (the header of this file), walked by CellWalk.h
+ *  over axes of their own: the box's faces and every cell centre between them. Holds pointers
+ *  into its own boundary lists, so it is neither copied nor moved. */
+class TrilinearMedium
+{
+public:
+    static const bool kShadowRayRoulette = true;
+
+    explicit TrilinearMedium(const CloudVolume& volume)
+        : _sampler(volume.getGrid()), _lobes(volume.getLobes()), _dual(volume.getGrid()),
+          _sigma(volume.getExtinction().data()), _albedo(volume.getAlbedo().data()),
+          _weights(volume.getPhaseWeights().data())
+    {
+        const VolumeGrid& g = volume.getGrid();
+        // Dual cell c on an axis spans from the centre of cell c - 1 to that of cell c, the first
+        // and the last from the box's face (where the field is clamped): x and y as uniform axes
+        // half a cell out (their outer halves beyond the box are never walked: every walk is
+        // clipped to the box first), z likewise when its levels are uniform, else through the
+        // level centres. (A point a rounding error on the other side of a dual boundary blends
+        // the corners the two cells share with weights next to nothing on the others, so it
+        // stays within its cell's majorant and kMajorantMargin.)
+        _dual.axis[0] = cellwalk::GridAxis{g.nx + 1, g.origin.x() - 0.5 * g.dx, g.dx, nullptr};
+        _dual.axis[1] = cellwalk::GridAxis{g.ny + 1, g.origin.y() - 0.5 * g.dy, g.dy, nullptr};
+        if (g.isUniformZ())
+        {
+            const double dz = (g.zLevels.back() - g.zLevels.front()) / double(g.nz);
+            _dual.axis[2] = cellwalk::GridAxis{g.nz + 1, g.origin.z() + g.zLevels.front() - 0.5 * dz, dz, nullptr};
+        }
+        else
+        {
+            _levels.push_back(g.zLevels.front());
+            for (int k = 0; k < g.nz; ++k)
+                _levels.push_back(0.5 * (g.zLevels[std::size_t(k)] + g.zLevels[std::size_t(k) + 1]));
+            _levels.push_back(g.zLevels.back());
+            _dual.axis[2] = cellwalk::GridAxis{g.nz + 1, g.origin.z(), 1.0, _levels.data()};
+        }
+        _dual.nx = std::size_t(g.nx + 1);
+        _dual.nxy = std::size_t(g.nx + 1) * std::size_t(g.ny + 1);
+        const osg::BoundingBoxd box = g.bounds();
+        for (int a = 0; a < 3; ++a)
+        {
+            _lo[a] = box._min[a];
+            _hi[a] = box._max[a];
+        }
+
+        // Each dual cell's majorant: the largest of the (up to) eight centres its points blend.
+        const std::vector<float>& sigma = volume.getExtinction();
+        _majorant.assign(_dual.nxy * std::size_t(g.nz + 1), 0.0f);
+        for (int k = 0; k <= g.nz; ++k)
+            for (int j = 0; j <= g.ny; ++j)
+                for (int i = 0; i <= g.nx; ++i)
+                {
+                    float m = 0.0f;
+                    for (int dk = -1; dk <= 0; ++dk)
+                        for (int dj = -1; dj <= 0; ++dj)
+                            for (int di = -1; di <= 0; ++di)
+                                m = std::max(m, sigma[g.index(std::clamp(i + di, 0, g.nx - 1),
+                                                              std::clamp(j + dj, 0, g.ny - 1),
+                                                              std::clamp(k + dk, 0, g.nz - 1))]);
+                    _majorant[_dual.index(i, j, k)] = m;
+                }
+        // A field equal in every cell blends to that value exactly (a + t (a - a) = a): it needs
+        // no sampling.
+        auto uniform = [](const std::vector<float>& field, std::size_t stride, std::size_t offset)
+        {
+            for (std::size_t i = offset; i < field.size(); i += stride)
+                if (field[i] != field[offset])
+                    return false;
+            return true;
+        };
+        _uniform[0] = uniform(sigma, 1, 0);
+        _uniform[1] = uniform(volume.getAlbedo(), 1, 0);
+        for (int l = 0; l < _lobes.count; ++l)
+            _uniform[2 + l] = uniform(volume.getPhaseWeights(), std::size_t(_lobes.count), std::size_t(l));
+    }
+    TrilinearMedium(const TrilinearMedium&) = delete;
+    TrilinearMedium& operator=(const TrilinearMedium&) = delete;
+
+    bool flight(const dvec3& p, const dvec3& d, Pcg32& rng, Collision& c) const
+    {
+        const double origin[3] = {p.x, p.y, p.z};
+        const double dir[3] = {d.x, d.y, d.z};
+        double tIn, tOut;
+        if (!clip(origin, dir, kInf, tIn, tOut))
+            return false;
+        return _dual.walk(origin, dir, tOut,
+                          [&](const cellwalk::CellSpan& span)
+                          {
+                              const double majorant = double(_majorant[span.index]) * kMajorantMargin;
+                              if (!(majorant > 0.0) || !(span.t1 > tIn))
+                                  return true;
+                              for (double t = std::max(span.t0, tIn);;)
+                              {
+                                  t += sampleOpticalDepth(rng) / majorant;
+                                  if (!(t < span.t1))
+                                      return true;
+                                  const dvec3 x = p + t * d;
+                                  // A real collision with probability sigma / majorant, else a null one.
+                                  if (rng.nextDouble() * majorant < sigmaAt(x))
+                                  {
+                                      scatterAt(x, c);
+                                      return false;
+                                  }
+                              }
+                          });
+    }
+
+    /** Exact transmittance toward the sun, with Russian roulette below kShadowTransmittance. */
+    double sunTransmittance(const dvec3& p, const dvec3& sun, Pcg32& rng) const
+    {
+        double T = 1.0;
+        integrate(p, sun, kInf,
+                  [&](double tau)
+                  {
+                      T *= std::exp(-tau);
+                      if (T < kShadowTransmittance)
+                      {
+                          if (rng.nextDouble() * kShadowTransmittance >= T)
+                          {
+                              T = 0.0;
+                              return false;
+                          }
+                          T = kShadowTransmittance;
+                      }
+                      return true;
+                  });
+        return T;
+    }
+
+    double opticalDepth(const dvec3& p, const dvec3& d, double length) const
+    {
+        double sum = 0.0;
+        integrate(p, d, length,
+                  [&](double tau)
+                  {
+                      sum += tau;
+                      return true;
+                  });
+        return sum;
+    }
+
+private:
+    double sigmaAt(const dvec3& x) const
+    {
+        return double(_uniform[0] ? _sigma[0] : _sampler.sample(_sigma, osg::Vec3d(x.x, x.y, x.z)));
+    }
+
+    /** The parameter interval [t0, t1] of p + t d, t in [0, tMax], inside the grid's box, as
+     *  cellwalk::GridAxes::clip does for the density cells. */
+    bool clip(const double p[3], const double d[3], double tMax, double& t0, double& t1) const
+    {
+        t0 = 0.0;
+        t1 = tMax;
+        for (int a = 0; a < 3; ++a)
+        {
+            if (d[a] == 0.0)
+            {
+                if (!(p[a] >= _lo[a] && p[a] <= _hi[a]))
+                    return false;
+                continue;
+            }
+            double s0 = (_lo[a] - p[a]) / d[a];
+            double s1 = (_hi[a] - p[a]) / d[a];
+            if (s0 > s1)
+                std::swap(s0, s1);
+            t0 = std::max(t0, s0);
+            t1 = std::min(t1, s1);
+        }
+        return t0 < t1;
+    }
+
+    void scatterAt(const dvec3& x, Collision& c) const
+    {
+        const osg::Vec3d xo(x.x, x.y, x.z);
+        c.p = x;
+        c.albedo = double(_uniform[1] ? _albedo[0] : _sampler.sample(_albedo, xo));
+        c.phase.kind = _lobes.kind;
+        c.phase.param = _lobes.param;
+        c.phase.beta = glm::dvec4(0.0);
+        for (int l = 0; l < _lobes.count; ++l)
+            c.phase.beta[l] = double(_uniform[2 + l] ? _weights[l] : _sampler.sample(_weights, xo, _lobes.count, l));
+    }
+
+    /** Calls add(tau) with the optical depth of each dual cell with extinction that p + t d, t in
+     *  [0, tMax], crosses, in order, until add returns false. */
+    template <class Add> void integrate(const dvec3& p, const dvec3& d, double tMax, Add&& add) const
+    {
+        const double origin[3] = {p.x, p.y, p.z};
+        const double dir[3] = {d.x, d.y, d.z};
+        double tIn, tOut;
+        if (!clip(origin, dir, tMax, tIn, tOut))
+            return;
+        _dual.walk(origin, dir, tOut,
+                   [&](const cellwalk::CellSpan& cell)
+                   {
+                       const double t0 = std::max(cell.t0, tIn);
+                       if (!(_majorant[cell.index] > 0.0f) || !(cell.t1 > t0))
+                           return true;
+                       const double mid = 0.5 * (t0 + cell.t1);
+                       const double half = 0.5 * (cell.t1 - t0);
+                       const double off = half * kGaussNode;
+                       return add(half * (sigmaAt(p + (mid - off) * d) + sigmaAt(p + (mid + off) * d)));
+                   });
+    }
+
+    GridSampler _sampler;
+    PhaseLobes _lobes;
+    std::vector<double> _levels;
+    cellwalk::GridAxes _dual;
+    /** The grid's box. */
+    double _lo[3], _hi[3];
+    std::vector<float> _majorant;
+    const float* _sigma = nullptr;
+    const float* _albedo = nullptr;
+    const float* _weights = nullptr;
+    /** Extinction, albedo and each lobe weight: the same in every cell. */
+    bool _uniform[6] = {false, false, false, false, false, false};
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -249,7 +523,7 @@ struct SlabTally
     double t = 0.0;
     bool direct = false;
 
-    void collide(const dvec3&, const dvec3&, const Collision&, double) {}
+    void collide(const dvec3&, const dvec3&, const Collision&, double, Pcg32&) {}
     void escape(const dvec3& d, double weight, int scatterings)
     {
         if (d.z < 0.0)
@@ -262,22 +536,35 @@ struct SlabTally
     }
 };
 
-/** Image: next-event estimation toward the sun at every collision. */
-struct SunTally
+/** Image: next-event estimation toward the sun at every collision, the transmittance the
+ *  medium's (Medium::sunTransmittance). A medium with Medium::kShadowRayRoulette plays Russian
+ *  roulette before the shadow ray of every event but a path's first: an event worth f = weight * albedo * phase at most (the
+ *  transmittance is at most 1) traces its shadow ray with probability q = min(1, f / kShadowWorth)
+ *  and counts it 1 / q times. A strongly forward phase is far below its isotropic value 1 / 4 pi
+ *  in most directions, so most shadow rays are skipped, while the variance it adds, at most
+ *  kShadowWorth f per event, is small beside that of the forward peak itself (Schlick k = 0.98:
+ *  the mean of phase^2 over the sphere is 30 times its squared mean). */
+template <class Medium> struct SunTally
 {
     static const bool stopAfterLastBounce = true;
-    const CloudVolume* volume = nullptr;
+    const Medium* medium = nullptr;
     dvec3 sun;
-    double reach = 0.0;
     double radiance = 0.0;
+    int events = 0;
 
-    void collide(const dvec3& p, const dvec3& d, const Collision& c, double weight)
+    void collide(const dvec3& p, const dvec3& d, const Collision& c, double weight, Pcg32& rng)
     {
         const double cosTheta = optics::cloudsClampCos(glm::dot(d, sun));
         const double phase = optics::phaseMixture(c.phase, cosTheta);
-        const dvec3 far = p + reach * sun;
-        const double tau = volume->opticalDepth(osg::Vec3d(p.x, p.y, p.z), osg::Vec3d(far.x, far.y, far.z));
-        radiance += weight * c.albedo * phase * std::exp(-tau);
+        double f = weight * c.albedo * phase;
+        // Not at a path's first event: that is the single scattering, one shadow ray a path.
+        if (Medium::kShadowRayRoulette && events++ > 0 && f < kShadowWorth)
+        {
+            if (!(rng.nextDouble() * kShadowWorth < f))
+                return;
+            f = kShadowWorth;
+        }
+        radiance += f * medium->sunTransmittance(p, sun, rng);
     }
     void escape(const dvec3&, double, int) {}
 };
@@ -357,6 +644,8 @@ ChunkRun runChunks(std::size_t n, int threads, const PathTracerSettings& setting
 
 std::string validateSettings(const PathTracerSettings& s)
 {
+    if (s.medium != PathTracerSettings::PIECEWISE_CONSTANT && s.medium != PathTracerSettings::TRILINEAR)
+        return "medium = " + std::to_string(int(s.medium)) + " is not PIECEWISE_CONSTANT or TRILINEAR";
     if (s.paths < 1 || s.paths > kMaxPaths)
         return "paths = " + std::to_string(s.paths) + " is outside [1, " + std::to_string(kMaxPaths) + "]";
     if (s.maxBounces < -1)
@@ -556,6 +845,88 @@ SlabResult traceSlab(double albedo, double tau, const optics::PhaseMixture& phas
 // ---------------------------------------------------------------------------------------------
 // Image
 
+namespace
+{
+/** Empty when volume can be traced, otherwise what is wrong with it. */
+std::string validateVolume(const CloudVolume& volume)
+{
+    const VolumeGrid& grid = volume.getGrid();
+    const std::string g = grid.validate();
+    if (!g.empty())
+        return "volume: " + g;
+    if (grid.voxelCount() == 0)
+        return "volume: the grid has no cells";
+    if (volume.getExtinction().size() != grid.voxelCount() || volume.getAlbedo().size() != grid.voxelCount() ||
+        volume.getPhaseWeights().size() != grid.voxelCount() * std::size_t(volume.getLobes().count))
+        return "volume: fields do not match the grid (was it made by CloudVolume::create?)";
+    return std::string();
+}
+
+/** The pixels of an image through medium (one chunk per pixel, its samples drawn in order from
+ *  the pixel's own stream). */
+template <class Medium>
+ChunkRun traceImage(const Medium& medium, const dvec3& sun, const ReferenceCamera& camera,
+                    const PathTracerSettings& settings, ReferenceImage& image, std::atomic<bool>& unfinished)
+{
+    const std::size_t pixels = std::size_t(camera.width) * std::size_t(camera.height);
+    const dvec3 eye = toGlm(camera.eye);
+    const std::uint64_t paths = settings.paths;
+    const int maxBounces = settings.maxBounces;
+    const std::uint32_t seed = settings.seed;
+    const std::atomic<bool>* cancel = settings.cancel;
+    return runChunks(pixels, resolveThreadCount(settings.threads), settings,
+                     [&](std::size_t k)
+                     {
+                         const int x = int(k % std::size_t(camera.width));
+                         const int y = int(k / std::size_t(camera.width));
+                         Pcg32 rng = streamFor(seed, k);
+                         double sum = 0.0, sum2 = 0.0;
+                         std::uint64_t n = 0;
+                         for (; n < paths; ++n)
+                         {
+                             // Long pixels look at the cancel flag now and then; an unfinished pixel
+                             // stays NaN.
+                             if ((n & 4095u) == 4095u && cancel && cancel->load())
+                             {
+                                 unfinished = true;
+                                 return;
+                             }
+                             const double ox = rng.nextDouble();
+                             const double oy = rng.nextDouble();
+                             const dvec3 d = toGlm(camera.rayDirection(x, y, ox, oy));
+                             SunTally<Medium> tally;
+                             tally.medium = &medium;
+                             tally.sun = sun;
+                             tracePath(medium, eye, d, rng, maxBounces, tally);
+                             sum += tally.radiance;
+                             sum2 += tally.radiance * tally.radiance;
+                         }
+                         double mean, se;
+                         meanAndError(double(n), sum, sum2, mean, se);
+                         image.radiance[k] = float(mean);
+                         image.stdError[k] = float(se);
+                     });
+}
+
+/** How many of settings.paths free flights from p along unit d through medium make no
+ *  collision within length. */
+template <class Medium>
+std::uint64_t flightsThrough(const Medium& medium, const dvec3& p, const dvec3& d, double length,
+                             const PathTracerSettings& settings)
+{
+    std::uint64_t through = 0;
+    Pcg32 rng = streamFor(settings.seed, 0);
+    for (std::uint64_t n = 0; n < settings.paths; ++n)
+    {
+        Collision c;
+        // No collision in the grid, or one beyond b: the photon reaches b.
+        if (!medium.flight(p, d, rng, c) || glm::dot(c.p - p, d) > length)
+            ++through;
+    }
+    return through;
+}
+} // namespace
+
 ReferenceImage pathTraceImage(const CloudVolume& volume, const osg::Vec3d& sunDirection,
                               const ReferenceCamera& camera, const PathTracerSettings& settings)
 {
@@ -567,16 +938,7 @@ ReferenceImage pathTraceImage(const CloudVolume& volume, const osg::Vec3d& sunDi
     if (error.empty() && (!finite(sunDirection) || !(sunDirection.length() > 0.0)))
         error = "sunDirection must be finite and non-zero";
     if (error.empty())
-    {
-        const std::string grid = volume.getGrid().validate();
-        if (!grid.empty())
-            error = "volume: " + grid;
-        else if (volume.getGrid().voxelCount() == 0)
-            error = "volume: the grid has no cells";
-        else if (volume.getExtinction().size() != volume.getGrid().voxelCount() ||
-                 volume.getAlbedo().size() != volume.getGrid().voxelCount())
-            error = "volume: fields do not match the grid (was it made by CloudVolume::create?)";
-    }
+        error = validateVolume(volume);
     if (!error.empty())
     {
         image.error = "pathTraceImage: " + error;
@@ -590,58 +952,26 @@ ReferenceImage pathTraceImage(const CloudVolume& volume, const osg::Vec3d& sunDi
     image.radiance.assign(pixels, std::numeric_limits<float>::quiet_NaN());
     image.stdError.assign(pixels, std::numeric_limits<float>::quiet_NaN());
 
-    const VolumeMedium medium(volume);
     osg::Vec3d sunUnit = sunDirection;
     sunUnit.normalize();
     const dvec3 sun = toGlm(sunUnit);
-    const dvec3 eye = toGlm(camera.eye);
-    // Shadow rays run to a point surely outside the grid; opticalDepth clips to the grid.
-    const double reach = 2.0 * medium.diagonal() + 1.0;
-    const std::uint64_t paths = settings.paths;
-    const int maxBounces = settings.maxBounces;
-    const std::uint32_t seed = settings.seed;
-    const std::atomic<bool>* cancel = settings.cancel;
-
-    // One chunk per pixel, its samples drawn in order from the pixel's own stream.
     std::atomic<bool> unfinished(false);
-    ChunkRun run = runChunks(pixels, resolveThreadCount(settings.threads), settings,
-                             [&](std::size_t k)
-                             {
-                                 const int x = int(k % std::size_t(camera.width));
-                                 const int y = int(k / std::size_t(camera.width));
-                                 Pcg32 rng = streamFor(seed, k);
-                                 double sum = 0.0, sum2 = 0.0;
-                                 std::uint64_t n = 0;
-                                 for (; n < paths; ++n)
-                                 {
-                                     // Long pixels look at the cancel flag now and then; an unfinished pixel
-                                     // stays NaN.
-                                     if ((n & 4095u) == 4095u && cancel && cancel->load())
-                                     {
-                                         unfinished = true;
-                                         return;
-                                     }
-                                     const double ox = rng.nextDouble();
-                                     const double oy = rng.nextDouble();
-                                     const dvec3 d = toGlm(camera.rayDirection(x, y, ox, oy));
-                                     SunTally tally;
-                                     tally.volume = &volume;
-                                     tally.sun = sun;
-                                     tally.reach = reach;
-                                     tracePath(medium, eye, d, rng, maxBounces, tally);
-                                     sum += tally.radiance;
-                                     sum2 += tally.radiance * tally.radiance;
-                                 }
-                                 double mean, se;
-                                 meanAndError(double(n), sum, sum2, mean, se);
-                                 image.radiance[k] = float(mean);
-                                 image.stdError[k] = float(se);
-                             });
+    ChunkRun run;
+    if (settings.medium == PathTracerSettings::TRILINEAR)
+    {
+        const TrilinearMedium medium(volume);
+        run = traceImage(medium, sun, camera, settings, image, unfinished);
+    }
+    else
+    {
+        const VolumeMedium medium(volume);
+        run = traceImage(medium, sun, camera, settings, image, unfinished);
+    }
     image.cancelled = run.cancelled || unfinished.load();
     if (!run.error.empty())
         image.error = "pathTraceImage: " + run.error;
     image.ms = elapsedMs(start);
-    OSG_INFO << LC << "image " << image.width << " x " << image.height << ", " << paths
+    OSG_INFO << LC << "image " << image.width << " x " << image.height << ", " << settings.paths
              << " paths per pixel in " << image.ms << " ms" << (image.cancelled ? " (cancelled)" : "")
              << std::endl;
     return image;
@@ -654,8 +984,8 @@ TransmittanceEstimate traceTransmittance(const CloudVolume& volume, const osg::V
     std::string error = validateSettings(settings);
     if (error.empty() && (!finite(a) || !finite(b)))
         error = "the segment's ends must be finite";
-    if (error.empty() && volume.getGrid().voxelCount() == 0)
-        error = "volume: the grid has no cells";
+    if (error.empty())
+        error = validateVolume(volume);
     if (!error.empty())
     {
         result.error = "traceTransmittance: " + error;
@@ -667,21 +997,48 @@ TransmittanceEstimate traceTransmittance(const CloudVolume& volume, const osg::V
         result.T = 1.0;
         return result;
     }
-    const VolumeMedium medium(volume);
     const dvec3 p = toGlm(a), d = toGlm((b - a) / length);
     std::uint64_t through = 0;
-    Pcg32 rng = streamFor(settings.seed, 0);
-    for (std::uint64_t n = 0; n < settings.paths; ++n)
-    {
-        Collision c;
-        // No collision in the grid, or one beyond b: the photon reaches b.
-        if (!medium.flight(p, d, sampleOpticalDepth(rng), c) || glm::dot(c.p - p, d) > length)
-            ++through;
-    }
+    if (settings.medium == PathTracerSettings::TRILINEAR)
+        through = flightsThrough(TrilinearMedium(volume), p, d, length, settings);
+    else
+        through = flightsThrough(VolumeMedium(volume), p, d, length, settings);
     result.paths = settings.paths;
     result.T = double(through) / double(settings.paths);
     result.se = std::sqrt(result.T * (1.0 - result.T) / double(settings.paths));
     return result;
+}
+
+double tracedOpticalDepth(const CloudVolume& volume, const osg::Vec3d& a, const osg::Vec3d& b,
+                          PathTracerSettings::Medium medium)
+{
+    const std::vector<double> tau = tracedOpticalDepths(volume, {a}, {b}, medium);
+    return tau.front();
+}
+
+std::vector<double> tracedOpticalDepths(const CloudVolume& volume, const std::vector<osg::Vec3d>& from,
+                                        const std::vector<osg::Vec3d>& to, PathTracerSettings::Medium medium)
+{
+    std::vector<double> tau;
+    if (from.size() != to.size())
+        return tau;
+    tau.assign(from.size(), 0.0);
+    if (medium != PathTracerSettings::TRILINEAR)
+    {
+        for (std::size_t i = 0; i < from.size(); ++i)
+            tau[i] = volume.opticalDepth(from[i], to[i]);
+        return tau;
+    }
+    if (!validateVolume(volume).empty())
+        return tau;
+    const TrilinearMedium m(volume);
+    for (std::size_t i = 0; i < from.size(); ++i)
+    {
+        const double length = (to[i] - from[i]).length();
+        if (length > 0.0 && finite(from[i]) && finite(to[i]))
+            tau[i] = m.opticalDepth(toGlm(from[i]), toGlm((to[i] - from[i]) / length), length);
+    }
+    return tau;
 }
 
 } // namespace osgClouds
