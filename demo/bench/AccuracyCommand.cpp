@@ -8,6 +8,12 @@
 // own fixed scene (32 x 32 x 16 cells, its own sun and camera): the field options, --seed and the
 // sun options here do not change it; the setting's mode, sampler, N, downsample and pattern seed
 // do.
+//
+// The scattered light (LightModel::photons, the default preset's) is priced in rows of mode
+// "photons": direct light by Beer-Lambert plus N photons (N in the directions column, --photons),
+// the photon grid at its automatic factor. Its error is the photons' own noise: the relative RMS
+// difference of the fluence between two photon patterns (photonSeed 1 and 2), over sqrt 2; its
+// image error is the view pass with the scattered light against the path tracer.
 #include "BenchCommon.h"
 #include "Commands.h"
 #include "PhysicsScene.h"
@@ -154,6 +160,8 @@ int runAccuracy(osg::ArgumentParser& args)
     const std::vector<int> directions =
         readIntegerList(args, "--directions", {1, 2, 4, 8, 16, 32, 64, 128, 256}, 1, 65536);
     const std::vector<int> downsamples = readIntegerList(args, "--downsample", {1, 2, 4}, 1, 64);
+    const std::vector<int> photonCounts =
+        readIntegerList(args, "--photons", {1 << 14, 1 << 16, 1 << 18}, 0, 1 << 26);
     std::vector<int> samplers = {optics::CLOUDS_SAMPLER_UNIFORM_CONE, optics::CLOUDS_SAMPLER_SCHLICK,
                                  optics::CLOUDS_SAMPLER_MIXTURE};
     if (readValue(args, "--samplers", text))
@@ -265,22 +273,47 @@ int runAccuracy(osg::ArgumentParser& args)
     auto measure = [&](const LightModel& m, const std::string& samplerName)
     {
         Run run;
-        run.mode = LightModel::modeName(m.mode);
+        const bool photons = m.photons > 0;
+        run.mode = photons ? "photons" : LightModel::modeName(m.mode);
         run.sampler = samplerName;
-        run.directions = m.mode == LightModel::CONE ? m.directions : 0;
+        run.directions = photons ? m.photons : m.mode == LightModel::CONE ? m.directions : 0;
         run.downsample = m.downsample;
         // The cone estimate depends on the shift of its direction pattern: with several seeds
-        // the error is the root mean square over them (the time is the median over all).
-        const int patterns = m.mode == LightModel::CONE ? seeds : 1;
+        // the error is the root mean square over them (the time is the median over all). The
+        // photons' error is the difference of two patterns.
+        const int patterns = m.mode == LightModel::CONE ? seeds : photons ? std::max(2, seeds) : 1;
+        std::vector<float> firstFluence;
+        double photonNoise = 0.0;
         std::vector<double> times;
         double se = 0.0, seCone = 0.0, seImage = 0.0, ratioImage = 0.0;
         for (int p = 0; p < patterns; ++p)
         {
             LightModel mp = m;
             mp.seed = m.seed + std::uint32_t(p);
+            mp.photonSeed = m.photonSeed + std::uint32_t(p);
             double ms = 0.0;
             osg::ref_ptr<osgClouds::LightVolume> light = relight(mp, ms);
             times.push_back(ms);
+            if (photons)
+            {
+                const std::vector<float>& mom = light->getScattered().moments;
+                std::vector<float> fluence(mom.size() / 4);
+                for (std::size_t c = 0; c < fluence.size(); ++c)
+                    fluence[c] = mom[4 * c];
+                if (p == 0)
+                    firstFluence = fluence;
+                else
+                {
+                    double d = 0.0, s = 0.0;
+                    for (std::size_t c = 0; c < fluence.size(); ++c)
+                    {
+                        d += (double(fluence[c]) - firstFluence[c]) * (double(fluence[c]) - firstFluence[c]);
+                        s += double(firstFluence[c]) * firstFluence[c];
+                    }
+                    const double e = s > 0.0 ? std::sqrt(d / s / 2.0) : 0.0;
+                    photonNoise += e * e;
+                }
+            }
             std::vector<float> fine = atFineCentres(*light, grid);
             double e1 = relativeRmse(fine, reference[run.mode], sigma),
                    e2 = relativeRmse(fine, coneRef, sigma);
@@ -296,7 +329,7 @@ int runAccuracy(osg::ArgumentParser& args)
             }
         }
         run.relightMs = median(times);
-        run.error = std::sqrt(se / patterns);
+        run.error = photons ? std::sqrt(photonNoise / (patterns - 1)) : std::sqrt(se / patterns);
         run.errorVsCone = std::sqrt(seCone / patterns);
         if (scene)
         {
@@ -332,6 +365,16 @@ int runAccuracy(osg::ArgumentParser& args)
                 m.directions = n;
                 measure(m, samplerLabel(s));
             }
+    }
+
+    for (int n : photonCounts)
+    {
+        if (n <= 0)
+            continue;
+        LightModel m;
+        m.mode = LightModel::SINGLE;
+        m.photons = n;
+        measure(m, "-");
     }
 
     // A dense copy of the field (sigma_t dz = 1e4 in its densest cell): light underflows to zero

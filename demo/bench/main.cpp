@@ -64,6 +64,7 @@ void describe(osg::ApplicationUsage& usage)
     usage.addCommandLineOption("--elevation <deg> --azimuth <deg>", "accuracy: the sun (default 30, 40)");
     usage.addCommandLineOption("--directions <n,...>", "accuracy: N to sweep (default 1,2,4,...,256)");
     usage.addCommandLineOption("--downsample <f,...>", "accuracy: light resolutions to sweep (default 1,2,4)");
+    usage.addCommandLineOption("--photons <n,...>", "accuracy: photon counts of the scattered light to price (default 16384,65536,262144; 0 none)");
     usage.addCommandLineOption("--samplers <s,...>", "accuracy: uniform, importance, mixture (default all)");
     usage.addCommandLineOption("--repeats <n>", "accuracy: relights per setting, the median is reported (default 3)");
     usage.addCommandLineOption("--seeds <n>", "accuracy: direction patterns per cone setting, RMS error (default 1)");
