@@ -191,6 +191,9 @@ TEST(ScatteredLight, BadSettingsAreRefusedByName)
     m.photons = 10;
     m.photonDownsample = 65;
     EXPECT_NE(m.validate().find("photonDownsample = 65"), std::string::npos) << m.validate();
+    m.photonDownsample = 0;
+    m.photonSmoothing = 9;
+    EXPECT_NE(m.validate().find("photonSmoothing = 9"), std::string::npos) << m.validate();
     osg::ref_ptr<CloudVolume> v = slab(10.0, 0.99f, 20);
     EXPECT_FALSE(computeLight(*v, kSun60, m).error.empty());
 }
@@ -223,4 +226,23 @@ TEST(ScatteredLight, AUniformGridGetsAUniformPhotonGrid)
     EXPECT_TRUE(g.isUniformZ());
     EXPECT_DOUBLE_EQ(g.zLevels.back(), v->getGrid().zLevels.back());
     EXPECT_EQ(g.nx, 14);
+}
+
+// A pass of smoothing takes the noise between two photon patterns down, and leaves the total
+// fluence of a slab (the energy tallied) within a percent.
+TEST(ScatteredLight, SmoothingLowersTheNoiseAndKeepsTheEnergy)
+{
+    osg::ref_ptr<CloudVolume> v = slab(10.0, 0.99f, 20);
+    LightModel a = photonModel(1 << 13), b = a;
+    b.photonSeed = 2;
+    const double raw = relativeRms(computeLight(*v, kSun60, a).light->getScattered().moments,
+                                   computeLight(*v, kSun60, b).light->getScattered().moments);
+    a.photonSmoothing = b.photonSmoothing = 1;
+    const LightResult sa = computeLight(*v, kSun60, a);
+    const double smooth = relativeRms(sa.light->getScattered().moments, computeLight(*v, kSun60, b).light->getScattered().moments);
+    std::printf("[ smoothing ] noise between two patterns: raw %.3f, one pass %.3f\n", raw, smooth);
+    EXPECT_LT(smooth, 0.5 * raw);
+    a.photonSmoothing = 0;
+    const double before = mean(computeLight(*v, kSun60, a).light->getScattered().moments);
+    EXPECT_NEAR(mean(sa.light->getScattered().moments) / before, 1.0, 0.01);
 }

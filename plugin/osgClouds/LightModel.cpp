@@ -73,6 +73,8 @@ std::string LightModel::validate() const
         e << "LightModel: photons = " << photons << " is not in [0, 2^26]";
     else if (photonDownsample < 0 || photonDownsample > 64)
         e << "LightModel: photonDownsample = " << photonDownsample << " is not in [0, 64]";
+    else if (photonSmoothing < 0 || photonSmoothing > 8)
+        e << "LightModel: photonSmoothing = " << photonSmoothing << " is not in [0, 8]";
     return e.str();
 }
 
@@ -81,7 +83,8 @@ bool LightModel::operator==(const LightModel& rhs) const
     return mode == rhs.mode && sampler == rhs.sampler && directions == rhs.directions &&
            coneHalfAngleDeg == rhs.coneHalfAngleDeg && forwardSolidAngle == rhs.forwardSolidAngle &&
            downsample == rhs.downsample && seed == rhs.seed && threads == rhs.threads && photons == rhs.photons &&
-           photonDownsample == rhs.photonDownsample && photonSeed == rhs.photonSeed;
+           photonDownsample == rhs.photonDownsample && photonSeed == rhs.photonSeed &&
+           photonSmoothing == rhs.photonSmoothing;
 }
 
 int LightModel::photonFactor(const VolumeGrid& grid) const

@@ -104,6 +104,43 @@ void lobeChoice(const LightInputs& in, std::size_t cell, const ForwardCone& cone
 }
 } // namespace
 
+namespace
+{
+// One pass of [1 2 1] / 4 along each axis over the 4 moments a cell, the edge cells repeated
+// (so a constant field stays constant), in parallel over the lines of each axis.
+void smoothMoments(std::vector<float>& m, const VolumeGrid& g, WorkerPool& pool)
+{
+    const int dims[3] = {g.nx, g.ny, g.nz};
+    const std::size_t stride[3] = {1, std::size_t(g.nx), std::size_t(g.nx) * std::size_t(g.ny)};
+    for (int a = 0; a < 3; ++a)
+    {
+        const int n = dims[a];
+        if (n < 2)
+            continue;
+        const int b = a == 0 ? 1 : 0, c = a == 2 ? 1 : 2;
+        const std::size_t lines = std::size_t(dims[b]) * std::size_t(dims[c]);
+        pool.run(lines, [&](std::size_t begin, std::size_t end) {
+            std::vector<float> line(std::size_t(n) * 4);
+            for (std::size_t l = begin; l < end; ++l)
+            {
+                const std::size_t first = (l % std::size_t(dims[b])) * stride[b] + (l / std::size_t(dims[b])) * stride[c];
+                for (int i = 0; i < n; ++i)
+                    for (int q = 0; q < 4; ++q)
+                        line[std::size_t(i) * 4 + q] = m[(first + std::size_t(i) * stride[a]) * 4 + q];
+                for (int i = 0; i < n; ++i)
+                {
+                    const std::size_t lo = std::size_t(std::max(i - 1, 0)) * 4, mid = std::size_t(i) * 4,
+                                      hi = std::size_t(std::min(i + 1, n - 1)) * 4;
+                    for (int q = 0; q < 4; ++q)
+                        m[(first + std::size_t(i) * stride[a]) * 4 + q] =
+                            0.25f * line[lo + q] + 0.5f * line[mid + q] + 0.25f * line[hi + q];
+                }
+            }
+        });
+    }
+}
+} // namespace
+
 ScatteredLight darkScatteredLight(const CloudVolume& volume, const LightModel& model)
 {
     ScatteredLight out;
@@ -308,6 +345,8 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
             }
         }
     });
+    for (int pass = 0; pass < model.photonSmoothing; ++pass)
+        smoothMoments(out.moments, g, pool);
     out.ms = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
     return true;
 }

@@ -259,7 +259,8 @@ bool checkScatteredLight(const CloudNode&)
 bool writeScatteredLight(osgDB::OutputStream& os, const CloudNode& node)
 {
     const LightModel& m = node.getLightModel();
-    os << m.photons << m.photonDownsample << m.photonSeed << node.getRenderSettings().scatteredEvery << std::endl;
+    os << m.photons << m.photonDownsample << m.photonSeed << m.photonSmoothing << node.getRenderSettings().scatteredEvery
+       << std::endl;
     return true;
 }
 
@@ -267,7 +268,7 @@ bool readScatteredLight(osgDB::InputStream& is, CloudNode& node)
 {
     LightModel m = node.getLightModel();
     ReferenceRenderSettings s = node.getRenderSettings();
-    is >> m.photons >> m.photonDownsample >> m.photonSeed >> s.scatteredEvery;
+    is >> m.photons >> m.photonDownsample >> m.photonSeed >> m.photonSmoothing >> s.scatteredEvery;
     node.setLightModel(m); // refused (and logged) when invalid
     node.setRenderSettings(s);
     return true;
