@@ -3,8 +3,8 @@
 #   cmake -DREADME=<README.md> -DSOURCE_DIR=<clone> -DBINARY_DIR=<build tree> -DWORK=<dir>
 #         -DSET=quick|long [-DPRELOAD=<sanitizer runtime for OSG's own programs>] -P readme_commands.cmake
 # The examples are the indented lines that start with build/, osgviewer or osgconv. SET=quick
-# runs the ones that end in seconds; SET=long the demo flights (360 frames each) and the full
-# bench render, minutes each (ctest -L long). scripts/ lines are not run here: CI runs
+# runs the ones that end in seconds; SET=long the demo flights (360 frames each), the full
+# bench render and the physics suite, minutes each (ctest -L long). scripts/ lines are not run here: CI runs
 # scripts/run-tests and scripts/run-sanitized itself, and run-main, run-bench and run-fuzz are
 # the long jobs they name. osgviewer runs under xvfb-run and passes when it is still showing the
 # scene after 20 s (it exits at once when it loads nothing).
@@ -30,7 +30,7 @@ foreach(line IN LISTS lines)
     endif()
     set(is_long FALSE)
     if((command MATCHES "^build/demo/osgclouds( |$)" AND NOT command MATCHES "--write-terrain")
-       OR command MATCHES "osgclouds_bench render")
+       OR command MATCHES "osgclouds_bench (render|physics)")
         set(is_long TRUE)
     endif()
     if((SET STREQUAL "long" AND NOT is_long) OR (NOT SET STREQUAL "long" AND is_long))
