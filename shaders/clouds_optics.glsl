@@ -285,6 +285,18 @@ CLOUDS_FN real2 cloudsInvCdfHG(real g, real u)
     return real2(one_minus, one_plus);
 }
 
+// The inverse CDF of a lobe of the given kind (isotropic for an unknown kind).
+CLOUDS_FN real2 cloudsInvCdfLobe(int kind, real param, real u)
+{
+    if (kind == CLOUDS_PHASE_RAYLEIGH)
+        return cloudsInvCdfRayleigh(u);
+    if (kind == CLOUDS_PHASE_SCHLICK)
+        return cloudsInvCdfSchlick(param, u);
+    if (kind == CLOUDS_PHASE_HG)
+        return cloudsInvCdfHG(param, u);
+    return cloudsInvCdfUniform(u);
+}
+
 // Uniform in the cone cos_theta >= cos_max: 1 - cos = (1 - u)(1 - cos_max), increasing in u
 // like every other inverse CDF here.
 CLOUDS_FN real2 cloudsInvCdfCone(real cos_max, real u)
@@ -435,14 +447,7 @@ CLOUDS_FN PhaseSample samplePhase(int sampler, real sampler_param, PhaseMixture 
         }
         int kind = lobe >= 0 ? target.kind[lobe] : CLOUDS_PHASE_ISOTROPIC;
         real param = lobe >= 0 ? target.param[lobe] : real(0.0);
-        if (kind == CLOUDS_PHASE_RAYLEIGH)
-            om = cloudsInvCdfRayleigh(lobe_u);
-        else if (kind == CLOUDS_PHASE_SCHLICK)
-            om = cloudsInvCdfSchlick(param, lobe_u);
-        else if (kind == CLOUDS_PHASE_HG)
-            om = cloudsInvCdfHG(param, lobe_u);
-        else
-            om = cloudsInvCdfUniform(lobe_u);
+        om = cloudsInvCdfLobe(kind, param, lobe_u);
     }
     else
         om = cloudsInvCdfUniform(ux);

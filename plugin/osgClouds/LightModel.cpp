@@ -344,11 +344,7 @@ ConeSetup makeCone(const LightInputs& in, const osg::Vec3d& d, const LightModel&
                 lu = 1.0;
             }
             double uu = fc[lobe] + std::clamp(lu, 0.0, 1.0) * cs.mass[lobe];
-            int kind = in.kind[lobe];
-            om = kind == optics::CLOUDS_PHASE_RAYLEIGH  ? optics::cloudsInvCdfRayleigh(uu)
-                 : kind == optics::CLOUDS_PHASE_SCHLICK ? optics::cloudsInvCdfSchlick(in.param[lobe], uu)
-                 : kind == optics::CLOUDS_PHASE_HG      ? optics::cloudsInvCdfHG(in.param[lobe], uu)
-                                                        : optics::cloudsInvCdfUniform(uu);
+            om = optics::cloudsInvCdfLobe(in.kind[lobe], in.param[lobe], uu);
             double c = optics::cloudsCosFrom(om), p = 0.0;
             for (int l = 0; l < in.lobes; ++l)
                 p += meanBeta[l] * optics::phaseLobe(in.kind[l], in.param[l], c);
@@ -652,10 +648,6 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     {
         // What the sweep keeps in the beam, the photons do not carry.
         ForwardCone forward;
-        if (model.mode == LightModel::CONE)
-            forward.cosCone = std::cos(model.coneHalfAngleDeg * M_PI / 180.0);
-        else if (model.mode == LightModel::FORWARD)
-            forward.cosCone = 1.0 - model.forwardSolidAngle / (2.0 * M_PI);
         for (int l = 0; l < in.lobes; ++l)
             forward.mass[l] = model.mode == LightModel::SINGLE ? 0.0 : lobeMass[l];
         if (!traceScatteredLight(volume, sun, model, forward, pool, cancel, pacer, scattered))

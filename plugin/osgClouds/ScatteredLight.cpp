@@ -77,12 +77,7 @@ glm::dvec3 sampleOutsideCone(const LightInputs& in, const float* lobeCdf, const 
         }
     // P(cos <= c) restricted to c <= cos_cone: u scaled into [0, F(cos_cone)].
     const double u = rng.nextDouble() * fc[lobe];
-    const int kind = in.kind[lobe];
-    const double param = in.param[lobe];
-    const glm::dvec2 om = kind == optics::CLOUDS_PHASE_RAYLEIGH  ? optics::cloudsInvCdfRayleigh(u)
-                          : kind == optics::CLOUDS_PHASE_SCHLICK ? optics::cloudsInvCdfSchlick(param, u)
-                          : kind == optics::CLOUDS_PHASE_HG      ? optics::cloudsInvCdfHG(param, u)
-                                                                 : optics::cloudsInvCdfUniform(u);
+    const glm::dvec2 om = optics::cloudsInvCdfLobe(in.kind[lobe], in.param[lobe], u);
     return optics::cloudsDirection(dir, om, rng.nextDouble());
 }
 

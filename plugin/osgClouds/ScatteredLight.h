@@ -14,12 +14,11 @@
 namespace osgClouds
 {
 
-/** What the direct light keeps: the cosine of the forward cone around the beam and each lobe's
- *  phase mass inside it (the mass the sweep leaves in the beam); cosCone 1 and masses 0 for
- *  direct light without forward scattering (LightModel::SINGLE). */
+/** What the direct light keeps: each lobe's phase mass inside the forward cone around the beam
+ *  (the mass the sweep leaves in the beam); 0 for direct light without forward scattering
+ *  (LightModel::SINGLE). */
 struct ForwardCone
 {
-    double cosCone = 1.0;
     double mass[kMaxLobes] = {0, 0, 0, 0};
 };
 
