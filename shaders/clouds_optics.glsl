@@ -505,3 +505,39 @@ CLOUDS_FN real4 phaseLobeSpreadValues(ivec4 kind, real4 param, real4 g_lobe, rea
         v[i] = phaseLobeSpread(kind[i], param[i], g_lobe[i], g_s, cos_theta);
     return v;
 }
+
+// The scattered light's in-scattering toward the eye, every lobe's value times the fluence it
+// scatters (the caller mixes them with the step's weights, phaseMixtureOfValues). m = (phi, F) of
+// all of it; flights = (phi_1, phi_1 g_1, phi_2, phi_2 g_2), its first two flights after leaving
+// the beam (LightVolume's ScatteredLight); beam the unit direction the sunlight travels; dir the
+// ray's, the light leaving toward the eye along -dir.
+// One lobe of mean cosine |F| / phi about F hides how the field is made: light just scattered out
+// of the beam is a narrow lobe about the beam, the rest a broad glow, and a lobe between the two
+// sends too little light back toward the sun (from above a sunlit top 0.74x the path tracer, the
+// physics suite). So the first two flights are lobes of their own about the beam (mean cosines
+// g_1, g_2 as tallied, each lobe spread by HG(g_n) as phaseLobeSpread does), and the rest, of
+// flux R = F - (phi_1 g_1 + phi_2 g_2) beam, is its first-order (P1) expansion: the radiance
+// (phi_r + 3 R . w) / 4 pi, which a lobe of mean cosine g_l turns into
+// phi_r (1 + 3 g_l |R| / phi_r cos) / 4 pi, cos between R and the light leaving, clamped at 0.
+// (An HG lobe about R instead is too narrow where the rest is a hemisphere leaving a top: 1.39x
+// the tracer on a resolved slab, against 1.09x for P1.)
+CLOUDS_FN real4 cloudsScatteredLobes(real4 m, real4 flights, real3 beam, real3 dir, ivec4 kind, real4 param,
+                                     real4 g_lobe)
+{
+    real phi = m.x;
+    if (!(phi > real(0.0)))
+        return real4(0.0);
+    real phi1 = clamp(flights.x, real(0.0), phi);
+    real phi2 = clamp(flights.z, real(0.0), phi - phi1);
+    real g1 = phi1 > real(0.0) ? cloudsClampAsymmetry(flights.y / phi1) : real(0.0);
+    real g2 = phi2 > real(0.0) ? cloudsClampAsymmetry(flights.w / phi2) : real(0.0);
+    real cos_beam = cloudsClampCos(-dot(beam, dir));
+    real3 rest = real3(m.y, m.z, m.w) - beam * (phi1 * g1 + phi2 * g2);
+    real phi_rest = phi - phi1 - phi2;
+    real rest_length = length(rest);
+    real g_rest = cloudsScatteredSpread(phi_rest, rest_length);
+    real cos_rest = rest_length > real(0.0) ? cloudsClampCos(-dot(rest, dir) / rest_length) : real(0.0);
+    return phi1 * phaseLobeSpreadValues(kind, param, g_lobe, g1, cos_beam) +
+           phi2 * phaseLobeSpreadValues(kind, param, g_lobe, g2, cos_beam) +
+           phi_rest * max(real4(0.0), (real4(1.0) + real(3.0) * g_rest * cos_rest * g_lobe) * CLOUDS_INV_4PI);
+}

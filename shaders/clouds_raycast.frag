@@ -70,7 +70,8 @@
 //   vec3  u_sunDirectionPrevious  its sun.
 //   float u_lightBlend         the current light's share, (0, 1).
 //   CLOUDS_SCATTERED:
-//   sampler3D u_scattered      the scattered light's grid, RGBA: phi, Fx, Fy, Fz (5c.).
+//   sampler3D u_scattered      the scattered light's grid, RGBA, 2 nz levels: phi, Fx, Fy, Fz below,
+//                              phi_1, phi_1 g_1, phi_2, phi_2 g_2 above (5c.).
 //   vec3  u_scatteredOrigin, u_scatteredCells, u_scatteredInvSpacing   as for the light grid.
 //   vec4  u_lobeSpreadG        each lobe's g for the spread lobes (lobeSpreadG()).
 //   int   u_scatteredEvery     steps that share one fetch of it (ReferenceRenderSettings).
@@ -274,20 +275,14 @@ vec4 cloudsRayLobeValues(float cosTheta)
 }
 
 #ifdef CLOUDS_SCATTERED
-// 5c. Every lobe's spread value for the scattered light of moments m = (phi, F) toward the eye
-// along -dir (the step mixes them with its weights and multiplies by phi).
-vec4 cloudsScatteredValues(vec4 m, vec3 dir)
+// 5c. Every lobe's value for the scattered light around cs (its grid's texture coordinates; the
+// texture holds its two blocks one above the other, so each block is read within its own half and
+// never filtered across), times the fluence it scatters toward the eye along -dir.
+vec4 cloudsScatteredAt(sampler3D field, vec3 cs, vec3 sunDirection, vec3 dir)
 {
-    float fl = length(m.yzw);
-    float gs = cloudsScatteredSpread(m.x, fl);
-    float cs = fl > 0.0 ? cloudsClampCos(-dot(m.yzw, dir) / fl) : 0.0;
-#ifdef CLOUDS_SEPARATE_WEIGHTS
-    vec4 v = phaseLobeSpreadValues(u_lobeKind, u_lobeParam, u_lobeSpreadG, gs, cs);
-#else
-    vec4 v = vec4(phaseLobeSpread(u_lobeKind[0], u_lobeParam[0], u_lobeSpreadG[0], gs, cs),
-                  phaseLobeSpread(u_lobeKind[1], u_lobeParam[1], u_lobeSpreadG[1], gs, cs), 0.0, 0.0);
-#endif
-    return v;
+    vec4 moments = textureLod(field, vec3(cs.xy, 0.5 * cs.z), 0.0);
+    vec4 flights = textureLod(field, vec3(cs.xy, 0.5 * cs.z + 0.5), 0.0);
+    return cloudsScatteredLobes(moments, flights, -sunDirection, dir, u_lobeKind, u_lobeParam, u_lobeSpreadG);
 }
 #endif
 
@@ -416,7 +411,6 @@ void main()
     vec3 scatteredA = (u_eyeLocal - u_scatteredOrigin) * scatteredScale, scatteredB = dir * scatteredScale;
     vec3 scatteredLo = 0.5 / u_scatteredCells, scatteredHi = 1.0 - scatteredLo;
     int scatteredNext = 0; // 5c. the hold's end
-    float heldPhi = 0.0;
     vec4 heldValues = vec4(0.0);
 #endif
     for (int i = 0; i < n;)
@@ -481,16 +475,14 @@ void main()
             cs.z = (cloudsLevelIndex(u_scatteredZCentres, scatteredLevels, p.z - u_scatteredOrigin.z) + 0.5) /
                    u_scatteredCells.z;
 #endif
-            vec4 moments = textureLod(u_scattered, cs, 0.0);
+            heldValues = cloudsScatteredAt(u_scattered, cs, u_sunDirection, dir);
 #ifdef CLOUDS_LIGHT_BLEND
-            moments = mix(textureLod(u_scatteredPrevious, cs, 0.0), moments, u_lightBlend);
+            heldValues = mix(cloudsScatteredAt(u_scatteredPrevious, cs, u_sunDirectionPrevious, dir), heldValues,
+                             u_lightBlend);
 #endif
-            heldPhi = moments.x;
-            heldValues = cloudsScatteredValues(moments, dir);
             scatteredNext = stepIndex + u_scatteredEvery;
         }
-        if (heldPhi > 0.0)
-            sunTerm += heldPhi * phaseMixtureOfValues(beta, heldValues);
+        sunTerm += phaseMixtureOfValues(beta, heldValues);
 #endif
 
         // 5. S = albedo (phase I_light + ambient); 1 - Ts as such (GLSL has no expm1).

@@ -279,7 +279,10 @@ protected:
         if (scattered)
         {
             glActiveTexture(GL_TEXTURE10);
-            textures.push_back(texture3D(GL_RGBA32F, GL_RGBA, sg, light.getScattered().moments));
+            // Its two blocks one above the other, as CloudTechnique uploads them.
+            VolumeGrid stacked = sg;
+            stacked.nz = sg.nz * ScatteredLight::kBlocks;
+            textures.push_back(texture3D(GL_RGBA32F, GL_RGBA, stacked, light.getScattered().moments));
             if (nonUniform)
             {
                 glActiveTexture(GL_TEXTURE12);

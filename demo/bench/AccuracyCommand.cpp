@@ -297,7 +297,7 @@ int runAccuracy(osg::ArgumentParser& args)
             if (photons)
             {
                 const std::vector<float>& mom = light->getScattered().moments;
-                std::vector<float> fluence(mom.size() / 4);
+                std::vector<float> fluence(light->getScattered().grid.voxelCount());
                 for (std::size_t c = 0; c < fluence.size(); ++c)
                     fluence[c] = mom[4 * c];
                 if (p == 0)

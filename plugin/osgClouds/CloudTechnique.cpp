@@ -267,7 +267,8 @@ private:
 class LightSubload : public osg::Texture3D::SubloadCallback
 {
 public:
-    /** channels 1: the light's radiance (R32F); 4: its scattered light's moments (RGBA32F). */
+    /** channels 1: the light's radiance (R32F); 4: its scattered light's two blocks of moments, one
+     *  above the other (RGBA32F, nz the grid's levels times ScatteredLight::kBlocks). */
     LightSubload(int nx, int ny, int nz, int channels, ContextActivity* activity)
         : _nx(nx), _ny(ny), _nz(nz), _channels(channels), _activity(activity)
     {
@@ -404,7 +405,7 @@ public:
             _texture[i]->setSubloadCallback(_subload[i].get());
         }
     }
-    bool fits(const VolumeGrid& g) const { return g.nx == _nx && g.ny == _ny && g.nz == _nz; }
+    bool fits(const VolumeGrid& g, int blocks = 1) const { return g.nx == _nx && g.ny == _ny && g.nz * blocks == _nz; }
     detail::LightSubload* back() { return _subload[1 - _front].get(); }
     osg::Texture3D* backTexture() { return _texture[1 - _front.load()].get(); }
     osg::Texture3D* frontTexture() { return _texture[_front].get(); }
@@ -1009,11 +1010,11 @@ void CloudTechnique::setLight(const LightVolume* light)
     const bool scattered = light->hasScattered();
     const VolumeGrid& sg = light->getScattered().grid;
     const bool scatteredFits =
-        scattered ? _scatteredBuffers.valid() && _scatteredBuffers->fits(sg) : !_scatteredBuffers.valid();
+        scattered ? _scatteredBuffers.valid() && _scatteredBuffers->fits(sg, ScatteredLight::kBlocks) : !_scatteredBuffers.valid();
     if (!_lightBuffers.valid() || !_lightBuffers->fits(lg) || !scatteredFits)
     {
         _lightBuffers = new LightBuffers(lg.nx, lg.ny, lg.nz);
-        _scatteredBuffers = scattered ? new LightBuffers(sg.nx, sg.ny, sg.nz, 4) : nullptr;
+        _scatteredBuffers = scattered ? new LightBuffers(sg.nx, sg.ny, sg.nz * ScatteredLight::kBlocks, 4) : nullptr;
         _scatteredZCentres = nullptr;
         _stateSet->removeTextureAttribute(UNIT_LIGHT, osg::StateAttribute::TEXTURE);
         _stateSet->removeTextureAttribute(UNIT_LIGHT_PREVIOUS, osg::StateAttribute::TEXTURE);

@@ -147,9 +147,10 @@ ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolum
         const std::string g = sc.grid.validate();
         if (!g.empty())
             error = "scattered light: " + g;
-        else if (sc.moments.size() != sc.grid.voxelCount() * 4)
+        else if (sc.moments.size() != sc.grid.voxelCount() * 4 * ScatteredLight::kBlocks)
             error = "scattered light: " + std::to_string(sc.moments.size()) + " values for " +
-                    std::to_string(sc.grid.voxelCount()) + " cells (4 a cell)";
+                    std::to_string(sc.grid.voxelCount()) + " cells (" + std::to_string(4 * ScatteredLight::kBlocks) +
+                    " a cell)";
         else if (grid.voxelCount() > 0)
         {
             const std::string m = boundsMismatch(grid.bounds(), sc.grid.bounds());
@@ -237,6 +238,8 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     const float* weightField = volume.getPhaseWeights().data();
     const float* lightField = _light->getRadiance().data();
     const float* scatteredField = _hasScattered ? _light->getScattered().moments.data() : nullptr;
+    const float* scatteredFlights = _hasScattered ? _light->getScattered().flights() : nullptr;
+    const glm::dvec3 beam(-_sun.x(), -_sun.y(), -_sun.z());
     optics::PhaseMixture mixture;
     mixture.kind = lobes.kind;
     mixture.param = lobes.param;
@@ -258,7 +261,6 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     double cellEnd = -1.0; // 8. where the ray leaves the last macro cell looked up
     int i = 0, marched = 0;
     int scatteredNext = 0; // 5c. the hold's end
-    double heldPhi = 0.0;
     glm::dvec4 heldValues(0.0);
     while (i < n)
     {
@@ -304,19 +306,17 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
         {
             if (stepIndex >= scatteredNext)
             {
-                const float* m = scatteredField;
-                heldPhi = double(_scatteredSampler.sample(m, p, 4, 0));
-                const osg::Vec3d F(double(_scatteredSampler.sample(m, p, 4, 1)),
-                                   double(_scatteredSampler.sample(m, p, 4, 2)),
-                                   double(_scatteredSampler.sample(m, p, 4, 3)));
-                const double fl = F.length();
-                const double gs = optics::cloudsScatteredSpread(heldPhi, fl);
-                const double cs = fl > 0.0 ? optics::cloudsClampCos(-(F * dir) / fl) : 0.0;
-                heldValues = optics::phaseLobeSpreadValues(lobes.kind, lobes.param, _lobeSpreadG, gs, cs);
+                glm::dvec4 m, fl;
+                for (int q = 0; q < 4; ++q)
+                {
+                    m[q] = double(_scatteredSampler.sample(scatteredField, p, 4, q));
+                    fl[q] = double(_scatteredSampler.sample(scatteredFlights, p, 4, q));
+                }
+                heldValues = optics::cloudsScatteredLobes(m, fl, beam, glm::dvec3(dir.x(), dir.y(), dir.z()), lobes.kind,
+                                                          lobes.param, _lobeSpreadG);
                 scatteredNext = stepIndex + _settings.scatteredEvery;
             }
-            if (heldPhi > 0.0)
-                sun += heldPhi * optics::phaseMixtureOfValues(mixture.beta, heldValues);
+            sun += optics::phaseMixtureOfValues(mixture.beta, heldValues);
         }
         const double S = albedo * (sun + ambient);
         radiance += T * (1.0 - Ts) * S;

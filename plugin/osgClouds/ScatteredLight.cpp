@@ -15,7 +15,9 @@
 // With no cone (SINGLE) this is the full transport, emission from the first scattering.
 //
 // Estimator. Each flight's path length is tallied in every cell of the photon grid it crosses
-// (the track-length estimator of the fluence: phi = sum w l / V, F = sum w l omega / V), weight
+// (the track-length estimator of the fluence: phi = sum w l / V, F = sum w l omega / V; the first
+// and second flight after leaving the beam also on their own, phi_n and their flux along the
+// beam, which the view pass draws as lobes about the beam; |F| from two halves, fluxOfHalves), weight
 // w = the rectangle's area / photons, times the albedo at each collision, Russian roulette below a
 // tenth of the start weight. The photon grid is the density grid in blocks of photonDownsample^3
 // cells (the medium averaged as for a coarse light grid); flights are exact through its
@@ -49,6 +51,25 @@ const int kMaxChunks = 8;
 const std::size_t kTallyBytes = std::size_t(128) << 20;
 /** Scatterings after which a photon stops (in a medium of albedo 1 it only ends by leaving). */
 const int kMaxCollisions = 100000;
+/** Floats tallied a cell: phi, F, F of the odd photons alone (see fluxOfHalves), then phi and
+ *  the flux along the beam of the first and of the second flight. */
+const int kTally = 11;
+
+/** The net flux from the tallies of two independent halves of the photons, even and odd. Their
+ *  sum is the estimate of F, but its length is biased: noise adds to |F|^2 its variance, so where
+ *  few photons pass the lobe about F (g_s = |F| / phi) is drawn too narrow, and a cloud's top,
+ *  lit by light that turns back up, comes out dark. The product of the halves is an unbiased
+ *  estimate of |F|^2 / 4 (their noises are independent); the flux keeps the direction of the sum
+ *  and takes the length sqrt(max(0, 4 even . odd)), at most phi. */
+glm::dvec3 fluxOfHalves(const glm::dvec3& even, const glm::dvec3& odd, double phi)
+{
+    const glm::dvec3 sum = even + odd;
+    const double len = glm::length(sum);
+    if (!(len > 0.0))
+        return glm::dvec3(0.0);
+    const double unbiased = std::sqrt(std::max(0.0, 4.0 * glm::dot(even, odd)));
+    return sum * (std::min(unbiased, std::max(phi, 0.0)) / len);
+}
 
 /** The scaled medium the photons travel through, per cell of the photon grid. */
 struct PhotonMedium
@@ -103,7 +124,7 @@ namespace
 {
 // One pass of [1 2 1] / 4 along each axis over the 4 moments a cell, the edge cells repeated
 // (so a constant field stays constant), in parallel over the lines of each axis.
-void smoothMoments(std::vector<float>& m, const VolumeGrid& g, WorkerPool& pool)
+void smoothMoments(float* m, const VolumeGrid& g, WorkerPool& pool)
 {
     const int dims[3] = {g.nx, g.ny, g.nz};
     const std::size_t stride[3] = {1, std::size_t(g.nx), std::size_t(g.nx) * std::size_t(g.ny)};
@@ -140,7 +161,7 @@ ScatteredLight darkScatteredLight(const CloudVolume& volume, const LightModel& m
 {
     ScatteredLight out;
     out.grid = photonGrid(volume.getGrid(), model.photonFactor(volume.getGrid()));
-    out.moments.assign(out.grid.voxelCount() * 4, 0.0f);
+    out.moments.assign(out.grid.voxelCount() * 4 * ScatteredLight::kBlocks, 0.0f);
     return out;
 }
 
@@ -158,7 +179,7 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
     const VolumeGrid& g = in.grid;
     const std::size_t n = g.voxelCount();
     out.grid = g;
-    out.moments.assign(n * 4, 0.0f);
+    out.moments.assign(n * 4 * ScatteredLight::kBlocks, 0.0f);
     if (n == 0 || model.photons <= 0)
         return true;
     double fc[kMaxLobes];
@@ -203,8 +224,8 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
     const double kGolden = 0.61803398874989484820;
     const double inf = std::numeric_limits<double>::infinity();
     std::vector<double> emitted(kMaxChunks, 0.0);
-    const int kChunks = int(std::clamp<std::size_t>(kTallyBytes / (n * 4 * sizeof(float)), 1, kMaxChunks));
-    std::vector<std::vector<float>> tallies(kChunks, std::vector<float>(n * 4, 0.0f));
+    const int kChunks = int(std::clamp<std::size_t>(kTallyBytes / (n * kTally * sizeof(float)), 1, kMaxChunks));
+    std::vector<std::vector<float>> tallies(kChunks, std::vector<float>(n * kTally, 0.0f));
     std::uint64_t collisions[kMaxChunks] = {0}, capped[kMaxChunks] = {0};
 
     // Photon i of chunk c: index c * perChunk + i; rounds of photons between cancel checks.
@@ -228,6 +249,7 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
                 for (std::uint64_t photon = b; photon < e; ++photon)
                 {
                     Pcg32 rng(model.photonSeed, photon + 1);
+                    const bool odd = (photon & 1) != 0;
                     // A point of the stratified lattice on the plane across the beam, upstream of
                     // the box, and its first collision (until then it is the direct light, the
                     // sweep's).
@@ -275,6 +297,7 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
                         bool hit = false;
                         double tHit = 0.0;
                         const double d[3] = {dir.x, dir.y, dir.z};
+                        const double along = glm::dot(dir, beam);
                         const float wf = float(w);
                         axes.walk(p, d, inf, [&](const cellwalk::CellSpan& s) {
                             const double sig = med.sigma[s.index];
@@ -290,12 +313,23 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
                             }
                             else
                                 tau -= need;
-                            float* t = tally + s.index * 4;
+                            float* t = tally + s.index * kTally;
                             const float wl = wf * float(l);
                             t[0] += wl;
                             t[1] += wl * float(d[0]);
                             t[2] += wl * float(d[1]);
                             t[3] += wl * float(d[2]);
+                            if (bounce < 2)
+                            {
+                                t[7 + 2 * bounce] += wl;
+                                t[8 + 2 * bounce] += wl * float(along);
+                            }
+                            if (odd)
+                            {
+                                t[4] += wl * float(d[0]);
+                                t[5] += wl * float(d[1]);
+                                t[6] += wl * float(d[2]);
+                            }
                             return !hit;
                         });
                         if (!hit)
@@ -325,23 +359,31 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
         out.capped += capped[c];
     }
     out.photons = N;
+    const std::size_t layer = std::size_t(g.nx) * std::size_t(g.ny);
     pool.run(std::size_t(g.nz), [&](std::size_t kBegin, std::size_t kEnd) {
         for (std::size_t k = kBegin; k < kEnd; ++k)
         {
             const double inv = 1.0 / cellVolume(g, int(k));
-            const std::size_t b = k * std::size_t(g.nx) * std::size_t(g.ny) * 4;
-            const std::size_t e = b + std::size_t(g.nx) * std::size_t(g.ny) * 4;
-            for (std::size_t x = b; x < e; ++x)
+            for (std::size_t cell = k * layer; cell < (k + 1) * layer; ++cell)
             {
-                double s = 0.0;
+                double s[kTally] = {0.0};
                 for (int c = 0; c < kChunks; ++c)
-                    s += tallies[c][x];
-                out.moments[x] = float(s * inv);
+                    for (int q = 0; q < kTally; ++q)
+                        s[q] += tallies[c][cell * kTally + q];
+                out.moments[cell * 4] = float(s[0] * inv);
+                for (int q = 0; q < 4; ++q)
+                    out.moments[(n + cell) * 4 + q] = float(s[7 + q] * inv);
+                const glm::dvec3 f = glm::dvec3(s[1], s[2], s[3]) * inv;
+                const glm::dvec3 odd = glm::dvec3(s[4], s[5], s[6]) * inv;
+                const glm::dvec3 f2 = fluxOfHalves(f - odd, odd, s[0] * inv);
+                for (int a = 0; a < 3; ++a)
+                    out.moments[cell * 4 + 1 + a] = float(f2[a]);
             }
         }
     });
     for (int pass = 0; pass < model.photonSmoothing; ++pass)
-        smoothMoments(out.moments, g, pool);
+        for (int block = 0; block < ScatteredLight::kBlocks; ++block)
+            smoothMoments(out.moments.data() + n * 4 * std::size_t(block), g, pool);
     out.ms = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
     return true;
 }
