@@ -468,6 +468,17 @@ CLOUDS_FN real sampleWeight(PhaseSample s)
 }
 
 // ---------------------------------------------------------------------------------------------
+// The direct light between the light grid's centres: its logarithm is interpolated
+// (LightVolume::getLogRadiance), this turns it back; the darkest cells hold CLOUDS_DARK_LOG and
+// read 0.
+const real CLOUDS_DARK_LOG = real(-80.0);
+
+CLOUDS_FN real cloudsLightFromLog(real log_light)
+{
+    return log_light > CLOUDS_DARK_LOG ? exp(log_light) : real(0.0);
+}
+
+// ---------------------------------------------------------------------------------------------
 // Scattered light (the light volume's photon term): in-scattering of a radiance field known by
 // its fluence phi and net flux F, modelled as phi times a Henyey-Greenstein lobe of mean cosine
 // g_s = |F| / phi about F / |F| (the zeroth and first moments exact). A lobe convolved with that

@@ -47,7 +47,8 @@
 //   vec4  u_lobeParam          PhaseLobes::param (k for Schlick, g for HG).
 //   vec3  u_densityCells       nx, ny, nz of the density grid, as floats.
 //   vec3  u_densityInvSpacing  1/dx, 1/dy, 1/dz (z unused with CLOUDS_NONUNIFORM_Z).
-//   sampler3D u_light          light grid, R: sunlight reaching each light cell (LightVolume).
+//   sampler3D u_light          light grid, R: ln of the sunlight reaching each light cell
+//                              (LightVolume::getLogRadiance; cloudsLightFromLog turns it back).
 //   vec3  u_lightOrigin        origin of the light grid, local frame (0 for a light volume computed
 //                              for this volume, up to rounding).
 //   vec3  u_lightCells, u_lightInvSpacing   as for the density grid.
@@ -457,12 +458,12 @@ void main()
 #ifdef CLOUDS_NONUNIFORM_Z
         cl.z = (cloudsLevelIndex(u_lightZCentres, lightLevels, p.z - u_lightOrigin.z) + 0.5) / u_lightCells.z;
 #endif
-        float light = textureLod(u_light, cl, 0.0).r;
+        float light = cloudsLightFromLog(textureLod(u_light, cl, 0.0).r);
         float sunTerm = cloudsSunTerm(phase, light);
 #ifdef CLOUDS_LIGHT_BLEND
         // The frames after a new light: the previous one (same grid, its own sun) fades out.
         float previous = cloudsSunTerm(phaseMixtureOfValues(beta, lobeValuesPrevious),
-                                       textureLod(u_lightPrevious, cl, 0.0).r);
+                                       cloudsLightFromLog(textureLod(u_lightPrevious, cl, 0.0).r));
         sunTerm = mix(previous, sunTerm, u_lightBlend);
 #endif
 #ifdef CLOUDS_SCATTERED

@@ -841,12 +841,12 @@ osg::ref_ptr<osg::Geometry> makeRidge(double y0, double top)
 }
 
 void expectGolden(const std::string& name, const ReferenceCamera& camera, osg::Node* extra,
-                  const GoldenTolerance& tolerance)
+                  const GoldenTolerance& tolerance, const std::string& preset = "paper")
 {
     SCOPED_TRACE(name);
     osg::ref_ptr<CloudVolume> volume = smallCloud();
     CloudMode mode;
-    ASSERT_TRUE(CloudMode::preset("paper", mode));
+    ASSERT_TRUE(CloudMode::preset(preset, mode));
     osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
     node->setMode(mode);
     osg::ref_ptr<osg::Group> root = new osg::Group;
@@ -933,6 +933,21 @@ const GoldenTolerance kGoldenTolerance = {0.5, 6};
 TEST(CloudNodeGolden, Outside)
 {
     expectGolden("outside", goldenCamera(), nullptr, kGoldenTolerance);
+}
+
+// The default preset: its scattered light (the photons of each relight, the same every time) is
+// in the frame, so the tops are bright where the paper's stay dark.
+TEST(CloudNodeGolden, DefaultPresetOutside)
+{
+    expectGolden("default_outside", goldenCamera(), nullptr, kGoldenTolerance, "default");
+}
+
+TEST(CloudNodeGolden, DefaultPresetFromAbove)
+{
+    ReferenceCamera c = goldenCamera();
+    c.eye = osg::Vec3d(-1500.0, -2500.0, 4000.0);
+    c.center = osg::Vec3d(0.0, 0.0, 900.0);
+    expectGolden("default_above", c, nullptr, kGoldenTolerance, "default");
 }
 
 TEST(CloudNodeGolden, InsideTheCloud)
@@ -1770,12 +1785,12 @@ public:
         glGetIntegerv(GL_TEXTURE_BINDING_3D, &bound);
         glBindTexture(GL_TEXTURE_3D, object->id());
         std::vector<float>& buffer = _buffer[contextID];
-        buffer.assign(light->getRadiance().size(), -1.0f);
+        buffer.assign(light->getLogRadiance().size(), -1.0f);
         glPixelStorei(GL_PACK_ALIGNMENT, 4);
         glGetTexImage(GL_TEXTURE_3D, 0, GL_RED, GL_FLOAT, buffer.data());
         glBindTexture(GL_TEXTURE_3D, GLuint(bound));
         ++readbacks;
-        if (buffer != light->getRadiance())
+        if (buffer != light->getLogRadiance())
         {
             ++mismatches;
             if (firstMismatch.empty())

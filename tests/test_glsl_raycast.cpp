@@ -268,7 +268,7 @@ protected:
         glActiveTexture(GL_TEXTURE1);
         textures.push_back(texture3D(GL_RGBA32F, GL_RGBA, g, weights));
         glActiveTexture(GL_TEXTURE2);
-        textures.push_back(texture3D(GL_R32F, GL_RED, lg, light.getRadiance()));
+        textures.push_back(texture3D(GL_R32F, GL_RED, lg, light.getLogRadiance()));
         if (nonUniform)
         {
             glActiveTexture(GL_TEXTURE3);

@@ -331,17 +331,17 @@ TEST(ReferenceRenderer, CoarseLightSampledByWorldPosition)
     for (double x : {0.0, 50.0, 100.0, 230.0, 410.0, 650.0, 790.0})
         for (double z : {20.0, 100.0, 180.0, 333.0, 560.0})
         {
-            // Bilinear in (x, z) through the coarse centres, clamped: separable, so interpolate
-            // the x profile at each centre row, then in z.
+            // Bilinear in (x, z) through the coarse centres, clamped, of ln of the light (item 5):
+            // separable, so interpolate the x profile at each centre row, then in z.
             std::vector<double> rows;
             for (int k = 0; k < 3; ++k)
             {
                 std::vector<double> col;
                 for (int i = 0; i < 4; ++i)
-                    col.push_back(lightAt(i, k));
+                    col.push_back(std::log(double(float(lightAt(i, k)))));
                 rows.push_back(interp(xc, col, x));
             }
-            const double L = interp(zc, rows, z);
+            const double L = std::exp(interp(zc, rows, z));
             const ViewRayResult got = r->marchRay(osg::Vec3d(x, -100.0, z), dir);
             ASSERT_TRUE(got.hit);
             EXPECT_NEAR(got.radiance / got.alpha, S0 * L, 1e-5 * S0 * L) << "x " << x << " z " << z;

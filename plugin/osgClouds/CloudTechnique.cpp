@@ -267,7 +267,7 @@ private:
 class LightSubload : public osg::Texture3D::SubloadCallback
 {
 public:
-    /** channels 1: the light's radiance (R32F); 4: its scattered light's two blocks of moments, one
+    /** channels 1: the light's ln radiance (R32F, LightVolume::getLogRadiance); 4: its scattered light's two blocks of moments, one
      *  above the other (RGBA32F, nz the grid's levels times ScatteredLight::kBlocks). */
     LightSubload(int nx, int ny, int nz, int channels, ContextActivity* activity)
         : _nx(nx), _ny(ny), _nz(nz), _channels(channels), _activity(activity)
@@ -369,7 +369,7 @@ public:
 private:
     const float* data() const
     {
-        return _channels == 4 ? _light->getScattered().moments.data() : _light->getRadiance().data();
+        return _channels == 4 ? _light->getScattered().moments.data() : _light->getLogRadiance().data();
     }
     struct Progress
     {

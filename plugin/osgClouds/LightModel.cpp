@@ -136,6 +136,10 @@ LightVolume::LightVolume(const VolumeGrid& grid, std::vector<float> radiance, co
                          const LightModel& model)
     : _grid(grid), _radiance(std::move(radiance)), _sunDirection(sunDirection), _model(model)
 {
+    _logRadiance.resize(_radiance.size());
+    const float darkLog = float(optics::CLOUDS_DARK_LOG), dark = std::exp(darkLog);
+    for (std::size_t c = 0; c < _radiance.size(); ++c)
+        _logRadiance[c] = _radiance[c] > dark ? std::log(_radiance[c]) : darkLog;
 }
 
 LightVolume::~LightVolume() {}

@@ -236,7 +236,7 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     const float* sigmaField = volume.getExtinction().data();
     const float* albedoField = volume.getAlbedo().data();
     const float* weightField = volume.getPhaseWeights().data();
-    const float* lightField = _light->getRadiance().data();
+    const float* lightField = _light->getLogRadiance().data(); // 5. interpolated as ln
     const float* scatteredField = _hasScattered ? _light->getScattered().moments.data() : nullptr;
     const float* scatteredFlights = _hasScattered ? _light->getScattered().flights() : nullptr;
     const glm::dvec3 beam(-_sun.x(), -_sun.y(), -_sun.z());
@@ -290,7 +290,7 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
         for (int l = 0; l < lobes.count; ++l)
             mixture.beta[l] = double(_densitySampler.sample(weightField, p, lobes.count, l));
         const double phase = optics::phaseMixture(mixture, cosTheta);
-        const double light = double(_lightSampler.sample(lightField, p));
+        const double light = optics::cloudsLightFromLog(double(_lightSampler.sample(lightField, p)));
         // 5b. Octaves of multiple scattering.
         double sun = phase * light;
         double a = 1.0, b = 1.0, c = 1.0;
