@@ -479,15 +479,15 @@ CLOUDS_FN real cloudsLightFromLog(real log_light)
 }
 
 // ---------------------------------------------------------------------------------------------
-// Scattered light (the light volume's photon term): in-scattering of a radiance field known by
-// its fluence phi and net flux F, modelled as phi times a Henyey-Greenstein lobe of mean cosine
-// g_s = |F| / phi about F / |F| (the zeroth and first moments exact). A lobe convolved with that
-// field is the lobe "spread" by g_s: the Legendre coefficients multiply, and HG's are g^l, so
+// Scattered light (the light volume's photon term): in-scattering of a part of the radiance
+// field modelled as its fluence phi times a Henyey-Greenstein lobe of mean cosine g_s about an
+// axis (cloudsScatteredLobes below: the first two flights about the beam). A lobe convolved with
+// that part is the lobe "spread" by g_s: the Legendre coefficients multiply, and HG's are g^l, so
 //   HG(g) spread by HG(g_s) = HG(g g_s) exactly,
 //   Schlick(k) (an HG of g = schlickGFromK(k), the parameter g_lobe) -> Schlick(k(g g_s)),
 //   Rayleigh (coefficients 1, 0, 1/10) -> (1 + g_s^2 (3 c^2 - 1) / 4) / (4 pi),
 //   isotropic -> isotropic.
-// cos_theta is between F / |F| and the direction the light leaves toward the eye.
+// cos_theta is between the axis and the direction the light leaves toward the eye.
 CLOUDS_FN real phaseLobeSpread(int kind, real param, real g_lobe, real g_s, real cos_theta)
 {
     if (kind == CLOUDS_PHASE_RAYLEIGH)

@@ -57,10 +57,10 @@ const int kTally = 11;
 
 /** The net flux from the tallies of two independent halves of the photons, even and odd. Their
  *  sum is the estimate of F, but its length is biased: noise adds to |F|^2 its variance, so where
- *  few photons pass the lobe about F (g_s = |F| / phi) is drawn too narrow, and a cloud's top,
- *  lit by light that turns back up, comes out dark. The product of the halves is an unbiased
- *  estimate of |F|^2 / 4 (their noises are independent); the flux keeps the direction of the sum
- *  and takes the length sqrt(max(0, 4 even . odd)), at most phi. */
+ *  few photons pass the light is drawn too directional (with one lobe about F, g_s = |F| / phi,
+ *  a cloud's top lit by light that turns back up came out dark). The product of the halves is
+ *  an unbiased estimate of |F|^2 / 4 (their noises are independent); the flux keeps the
+ *  direction of the sum and takes the length sqrt(max(0, 4 even . odd)), at most phi. */
 glm::dvec3 fluxOfHalves(const glm::dvec3& even, const glm::dvec3& odd, double phi)
 {
     const glm::dvec3 sum = even + odd;
