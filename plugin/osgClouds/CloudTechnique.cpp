@@ -267,8 +267,9 @@ private:
 class LightSubload : public osg::Texture3D::SubloadCallback
 {
 public:
-    /** channels 1: the light's ln radiance (R32F, LightVolume::getLogRadiance); 4: its scattered light's two blocks of moments, one
-     *  above the other (RGBA32F, nz the grid's levels times ScatteredLight::kBlocks). */
+    /** channels 1: the light's ln radiance (R32F, LightVolume::getLogRadiance); 4: its scattered
+     *  light's two blocks of moments, one above the other (RGBA32F, nz the grid's levels times
+     *  ScatteredLight::kBlocks). */
     LightSubload(int nx, int ny, int nz, int channels, ContextActivity* activity)
         : _nx(nx), _ny(ny), _nz(nz), _channels(channels), _activity(activity)
     {

@@ -118,10 +118,7 @@ void lobeChoice(const LightInputs& in, std::size_t cell, const ForwardCone& cone
     cdf[in.lobes - 1] = 1.0f;
     keep = m;
 }
-} // namespace
 
-namespace
-{
 // One pass of [1 2 1] / 4 along each axis over the 4 moments a cell, the edge cells repeated
 // (so a constant field stays constant), in parallel over the lines of each axis.
 void smoothMoments(float* m, const VolumeGrid& g, WorkerPool& pool)
