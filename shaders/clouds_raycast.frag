@@ -27,6 +27,11 @@
 //                        own grid, RGBA, and its in-scattering in every step's source.
 //   CLOUDS_SEPARATE_WEIGHTS  the lobe weights in their own texture u_lobeWeights (3 or 4 lobes);
 //                        without it u_medium carries the first two in B and A (one fetch a step).
+//   CLOUDS_LOBE_KINDS    (a value: "ivec4(k0, k1, k2, k3)") u_lobeKind as a constant, unused lobes
+//                        isotropic, so that each lobe's phase function is compiled alone. llvmpipe
+//                        runs every branch of phaseLobe's kind test at every step otherwise: the
+//                        scattered light's lobes cost the 400 x 400 x 50 field at 640 x 480 a
+//                        tenth of its frame time (osgclouds_bench render). Without it u_lobeKind.
 //
 // Uniforms:
 //   vec3  u_eyeLocal           the eye, local frame, metres.
@@ -98,7 +103,7 @@
 // result of a sun of that channel's irradiance (the light is linear in it). Night is
 // u_sunColor = 0: the sky part only.
 
-#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT, CLOUDS_MS_OCTAVES, CLOUDS_SCATTERED)
+#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT, CLOUDS_MS_OCTAVES, CLOUDS_SCATTERED, CLOUDS_LOBE_KINDS)
 
 #pragma include clouds_optics.glsl
 #pragma include clouds_hash.glsl
@@ -142,6 +147,11 @@ uniform sampler3D u_medium;
 uniform sampler3D u_lobeWeights;
 uniform vec4 u_lobeMask;
 uniform ivec4 u_lobeKind;
+#ifdef CLOUDS_LOBE_KINDS
+#define CLOUDS_KINDS CLOUDS_LOBE_KINDS
+#else
+#define CLOUDS_KINDS u_lobeKind
+#endif
 uniform vec4 u_lobeParam;
 uniform vec3 u_densityCells;
 uniform vec3 u_densityInvSpacing;
@@ -267,10 +277,10 @@ float cloudsLevelIndex(sampler1D centres, inout CloudsLevelWalk w, float z)
 vec4 cloudsRayLobeValues(float cosTheta)
 {
 #ifdef CLOUDS_SEPARATE_WEIGHTS
-    return phaseLobeValues(u_lobeKind, u_lobeParam, cosTheta);
+    return phaseLobeValues(CLOUDS_KINDS, u_lobeParam, cosTheta);
 #else
     // At most two lobes (the packed medium): the others have weight 0 and are left out.
-    return vec4(phaseLobe(u_lobeKind[0], u_lobeParam[0], cosTheta), phaseLobe(u_lobeKind[1], u_lobeParam[1], cosTheta),
+    return vec4(phaseLobe(CLOUDS_KINDS[0], u_lobeParam[0], cosTheta), phaseLobe(CLOUDS_KINDS[1], u_lobeParam[1], cosTheta),
                 0.0, 0.0);
 #endif
 }
@@ -283,7 +293,7 @@ vec4 cloudsScatteredAt(sampler3D field, vec3 cs, vec3 sunDirection, vec3 dir)
 {
     vec4 moments = textureLod(field, vec3(cs.xy, 0.5 * cs.z), 0.0);
     vec4 flights = textureLod(field, vec3(cs.xy, 0.5 * cs.z + 0.5), 0.0);
-    return cloudsScatteredLobes(moments, flights, -sunDirection, dir, u_lobeKind, u_lobeParam, u_lobeSpreadG);
+    return cloudsScatteredLobes(moments, flights, -sunDirection, dir, CLOUDS_KINDS, u_lobeParam, u_lobeSpreadG);
 }
 #endif
 

@@ -464,6 +464,13 @@ TEST(CloudNode, EveryPresetMatchesTheReference)
         const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
         EXPECT_EQ(defines.count("CLOUDS_JITTER"), mode.renderSettings.jitter ? 1u : 0u) << name;
         EXPECT_EQ(defines.count("CLOUDS_SKIP_EMPTY"), mode.renderSettings.skipEmpty ? 1u : 0u) << name;
+        // The drawn lobes' kinds as a constant, unused lobes isotropic.
+        const PhaseLobes& lobes = node->getDrawnVolume()->getLobes();
+        std::string kinds = "ivec4(";
+        for (int l = 0; l < 4; ++l)
+            kinds += std::to_string(l < lobes.count ? lobes.kind[l] : 0) + (l < 3 ? "," : ")");
+        ASSERT_EQ(defines.count("CLOUDS_LOBE_KINDS"), 1u) << name;
+        EXPECT_EQ(defines.at("CLOUDS_LOBE_KINDS").first, kinds) << name;
         expectParity(*harness, *node, camera, "CloudNode, preset " + name);
     }
 }

@@ -245,7 +245,7 @@ TEST_F(Plugin, TheNodeIsInTheDefaultModeOrTheOneModeNames)
     }
     osgDB::ReaderWriter::ReadResult bad = read("procedural.clouds", "mode=fast");
     EXPECT_EQ(bad.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
-    EXPECT_NE(bad.message().find("mode=fast is not a mode: naive, default, rtrc, cvvr, paper"), std::string::npos)
+    EXPECT_NE(bad.message().find("mode=fast is not a mode: naive, default, octaves, rtrc, cvvr, paper"), std::string::npos)
         << bad.message();
 }
 

@@ -210,7 +210,7 @@ TEST(ScatteredLight, TheDefaultPresetUsesItThePapersModesDoNot)
         ASSERT_TRUE(CloudMode::preset(name, m));
         const bool product = name == "default" || name == "naive";
         EXPECT_EQ(m.lightModel.photons > 0, product) << name;
-        EXPECT_EQ(m.renderSettings.msOctaves, 0) << name;
+        EXPECT_EQ(m.renderSettings.msOctaves, name == "octaves" ? 3 : 0) << name;
     }
 }
 

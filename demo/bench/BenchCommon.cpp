@@ -70,6 +70,14 @@ void parseSize(const std::string& flag, const std::string& text, int& width, int
     height = int(parseInteger(flag, text.substr(x + 1), 1, 2048));
 }
 
+std::string joined(const std::vector<std::string>& items)
+{
+    std::string s;
+    for (const std::string& i : items)
+        s += (s.empty() ? "" : ", ") + i;
+    return s;
+}
+
 std::vector<std::string> splitList(const std::string& text)
 {
     std::vector<std::string> out;

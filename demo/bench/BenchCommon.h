@@ -39,6 +39,9 @@ void parseSize(const std::string& flag, const std::string& text, int& width, int
 /** The comma-separated items of text, in order (a trailing comma adds no empty item). */
 std::vector<std::string> splitList(const std::string& text);
 
+/** The items joined by ", " (a list in a message). */
+std::string joined(const std::vector<std::string>& items);
+
 /** The number after flag (parseNumber), or fallback when flag is absent. */
 double readNumber(osg::ArgumentParser& args, const std::string& flag, double fallback);
 /** As readNumber(args, flag, fallback), and a given value must lie in [lo, hi], else UsageError

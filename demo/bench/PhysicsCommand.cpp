@@ -132,14 +132,6 @@ void writeStrip(const std::string& file, const PhysicsScene& scene, const std::v
         throw std::runtime_error("could not write " + file + " (is the osgDB png plugin installed?)");
 }
 
-std::string joined(const std::vector<std::string>& items)
-{
-    std::string s;
-    for (const std::string& i : items)
-        s += (s.empty() ? "" : ", ") + i;
-    return s;
-}
-
 std::vector<double> vec(const osg::Vec3d& v)
 {
     return {v.x(), v.y(), v.z()};

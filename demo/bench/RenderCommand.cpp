@@ -485,7 +485,7 @@ ModeNode makeModeNode(const RenderOptions& o, const CloudVolume& volume, const o
     ModeNode m;
     ModeResult& r = m.result;
     if (!CloudMode::preset(name, r.mode))
-        throw UsageError("unknown mode '" + name + "' (known: naive, default, rtrc, cvvr, paper)");
+        throw UsageError("unknown mode '" + name + "' (known: " + joined(CloudMode::presetNames()) + ")");
     r.mode.lightModel.threads = o.lightThreads;
     applyOverrides(o, r.mode);
     m.node = new CloudNode;
@@ -696,7 +696,7 @@ int runRender(osg::ArgumentParser& args)
     {
         CloudMode probe;
         if (!CloudMode::preset(m, probe))
-            throw UsageError("--modes: unknown mode '" + m + "' (known: naive, default, rtrc, cvvr, paper)");
+            throw UsageError("--modes: unknown mode '" + m + "' (known: " + joined(CloudMode::presetNames()) + ")");
     }
     if (!o.outDir.empty())
         std::filesystem::create_directories(o.outDir);
@@ -844,9 +844,13 @@ int runRender(osg::ArgumentParser& args)
     const ModeResult* def = find("default");
     const ModeResult* rtrc = find("rtrc");
     const ModeResult* paper = find("paper");
+    const ModeResult* octaves = find("octaves");
     const double nan = std::numeric_limits<double>::quiet_NaN();
     const double speedup = naive && def ? naive->stats.medianMs / def->stats.medianMs : nan;
     const double paperOverRtrc = rtrc && paper ? paper->stats.medianMs / rtrc->stats.medianMs : nan;
+    // The scattered light's price: default's frame and relight against the default before it.
+    const double defaultOverOctaves = def && octaves ? def->stats.medianMs / octaves->stats.medianMs : nan;
+    const double relightOverOctaves = def && octaves ? def->relightMs / octaves->relightMs : nan;
     const unsigned int glErrors = harness->getGLErrorCount();
 
     if (o.json)
@@ -928,6 +932,8 @@ int runRender(osg::ArgumentParser& args)
             .field("default_meets_5x_at_2pct",
                    def && std::isfinite(speedup) && speedup >= 5.0 && def->imageError <= 0.02)
             .field("paper_over_rtrc_frame_ms", paperOverRtrc)
+            .field("default_over_octaves_frame_ms", defaultOverOctaves)
+            .field("default_over_octaves_relight_ms", relightOverOctaves)
             .field("gl_errors", int(glErrors));
         if (o.sunChanges > 0)
         {
@@ -1001,6 +1007,9 @@ int runRender(osg::ArgumentParser& args)
             summary += "default is " + tableNumber(speedup, "%.2f") + "x faster than naive; ";
         if (std::isfinite(paperOverRtrc))
             summary += "paper / rtrc frame time " + tableNumber(paperOverRtrc, "%.3f") + "; ";
+        if (std::isfinite(defaultOverOctaves))
+            summary += "default / octaves frame time " + tableNumber(defaultOverOctaves, "%.3f") + ", relight " +
+                       tableNumber(relightOverOctaves, "%.3f") + "; ";
         std::printf("%s%u GL errors\n", summary.c_str(), glErrors);
         if (o.sunChanges > 0)
             std::printf(

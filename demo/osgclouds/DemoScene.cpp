@@ -251,7 +251,7 @@ void Options::describe(osg::ApplicationUsage& u)
     u.addCommandLineOption("--volume <file>", "clouds from a file (.nc WRF, .vdb OpenVDB, <x>.clouds, .osgt); default: the built-in field");
     u.addCommandLineOption("--terrain <file>", "terrain from a file (default: a procedural heightfield)");
     u.addCommandLineOption("--write-terrain <file>", "write the terrain's geometry (e.g. terrain.osgt, for osgviewer beside the clouds) and exit");
-    u.addCommandLineOption("--mode <name>", "naive, default, rtrc, cvvr or paper (default: default)");
+    u.addCommandLineOption("--mode <name>", "naive, default, octaves, rtrc, cvvr or paper (default: default)");
     u.addCommandLineOption("--place <name>", "nanjing (default), beijing, toulouse, denver, seattle, lhasa");
     u.addCommandLineOption("--lat <deg> --lon <deg> --utc-offset <h>", "a place by coordinates");
     u.addCommandLineOption("--date <YYYY-MM-DD>", "the day (default 2026-06-21)");
@@ -294,7 +294,7 @@ void Options::read(osg::ArgumentParser& args, bool headlessBuild)
     args.read("--mode", mode);
     osgClouds::CloudMode probe;
     if (!osgClouds::CloudMode::preset(mode, probe))
-        throw UsageError("--mode: unknown mode '" + mode + "' (naive, default, rtrc, cvvr, paper)");
+        throw UsageError("--mode: unknown mode '" + mode + "' (naive, default, octaves, rtrc, cvvr, paper)");
     start.year = 2026;
     start.month = 6;
     start.day = 21;

@@ -57,13 +57,13 @@ public:
     {
         if (ea.getEventType() != osgGA::GUIEventAdapter::KEYDOWN)
             return false;
-        static const char* modes[] = {"naive", "default", "rtrc", "cvvr", "paper"};
+        static const std::vector<std::string> modes = osgClouds::CloudMode::presetNames();
         osgClouds::CloudNode* clouds = _scene.getClouds();
         osgClouds::CloudEffects e = clouds->getEffects();
         switch (ea.getKey())
         {
         case 'm':
-            _mode = (_mode + 1) % 5;
+            _mode = (_mode + 1) % int(modes.size());
             _scene.setMode(modes[_mode]);
             return true;
         case '1':

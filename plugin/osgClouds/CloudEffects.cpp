@@ -108,6 +108,10 @@ bool CloudMode::preset(const std::string& name, CloudMode& mode)
         m.lightModel.mode = LightModel::SINGLE;
         m.lightModel.photons = kDefaultPhotons;
     }
+    // The view pass's octaves over the paper's cone light: the product's default before the
+    // photons, kept as the baseline the scattered light's price is stated against.
+    else if (name == "octaves")
+        r.msOctaves = 3;
     else if (name == "rtrc" || name == "cvvr")
     {
         m.lightModel.mode = LightModel::FORWARD;
@@ -122,7 +126,7 @@ bool CloudMode::preset(const std::string& name, CloudMode& mode)
 
 std::vector<std::string> CloudMode::presetNames()
 {
-    return {"naive", "default", "rtrc", "cvvr", "paper"};
+    return {"naive", "default", "octaves", "rtrc", "cvvr", "paper"};
 }
 
 double schlickGFromK(double k)

@@ -838,6 +838,19 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_MS_OCTAVES", _settings.msOctaves > 0);
     define("CLOUDS_SCATTERED", _scattered);
     define("CLOUDS_TINT", _sunColorValue != osg::Vec3d(1.0, 1.0, 1.0) || _skyColorValue != osg::Vec3d(1.0, 1.0, 1.0));
+    // The drawn volume's lobe kinds as a constant (unused lobes isotropic): each lobe's phase
+    // function is compiled alone instead of every kind's at every step.
+    if (_volume.valid())
+    {
+        const PhaseLobes& lobes = _volume->getLobes();
+        std::string kinds = "ivec4(";
+        for (int l = 0; l < 4; ++l)
+            kinds += std::to_string(l < lobes.count ? lobes.kind[l] : int(optics::CLOUDS_PHASE_ISOTROPIC)) +
+                     (l < 3 ? "," : ")");
+        _stateSet->setDefine("CLOUDS_LOBE_KINDS", kinds);
+    }
+    else
+        _stateSet->removeDefine("CLOUDS_LOBE_KINDS");
 }
 
 void CloudTechnique::buildMedium()

@@ -64,8 +64,8 @@ public:
     ReaderWriterClouds()
     {
         supportsExtension("clouds", "osgClouds pseudo-loader: <source>.clouds (procedural, .nc WRF, .vdb OpenVDB)");
-        supportsOption("mode=<name>", "the CloudNode's mode, a CloudMode preset: naive, default, rtrc, cvvr, "
-                                      "paper (default: default)");
+        supportsOption("mode=<name>", "the CloudNode's mode, a CloudMode preset: naive, default, octaves, "
+                                      "rtrc, cvvr, paper (default: default)");
         supportsOption("volume", "readObject gives the bare CloudVolume instead of a CloudNode holding it");
         supportsOption("seed=<n>", "procedural: seed of the field (default 1)");
         supportsOption("nx=<n> ny=<n> nz=<n>", "procedural: grid cells (default 400 400 50)");
