@@ -22,7 +22,10 @@
 //   CLOUDS_LIGHT_BLEND   for a few frames after a new light: the sun term phase I_light is
 //                        mix(previous light with its sun, new light with its sun, u_lightBlend),
 //                        so the lighting changes without a pop (not part of the CPU reference,
-//                        which has one light).
+//                        which has one light). The scattered light (CLOUDS_SCATTERED), diffuse and
+//                        slow to change with the sun, is the new light's at once: fading it too
+//                        took a frame 1.5x the others' time (two more fetches a step; the bench's
+//                        sun run, frame_ms_median_blending), against 1.3x for the direct light alone.
 //   CLOUDS_SCATTERED     the light's scattered light (5c.): fluence and net flux per cell of its
 //                        own grid, RGBA, and its in-scattering in every step's source.
 //   CLOUDS_SEPARATE_WEIGHTS  the lobe weights in their own texture u_lobeWeights (3 or 4 lobes);
@@ -82,7 +85,6 @@
 //   vec4  u_lobeSpreadG        each lobe's g for the spread lobes (lobeSpreadG()).
 //   int   u_scatteredEvery     steps that share one fetch of it (ReferenceRenderSettings).
 //   sampler1D u_scatteredZCentres  CLOUDS_NONUNIFORM_Z: its level centres.
-//   sampler3D u_scatteredPrevious  CLOUDS_LIGHT_BLEND: the previous light's, faded out with it.
 //   CLOUDS_SCENE_DEPTH:
 //   sampler2D u_sceneDepth     the opaque scene's depth over this view's viewport (texel (0, 0) at
 //                              the viewport's corner), copied before the clouds draw; the built-in
@@ -199,7 +201,6 @@ uniform int u_scatteredEvery;
 uniform sampler1D u_scatteredZCentres;
 #endif
 #ifdef CLOUDS_LIGHT_BLEND
-uniform sampler3D u_scatteredPrevious;
 #endif
 #endif
 
@@ -487,10 +488,6 @@ void main()
                    u_scatteredCells.z;
 #endif
             heldValues = cloudsScatteredAt(u_scattered, cs, u_sunDirection, dir);
-#ifdef CLOUDS_LIGHT_BLEND
-            heldValues = mix(cloudsScatteredAt(u_scatteredPrevious, cs, u_sunDirectionPrevious, dir), heldValues,
-                             u_lightBlend);
-#endif
             scatteredNext = stepIndex + u_scatteredEvery;
         }
         sunTerm += phaseMixtureOfValues(beta, heldValues);

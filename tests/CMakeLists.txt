@@ -131,7 +131,7 @@ if(OSGCLOUDS_BUILD_DEMO)
         osgclouds_bench_test(RenderSmallJson 0
             ARGS render --size 64x48 --frames 2 --warmup 1 --nx 40 --ny 40 --nz 10 --sun-changes 5 --pt-paths 8
                  --pt-size 16x10 --quiet --json
-            JSON "modes.0.mode=naive|modes.1.mode=default|modes.2.mode=octaves|modes.3.mode=rtrc|modes.4.mode=cvvr|modes.5.mode=paper|modes.0.samples_per_pixel=128|modes.5.finite~ON|modes.5.pt_image_error~^[0-9]|paper_table1.2.fps~^25.8|default_over_octaves_frame_ms~^[0-9]|default_over_octaves_relight_ms~^[0-9]|gl_errors=0|sun_changes.caught_up~ON|sun_changes.changes=5")
+            JSON "modes.0.mode=naive|modes.1.mode=default|modes.2.mode=octaves|modes.3.mode=rtrc|modes.4.mode=cvvr|modes.5.mode=paper|modes.0.samples_per_pixel=128|modes.5.finite~ON|modes.5.pt_image_error~^[0-9]|paper_table1.2.fps~^25.8|default_over_octaves_frame_ms~^[0-9]|default_over_octaves_relight_ms~^[0-9]|gl_errors=0|sun_changes.caught_up~ON|sun_changes.changes=5|sun_changes.flicker.complete~ON|sun_changes.flicker.frame_to_frame_rms_max~^[0-9]|sun_changes.flicker.reseed_rms~^[0-9]")
         # A real file: the WRF sample drawn in the default mode, written as PNG.
         osgclouds_bench_test(RenderWrfVolume 0
             ARGS render --volume ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --size 160x120

@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <thread>
 #include <cmath>
@@ -75,6 +76,30 @@ TEST(LightingEngine, PublishesTheRequestedSun)
     // The published volume equals the pure function's result.
     LightResult direct = computeLight(*v, sunAt(40, 10), engine->getModel());
     EXPECT_EQ(l->getRadiance(), direct.light->getRadiance());
+}
+
+// Once a light is drawn, "every hardware thread" leaves one to the render (at least one runs);
+// the first light takes them all. The light is the same on any number of threads.
+TEST(LightingEngine, ARelightAfterTheFirstLeavesTheRenderACore)
+{
+    osg::ref_ptr<CloudVolume> v = field(32, 10);
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
+    engine->setVolume(v.get());
+    EXPECT_TRUE(engine->requestSun(sunAt(40, 10)));
+    ASSERT_TRUE(engine->waitIdle(30000));
+    osg::ref_ptr<const LightVolume> first = engine->getLight();
+    ASSERT_TRUE(first.valid());
+    EXPECT_EQ(first->getModel().threads, 0);
+    EXPECT_TRUE(engine->requestSun(sunAt(45, 10)));
+    ASSERT_TRUE(engine->waitIdle(30000));
+    osg::ref_ptr<const LightVolume> second = engine->getLight();
+    ASSERT_TRUE(second.valid());
+    ASSERT_GT(second->generation, first->generation);
+    const int hardware = std::max(1, int(std::thread::hardware_concurrency()));
+    EXPECT_GE(second->getModel().threads, 1);
+    EXPECT_LE(second->getModel().threads, std::max(1, hardware - 1));
+    LightResult direct = computeLight(*v, sunAt(45, 10), engine->getModel());
+    EXPECT_EQ(second->getRadiance(), direct.light->getRadiance());
 }
 
 TEST(LightingEngine, RapidRequestsEndWithTheLatestSun)

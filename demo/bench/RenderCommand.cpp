@@ -76,6 +76,7 @@ struct RenderOptions
     double azimuthDeg = 40.0;
     unsigned int sunChanges = 100;
     double sunStepDeg = 0.5;
+    unsigned int flickerSteps = 4;
     long long ptPaths = 1024;
     int ptWidth = 48, ptHeight = 30;
     int lightThreads = 0;
@@ -560,11 +561,72 @@ struct SunRun
     double maxOverMedian = std::numeric_limits<double>::quiet_NaN();
     unsigned int framesOver15 = 0;
     unsigned int uploads = 0;
+    // Each frame's state: a light on its way up (slabs uploaded that frame) or one fading in.
+    struct Frame
+    {
+        double ms = 0.0;
+        bool uploading = false;
+        bool blending = false;
+        bool relightEnded = false; // a relight completed, was cancelled or failed during the frame
+    };
+    std::vector<Frame> frames;
     LightingEngine::Stats engine;
     bool caughtUp = false;
     unsigned int catchUpFrames = 0;
     double catchUpMs = 0.0;
+    // Flicker: the image's relative RMS change from one sun step to the next, each frame drawn
+    // with its own sun's light, against the change another photon pattern makes at one sun.
+    unsigned int flickerSteps = 0;
+    std::vector<double> stepChanges;
+    double reseedChange = std::numeric_limits<double>::quiet_NaN();
+    bool flickerComplete = false;
 };
+
+// Frames until the drawn light is whole, not fading, and the one asked for (done(light)).
+template <class Wanted>
+bool renderUntilLight(headless::HeadlessViewer& harness, CloudNode& node, Wanted wanted)
+{
+    return renderUntil(
+        harness,
+        [&]()
+        {
+            const LightVolume* l = node.getTechnique()->getLight();
+            return l && wanted(*l) && !node.getTechnique()->getPendingLight() &&
+                   !node.getTechnique()->isBlendingLight();
+        },
+        120.0);
+}
+
+// From the sun the run ended at, flickerSteps more sun steps, each frame drawn once its own light
+// is: the image's change a step. Then the last sun with the next photon pattern: the change the
+// photons' noise makes, which a step's change should stay far below.
+void measureFlicker(const RenderOptions& o, headless::HeadlessViewer& harness, CloudNode& node, SunRun& s)
+{
+    s.flickerSteps = o.flickerSteps;
+    FloatFrame previous = readFrame(harness);
+    osg::Vec3d sun;
+    for (unsigned int k = 1; k <= o.flickerSteps; ++k)
+    {
+        sun = sunDirection(o.elevationDeg, o.azimuthDeg + double(o.sunChanges + k) * o.sunStepDeg);
+        node.setSunDirection(sun);
+        sun.normalize();
+        if (!renderUntilLight(harness, node, [&](const LightVolume& l) { return (l.getSunDirection() - sun).length() < 1e-12; }))
+            return;
+        const FloatFrame frame = readFrame(harness);
+        s.stepChanges.push_back(relativeRmse(frame, previous));
+        previous = frame;
+    }
+    const LightModel kept = node.getLightModel();
+    LightModel reseeded = kept;
+    reseeded.photonSeed += 1;
+    node.setLightModel(reseeded);
+    const bool lit = renderUntilLight(
+        harness, node, [&](const LightVolume& l) { return l.getModel().photonSeed == reseeded.photonSeed; });
+    if (lit)
+        s.reseedChange = relativeRmse(readFrame(harness), previous);
+    node.setLightModel(kept);
+    s.flickerComplete = lit;
+}
 
 SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, CloudNode& node)
 {
@@ -589,9 +651,17 @@ SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, 
     {
         sun = sunDirection(o.elevationDeg, o.azimuthDeg + double(i) * o.sunStepDeg);
         node.setSunDirection(sun);
+        SunRun::Frame f;
+        f.uploading = node.getTechnique()->getPendingLight() != nullptr;
+        const LightingEngine::Stats was = node.getLightingEngine()->getStats();
         if (!harness.renderFrame())
             throw std::runtime_error("a frame of the sun run failed");
         ms.push_back(harness.getLastFrameMs());
+        f.ms = ms.back();
+        f.blending = node.getTechnique()->isBlendingLight();
+        const LightingEngine::Stats is = node.getLightingEngine()->getStats();
+        f.relightEnded = is.completed + is.cancelled + is.failed != was.completed + was.cancelled + was.failed;
+        s.frames.push_back(f);
         if (node.getUploadedGeneration() != lastUploaded)
         {
             ++s.uploads;
@@ -617,6 +687,8 @@ SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, 
         },
         120.0);
     s.catchUpMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    if (s.caughtUp && o.flickerSteps > 0)
+        measureFlicker(o, harness, node, s);
     const LightingEngine::Stats after = node.getLightingEngine()->getStats();
     s.engine.requested = after.requested - before.requested;
     s.engine.started = after.started - before.started;
@@ -625,6 +697,36 @@ SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, 
     s.engine.superseded = after.superseded - before.superseded;
     s.engine.failed = after.failed - before.failed;
     return s;
+}
+
+// The median frame time of the sun run's frames in one state (NaN when none is).
+double medianOfFrames(const SunRun& s, bool uploading, bool blending)
+{
+    std::vector<double> ms;
+    for (const SunRun::Frame& f : s.frames)
+        if (f.uploading == uploading && f.blending == blending)
+            ms.push_back(f.ms);
+    if (ms.empty())
+        return std::numeric_limits<double>::quiet_NaN();
+    std::nth_element(ms.begin(), ms.begin() + ms.size() / 2, ms.end());
+    return ms[ms.size() / 2];
+}
+
+// The frames over 1.5x the run's median, each with its index (from 1) and state.
+std::vector<Json> slowFrames(const SunRun& s)
+{
+    std::vector<Json> out;
+    for (std::size_t i = 0; i < s.frames.size(); ++i)
+    {
+        const SunRun::Frame& f = s.frames[i];
+        if (!(f.ms > 1.5 * s.stats.medianMs))
+            continue;
+        Json j;
+        j.field("frame", int(i + 1)).field("ms", f.ms).field("uploading", f.uploading).field("blending", f.blending)
+            .field("relight_ended", f.relightEnded);
+        out.push_back(j);
+    }
+    return out;
 }
 
 Json frameJson(const headless::FrameStats& st)
@@ -658,6 +760,7 @@ int runRender(osg::ArgumentParser& args)
     o.azimuthDeg = readNumber(args, "--azimuth", o.azimuthDeg, -360.0, 360.0);
     o.sunChanges = unsigned(readInteger(args, "--sun-changes", o.sunChanges, 0, 1000000));
     o.sunStepDeg = readNumber(args, "--sun-step", o.sunStepDeg, 0.0, 90.0);
+    o.flickerSteps = unsigned(readInteger(args, "--flicker-steps", o.flickerSteps, 0, 1000));
     o.ptPaths = readInteger(args, "--pt-paths", o.ptPaths, 0, 1LL << 40);
     if (readValue(args, "--pt-size", text))
         parseSize("--pt-size", text, o.ptWidth, o.ptHeight);
@@ -946,6 +1049,10 @@ int runRender(osg::ArgumentParser& args)
                 .field("max_over_median", sun.maxOverMedian)
                 .field("frames_over_1_5x_median", int(sun.framesOver15))
                 .field("uploads", int(sun.uploads))
+                .field("frame_ms_median_plain", medianOfFrames(sun, false, false))
+                .field("frame_ms_median_uploading", medianOfFrames(sun, true, false))
+                .field("frame_ms_median_blending", medianOfFrames(sun, false, true))
+                .field("frames_over_1_5x", slowFrames(sun))
                 .field("relights_started", (long long)sun.engine.started)
                 .field("relights_completed", (long long)sun.engine.completed)
                 .field("relights_superseded", (long long)sun.engine.superseded)
@@ -953,6 +1060,22 @@ int runRender(osg::ArgumentParser& args)
                 .field("caught_up", sun.caughtUp)
                 .field("catch_up_frames", int(sun.catchUpFrames))
                 .field("catch_up_ms", sun.catchUpMs);
+            if (sun.flickerSteps > 0)
+            {
+                std::vector<double> sorted = sun.stepChanges;
+                std::sort(sorted.begin(), sorted.end());
+                Json f;
+                f.field("steps", int(sun.flickerSteps))
+                    .field("step_deg", sun.stepDeg)
+                    .field("complete", sun.flickerComplete)
+                    .field("frame_to_frame_rms", sun.stepChanges)
+                    .field("frame_to_frame_rms_median",
+                           sorted.empty() ? std::numeric_limits<double>::quiet_NaN() : sorted[sorted.size() / 2])
+                    .field("frame_to_frame_rms_max",
+                           sorted.empty() ? std::numeric_limits<double>::quiet_NaN() : sorted.back())
+                    .field("reseed_rms", sun.reseedChange);
+                s.field("flicker", f);
+            }
             out.field("sun_changes", s);
         }
         std::cout << out.str() << std::endl;
@@ -1020,6 +1143,16 @@ int runRender(osg::ArgumentParser& args)
                 tableNumber(sun.maxOverMedian, "%.2f").c_str(), sun.framesOver15, sun.uploads,
                 (unsigned long long)sun.engine.completed, (unsigned long long)sun.engine.superseded,
                 (unsigned long long)sun.engine.cancelled, sun.caughtUp ? "yes" : "no", sun.catchUpFrames);
+        if (sun.flickerSteps > 0)
+        {
+            double worst = 0.0;
+            for (double c : sun.stepChanges)
+                worst = std::max(worst, c);
+            std::printf("flicker: %zu of %u sun steps of %g deg, image change a step at most %s RMS, another "
+                        "photon pattern %s\n",
+                        sun.stepChanges.size(), sun.flickerSteps, sun.stepDeg, tableNumber(worst, "%.4f").c_str(),
+                        tableNumber(sun.reseedChange, "%.4f").c_str());
+        }
     }
     return glErrors == 0 ? 0 : 1;
 }

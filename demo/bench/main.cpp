@@ -38,7 +38,7 @@ void describe(osg::ApplicationUsage& usage)
                                          "512-step reference, the paper's Table 1 beside; a sun-change run "
                                          "(--size 640x480, --frames 10, --warmup 2, --modes naive,default,rtrc,"
                                          "cvvr,paper, --reference-steps 512, --nx/--ny/--nz, --elevation 30, "
-                                         "--azimuth 40, --sun-changes 100, --sun-step 0.5, --pt-paths 1024, "
+                                         "--azimuth 40, --sun-changes 100, --sun-step 0.5, --flicker-steps 4 (0: none), --pt-paths 1024, "
                                          "--pt-size 48x30, --light-threads 0, --light-priority idle|background|normal, "
                                          "--light-budget MS, --light-downsample F, --render-threads N (llvmpipe), "
                                          "--volume FILE (a WRF .nc or any .clouds source instead of the field, "

@@ -47,9 +47,8 @@ enum TextureUnit
     UNIT_LIGHT_UPLOAD = 8,
     // The previous light while CLOUDS_LIGHT_BLEND fades it out.
     UNIT_LIGHT_PREVIOUS = 9,
-    // CLOUDS_SCATTERED: the scattered light, its previous one, its level centres.
+    // CLOUDS_SCATTERED: the scattered light, its level centres.
     UNIT_SCATTERED = 10,
-    UNIT_SCATTERED_PREVIOUS = 11,
     UNIT_SCATTERED_Z = 12
 };
 
@@ -696,7 +695,6 @@ void CloudTechnique::buildStateSet()
     _stateSet->addUniform(new osg::Uniform("u_sceneDepth", int(UNIT_SCENE_DEPTH)));
     _stateSet->addUniform(new osg::Uniform("u_lightPrevious", int(UNIT_LIGHT_PREVIOUS)));
     _stateSet->addUniform(new osg::Uniform("u_scattered", int(UNIT_SCATTERED)));
-    _stateSet->addUniform(new osg::Uniform("u_scatteredPrevious", int(UNIT_SCATTERED_PREVIOUS)));
     _stateSet->addUniform(new osg::Uniform("u_scatteredZCentres", int(UNIT_SCATTERED_Z)));
     _lightBlend = new osg::Uniform("u_lightBlend", 1.0f);
     _stateSet->addUniform(_lightBlend.get());
@@ -1065,7 +1063,6 @@ bool CloudTechnique::advanceLight()
         {
             _blendFrame = 0;
             _stateSet->removeTextureAttribute(UNIT_LIGHT_PREVIOUS, osg::StateAttribute::TEXTURE);
-            _stateSet->removeTextureAttribute(UNIT_SCATTERED_PREVIOUS, osg::StateAttribute::TEXTURE);
             updateDefines();
         }
         else
@@ -1098,8 +1095,20 @@ bool CloudTechnique::advanceLight()
         _blendFrame = 1;
         _lightBlend->set(1.0f / float(_blendFrames + 1));
         _stateSet->setTextureAttribute(UNIT_LIGHT_PREVIOUS, _lightBuffers->backTexture());
-        if (_scatteredBuffers.valid())
-            _stateSet->setTextureAttribute(UNIT_SCATTERED_PREVIOUS, _scatteredBuffers->backTexture());
+        updateDefines();
+    }
+    else if (_blendFrames > 0)
+    {
+        // The first light: one frame "fades" from itself (weight 1, the image exactly the light's),
+        // so the fading program is compiled now, beside the first frame's own compile, and not in
+        // the middle of a flight when the sun first moves (on llvmpipe 100+ ms, one frame 2.6x
+        // the others' in the bench's sun run).
+        _blendFrame = _blendFrames;
+        _lightBlend->set(1.0f);
+        osg::Vec3d sun = _pendingLight->getSunDirection();
+        sun.normalize();
+        _stateSet->addUniform(new osg::Uniform("u_sunDirectionPrevious", osg::Vec3(sun)));
+        _stateSet->setTextureAttribute(UNIT_LIGHT_PREVIOUS, _lightBuffers->frontTexture());
         updateDefines();
     }
     const LightVolume* light = _pendingLight.get();

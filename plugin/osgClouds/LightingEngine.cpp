@@ -2,6 +2,8 @@
 #include <osgClouds/CloudShadows>
 #include <osgClouds/LightingEngine>
 
+#include "WorkerPool.h"
+
 #include <osg/Notify>
 
 #include <algorithm>
@@ -240,6 +242,20 @@ void LightingEngine::frame()
 
 namespace
 {
+// The model a relight runs with. Once the volume's light is drawn, "every hardware thread" leaves
+// one to the render: two relight threads on two cores, even at SCHED_IDLE, took the caches and the
+// memory bandwidth from a software GL's frames (the bench's sun run on the 400 x 400 x 50 field:
+// 3 frames in 100 over 1.5x the median, the slowest 1.6-1.8x; with one thread none, 1.19x). The
+// first light, with nothing drawn yet, takes them all. The result is the same on any number of
+// threads.
+LightModel relightModel(const LightModel& model, bool drawn)
+{
+    LightModel m = model;
+    if (drawn && m.threads == 0)
+        m.threads = std::max(1, resolveThreadCount(0) - 1);
+    return m;
+}
+
 // The calling thread's scheduling (Linux: per thread; the threads it starts inherit it).
 void applyWorkerPriority(int priority, int& applied)
 {
@@ -302,7 +318,7 @@ void LightingEngine::run()
             _usedMs = 0.0;
         }
         Pacer pacer(*this);
-        LightResult result = computeLight(*volume, sun, model, &_cancel, &pacer);
+        LightResult result = computeLight(*volume, sun, relightModel(model, paced), &_cancel, &pacer);
         {
             // The relight's sweep is over (the shadow table is not paced): a frame waiting on
             // its slice goes on.
@@ -327,6 +343,7 @@ void LightingEngine::run()
             else if (!shadowed)
                 OSG_WARN << LC << shadowError << std::endl;
         }
+        osg::ref_ptr<const LightVolume> replaced;
         lock.lock();
         _running = false;
         _runningVolume = nullptr;
@@ -346,6 +363,7 @@ void LightingEngine::run()
             // drawn, and is newer than it).
             _volumeLit = true;
             result.light->generation = _generation.load() + 1;
+            replaced = _light;
             _light = result.light;
             _stats.lastMs = result.light->computeMs;
             ++_stats.completed;
@@ -358,6 +376,13 @@ void LightingEngine::run()
         else
             ++_stats.cancelled; // finished for a volume that has been replaced
         _idle.notify_all();
+        // What the relight leaves (the light it replaced, a result not published) is freed
+        // without the lock, which the update traversal takes every frame.
+        lock.unlock();
+        replaced = nullptr;
+        result = LightResult();
+        volume = nullptr;
+        lock.lock();
     }
 }
 
