@@ -236,6 +236,17 @@ int runPhysics(osg::ArgumentParser& args)
             throw UsageError("--medium: unknown medium '" + text + "' (known: trilinear, piecewise)");
     }
     settings.singleScatterControl = !args.read("--no-control");
+    // The scattered light's price: its photons and grid for every mode that traces them.
+    const long long photons = readInteger(args, "--photons", -1, 1, 1ll << 26);
+    const long long photonDownsample = readInteger(args, "--photon-downsample", -1, 1, 64);
+    for (CloudMode& m : modes)
+        if (m.lightModel.photons > 0)
+        {
+            if (photons > 0)
+                m.lightModel.photons = int(photons);
+            if (photonDownsample > 0)
+                m.lightModel.photonDownsample = int(photonDownsample);
+        }
     std::string outDir;
     const bool writePng = readValue(args, "--out", outDir);
     const bool json = args.read("--json");

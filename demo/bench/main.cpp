@@ -33,7 +33,8 @@ void describe(osg::ApplicationUsage& usage)
                                           "--seed 2 (the field), --trace-seed 1, --albedo, --peak-extinction 0.05, "
                                           "--noise-target 0.05 with --max-paths 65536, or --paths N, --size 32x24, "
                                           "--supersample 2, --medium trilinear|piecewise, --camera-azimuth -60 "
-                                          "(flank), --no-control, --threads, --out DIR for physics_<view>.png)");
+                                          "(flank), --no-control, --photons N and --photon-downsample F (the scattered light's), --threads, "
+                                          "--out DIR for physics_<view>.png)");
     usage.addCommandLineOption("render", "frame time of each mode through OSG on OSMesa, image error against a "
                                          "512-step reference, the paper's Table 1 beside; a sun-change run "
                                          "(--size 640x480, --frames 10, --warmup 2, --modes naive,default,rtrc,"

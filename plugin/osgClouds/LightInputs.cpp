@@ -1,6 +1,8 @@
 /* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
 #include "LightInputs.h"
 
+#include <osgClouds/GridSampling>
+
 #include <algorithm>
 
 namespace osgClouds
@@ -116,6 +118,56 @@ void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool unifo
     in.sigma = in.ownSigma.data();
     in.albedo = in.ownAlbedo.data();
     in.weights = in.ownWeights.data();
+}
+
+VolumeGrid refinedGrid(const VolumeGrid& g, int r)
+{
+    if (r <= 1)
+        return g;
+    VolumeGrid c = g;
+    c.nx = g.nx * r;
+    c.ny = g.ny * r;
+    c.nz = g.nz * r;
+    c.dx = g.dx / r;
+    c.dy = g.dy / r;
+    c.zLevels.clear();
+    for (int k = 0; k < g.nz; ++k)
+        for (int q = 0; q < r; ++q)
+            c.zLevels.push_back(g.zLevels[std::size_t(k)] + g.dz(k) * double(q) / double(r));
+    c.zLevels.push_back(g.zLevels[std::size_t(g.nz)]);
+    return c;
+}
+
+void refineInputs(const CloudVolume& volume, int r, LightInputs& in)
+{
+    prepareInputs(volume, 1, in);
+    if (r <= 1)
+        return;
+    const VolumeGrid& g = volume.getGrid();
+    in.grid = refinedGrid(g, r);
+    const VolumeGrid& c = in.grid;
+    const GridSampler sampler(g);
+    const std::size_t n = c.voxelCount();
+    const bool hasWeights = in.weights != nullptr;
+    in.ownSigma.assign(n, 0.0f);
+    in.ownAlbedo.assign(n, 0.0f);
+    in.ownWeights.assign(hasWeights ? n * std::size_t(in.lobes) : 0, 0.0f);
+    for (int k = 0; k < c.nz; ++k)
+        for (int j = 0; j < c.ny; ++j)
+            for (int i = 0; i < c.nx; ++i)
+            {
+                const osg::Vec3d p(c.origin.x() + (i + 0.5) * c.dx, c.origin.y() + (j + 0.5) * c.dy,
+                                   c.origin.z() + 0.5 * (c.zLevels[std::size_t(k)] + c.zLevels[std::size_t(k) + 1]));
+                const std::size_t cell = c.index(i, j, k);
+                in.ownSigma[cell] = sampler.sample(volume.getExtinction().data(), p);
+                in.ownAlbedo[cell] = sampler.sample(volume.getAlbedo().data(), p);
+                for (int l = 0; hasWeights && l < in.lobes; ++l)
+                    in.ownWeights[cell * std::size_t(in.lobes) + std::size_t(l)] =
+                        sampler.sample(volume.getPhaseWeights().data(), p, in.lobes, l);
+            }
+    in.sigma = in.ownSigma.data();
+    in.albedo = in.ownAlbedo.data();
+    in.weights = hasWeights ? in.ownWeights.data() : nullptr;
 }
 
 } // namespace osgClouds

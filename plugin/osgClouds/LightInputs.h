@@ -42,6 +42,14 @@ VolumeGrid photonGrid(const VolumeGrid& g, int f);
  *  or photonGrid's with uniformLevels. */
 void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool uniformLevels = false);
 
+/** Density grid g with each cell split into r x r x r (its levels each split in r equal parts). */
+VolumeGrid refinedGrid(const VolumeGrid& g, int r);
+
+/** The inputs on refinedGrid(volume's grid, r): the volume's medium as the view pass reconstructs
+ *  it (trilinear between cell centres, GridSampler) at each fine cell's centre; r = 1 is
+ *  prepareInputs at 1. */
+void refineInputs(const CloudVolume& volume, int r, LightInputs& in);
+
 /** Normalised lobe weights of a cell. */
 inline void cellWeights(const LightInputs& in, std::size_t cell, float* out)
 {

@@ -97,6 +97,11 @@ int LightModel::photonFactor(const VolumeGrid& grid) const
     return 64;
 }
 
+int LightModel::photonRefinement(const VolumeGrid& grid) const
+{
+    return photonDownsample == 0 && grid.voxelCount() > 0 && grid.voxelCount() * 8 <= kAutoPhotonCells ? 2 : 1;
+}
+
 LightModel LightModel::converged(Mode m, int n)
 {
     LightModel model;

@@ -20,8 +20,10 @@
 // beam, which the view pass draws as lobes about the beam; |F| from two halves, fluxOfHalves), weight
 // w = the rectangle's area / photons, times the albedo at each collision, Russian roulette below a
 // tenth of the start weight. The photon grid is the density grid in blocks of photonDownsample^3
-// cells (the medium averaged as for a coarse light grid); flights are exact through its
-// piecewise-constant cells (CellWalk, the path tracer's walk).
+// cells (the medium averaged as for a coarse light grid), or, for a small grid, split in 2 on
+// every axis (the medium the view pass reconstructs, at each fine centre: LightModel::
+// photonRefinement); flights are exact through its piecewise-constant cells (CellWalk, the path
+// tracer's walk).
 //
 // No flicker, no dependence on threads. Photon i starts at point i of a rank-1 lattice over a
 // rectangle across the beam, in a frame that turns smoothly with the sun, and takes every other
@@ -157,7 +159,8 @@ void smoothMoments(float* m, const VolumeGrid& g, WorkerPool& pool)
 ScatteredLight darkScatteredLight(const CloudVolume& volume, const LightModel& model)
 {
     ScatteredLight out;
-    out.grid = photonGrid(volume.getGrid(), model.photonFactor(volume.getGrid()));
+    const int r = model.photonRefinement(volume.getGrid());
+    out.grid = r > 1 ? refinedGrid(volume.getGrid(), r) : photonGrid(volume.getGrid(), model.photonFactor(volume.getGrid()));
     out.moments.assign(out.grid.voxelCount() * 4 * ScatteredLight::kBlocks, 0.0f);
     return out;
 }
@@ -172,7 +175,11 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
 
     // The photon grid and its scaled medium.
     LightInputs in;
-    prepareInputs(volume, model.photonFactor(volume.getGrid()), in, true);
+    const int refinement = model.photonRefinement(volume.getGrid());
+    if (refinement > 1)
+        refineInputs(volume, refinement, in);
+    else
+        prepareInputs(volume, model.photonFactor(volume.getGrid()), in, true);
     const VolumeGrid& g = in.grid;
     const std::size_t n = g.voxelCount();
     out.grid = g;

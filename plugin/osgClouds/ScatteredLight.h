@@ -24,7 +24,8 @@ struct ForwardCone
 
 /** Traces model.photons photons of sunlight (sun: unit, toward the sun) from their first
  *  scattering out of cone on, and tallies their path lengths on the grid of blocks of
- *  model.photonFactor()^3 cells of volume. Between rounds of photons it checks *cancel and calls
+ *  model.photonFactor()^3 cells of volume (or its cells split model.photonRefinement() times on
+ *  every axis). Between rounds of photons it checks *cancel and calls
  *  pacer. Returns false when cancelled. */
 bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const LightModel& model,
                          const ForwardCone& cone, WorkerPool& pool, const std::atomic<bool>* cancel, LightPacer* pacer,
