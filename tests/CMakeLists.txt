@@ -519,7 +519,7 @@ if(TARGET osgclouds-headless)
         elseif(OSGCLOUDS_SANITIZE MATCHES "thread")
             # The X11 and GLX libraries' own mutex handling (see tests/sanitizers/tsan.supp).
             set_tests_properties(Demo.WindowUnderXvfb PROPERTIES ENVIRONMENT
-                "TSAN_OPTIONS=suppressions=${PROJECT_SOURCE_DIR}/tests/sanitizers/tsan.supp:halt_on_error=1:report_mutex_bugs=0")
+                "TSAN_OPTIONS=suppressions='${PROJECT_SOURCE_DIR}/tests/sanitizers/tsan.supp':halt_on_error=1:report_mutex_bugs=0")
         endif()
     else()
         add_test(NAME Demo.WindowUnderXvfb COMMAND ${CMAKE_COMMAND} -E false)
