@@ -87,6 +87,7 @@ struct RenderOptions
     int skipBlock = -1;
     double earlyExit = std::numeric_limits<double>::quiet_NaN();
     int maxSteps = -1;
+    long long photons = -1; // the scattered light's photons a relight, for the modes that trace them
     bool noJitter = false;
     /** Multiple-scattering octaves of the view pass (-1: the preset's) and their parameters. */
     int msOctaves = -1;
@@ -436,6 +437,8 @@ void applyOverrides(const RenderOptions& o, CloudMode& mode)
     mode.effects.sceneDepth = o.sceneDepth;
     if (o.lightDownsample > 0)
         mode.lightModel.downsample = o.lightDownsample;
+    if (o.photons > 0 && mode.lightModel.photons > 0)
+        mode.lightModel.photons = int(o.photons);
     if (mode.name == "naive")
         return;
     ReferenceRenderSettings& s = mode.renderSettings;
@@ -774,6 +777,7 @@ int runRender(osg::ArgumentParser& args)
     o.skipBlock = int(readInteger(args, "--skip-block", o.skipBlock, 0, 64));
     o.earlyExit = readNumber(args, "--early-exit", o.earlyExit, 0.0, 1.0);
     o.maxSteps = int(readInteger(args, "--max-steps", o.maxSteps, 1, 65536));
+    o.photons = readInteger(args, "--photons", o.photons, 1, 1ll << 26);
     o.noJitter = args.read("--no-jitter");
     readValue(args, "--volume", o.volumeFile);
     o.noTightBounds = args.read("--no-tight-bounds");
