@@ -581,6 +581,8 @@ struct SunRun
     // with its own sun's light, against the change another photon pattern makes at one sun.
     unsigned int flickerSteps = 0;
     std::vector<double> stepChanges;
+    double stepChangeMedian = std::numeric_limits<double>::quiet_NaN();
+    double stepChangeMax = std::numeric_limits<double>::quiet_NaN();
     double reseedChange = std::numeric_limits<double>::quiet_NaN();
     bool flickerComplete = false;
 };
@@ -618,6 +620,13 @@ void measureFlicker(const RenderOptions& o, headless::HeadlessViewer& harness, C
         const FloatFrame frame = readFrame(harness);
         s.stepChanges.push_back(relativeRmse(frame, previous));
         previous = frame;
+    }
+    if (!s.stepChanges.empty())
+    {
+        std::vector<double> sorted = s.stepChanges;
+        std::sort(sorted.begin(), sorted.end());
+        s.stepChangeMedian = sorted[sorted.size() / 2];
+        s.stepChangeMax = sorted.back();
     }
     const LightModel kept = node.getLightModel();
     LightModel reseeded = kept;
@@ -709,10 +718,7 @@ double medianOfFrames(const SunRun& s, bool uploading, bool blending)
     for (const SunRun::Frame& f : s.frames)
         if (f.uploading == uploading && f.blending == blending)
             ms.push_back(f.ms);
-    if (ms.empty())
-        return std::numeric_limits<double>::quiet_NaN();
-    std::nth_element(ms.begin(), ms.begin() + ms.size() / 2, ms.end());
-    return ms[ms.size() / 2];
+    return headless::summarizeFrameTimes(ms).medianMs;
 }
 
 // The frames over 1.5x the run's median, each with its index (from 1) and state.
@@ -1066,17 +1072,13 @@ int runRender(osg::ArgumentParser& args)
                 .field("catch_up_ms", sun.catchUpMs);
             if (sun.flickerSteps > 0)
             {
-                std::vector<double> sorted = sun.stepChanges;
-                std::sort(sorted.begin(), sorted.end());
                 Json f;
                 f.field("steps", int(sun.flickerSteps))
                     .field("step_deg", sun.stepDeg)
                     .field("complete", sun.flickerComplete)
                     .field("frame_to_frame_rms", sun.stepChanges)
-                    .field("frame_to_frame_rms_median",
-                           sorted.empty() ? std::numeric_limits<double>::quiet_NaN() : sorted[sorted.size() / 2])
-                    .field("frame_to_frame_rms_max",
-                           sorted.empty() ? std::numeric_limits<double>::quiet_NaN() : sorted.back())
+                    .field("frame_to_frame_rms_median", sun.stepChangeMedian)
+                    .field("frame_to_frame_rms_max", sun.stepChangeMax)
                     .field("reseed_rms", sun.reseedChange);
                 s.field("flicker", f);
             }
@@ -1149,12 +1151,9 @@ int runRender(osg::ArgumentParser& args)
                 (unsigned long long)sun.engine.cancelled, sun.caughtUp ? "yes" : "no", sun.catchUpFrames);
         if (sun.flickerSteps > 0)
         {
-            double worst = 0.0;
-            for (double c : sun.stepChanges)
-                worst = std::max(worst, c);
             std::printf("flicker: %zu of %u sun steps of %g deg, image change a step at most %s RMS, another "
                         "photon pattern %s\n",
-                        sun.stepChanges.size(), sun.flickerSteps, sun.stepDeg, tableNumber(worst, "%.4f").c_str(),
+                        sun.stepChanges.size(), sun.flickerSteps, sun.stepDeg, tableNumber(sun.stepChangeMax, "%.4f").c_str(),
                         tableNumber(sun.reseedChange, "%.4f").c_str());
         }
     }
