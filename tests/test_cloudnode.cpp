@@ -716,6 +716,16 @@ TEST(CloudNode, TwoViewsShareOneRelight)
     EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
 }
 
+TEST(CloudTechnique, SoftwareRenderersAreKnownByTheirGLRenderer)
+{
+    for (const char* software : {"llvmpipe (LLVM 15.0.6, 256 bits)", "softpipe", "Software Rasterizer",
+                                 "SwiftShader Device (Subzero) (0x0000C0DE)", "LLVMPIPE"})
+        EXPECT_TRUE(CloudTechnique::isSoftwareRenderer(software)) << software;
+    for (const char* hardware : {"Mesa Intel(R) UHD Graphics 620 (KBL GT2)", "NVIDIA GeForce RTX 3060/PCIe/SSE2",
+                                 "AMD Radeon RX 6800 (navi21, LLVM 15.0.6, DRM 3.49, 6.1.0-13-amd64)", "Apple M2", ""})
+        EXPECT_FALSE(CloudTechnique::isSoftwareRenderer(hardware)) << hardware;
+}
+
 TEST(CloudNode, ANewSunRelightsAndChangesTheImage)
 {
     osg::ref_ptr<CloudVolume> volume = smallCloud();
@@ -727,6 +737,13 @@ TEST(CloudNode, ANewSunRelightsAndChangesTheImage)
     ASSERT_TRUE(renderUntilLit(*harness, *node, 1));
     const std::uint64_t first = node->getUploadedGeneration();
     const Frame before = readFrame(*harness);
+    // OSMesa draws on llvmpipe: the node has told its lighting, whose automatic budget then paces
+    // the relight below (it finishes frame by frame).
+    const LightingEngine& engine = *node->getLightingEngine();
+    EXPECT_TRUE(node->getTechnique()->drawsOnSoftwareRenderer());
+    EXPECT_TRUE(engine.getSoftwareRenderer());
+    EXPECT_TRUE(engine.isFrameBudgetAutomatic());
+    EXPECT_EQ(engine.getFrameBudgetMs(), LightingEngine::kSoftwareFrameBudgetMs);
 
     node->setSunDirection(kOtherSun);
     ASSERT_TRUE(renderUntilLit(*harness, *node, first + 1)) << "no relight within the time limit";
@@ -1146,6 +1163,9 @@ TEST(CloudNode, ASunMovingEveryFrameKeepsTheDisplayUpdatedAndCatchesUp)
     const ReferenceCamera camera = outsideCamera();
     osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
     ASSERT_TRUE(harness.valid());
+    // Unpaced: the upload and fade logic apart from the automatic budget on llvmpipe, which lets
+    // a relight go on 10 ms a frame (ANewSunRelightsAndChangesTheImage is lit through it).
+    node->getLightingEngine()->setFrameBudgetMs(0.0);
     std::uint64_t last = node->getUploadedGeneration();
     int shown = 0;
     osg::Vec3d sun;

@@ -331,6 +331,93 @@ TEST(LightingEngine, NoVolumeMeansNoWork)
     EXPECT_EQ(engine->getGeneration(), 0u);
 }
 
+TEST(LightingEngine, ASmallSunStepAveragesTheScatteredLightAJumpDoesNot)
+{
+    // The published light's scattered light is averageScattered of the relight's own and the
+    // light before, for the same volume and a sun step within kScatteredAverageDeg; a jump, a
+    // new volume or averaging 1 publishes the relight's own.
+    osg::ref_ptr<CloudVolume> v = field(24, 8);
+    LightModel model;
+    model.mode = LightModel::SINGLE;
+    model.photons = 4096;
+    osg::ref_ptr<LightingEngine> engine = makeEngine(model);
+    EXPECT_EQ(engine->getScatteredAveraging(), LightingEngine::kScatteredAverageLights);
+    engine->setVolume(v.get());
+    auto lightFor = [&](const osg::Vec3d& sun) {
+        EXPECT_TRUE(engine->requestSun(sun));
+        EXPECT_TRUE(engine->waitIdle(60000.0));
+        return engine->getLight();
+    };
+    osg::ref_ptr<const LightVolume> first = lightFor(sunAt(40.0, 0.0));
+    ASSERT_TRUE(first.valid() && first->hasScattered());
+    EXPECT_EQ(first->getScattered().lights, 1);
+
+    osg::ref_ptr<const LightVolume> second = lightFor(sunAt(40.0, 1.0));
+    ScatteredLight expected = computeLight(*v, sunAt(40.0, 1.0), model).light->getScattered();
+    const std::vector<float> own = expected.moments;
+    ASSERT_TRUE(averageScattered(expected, sunAt(40.0, 1.0), model, first->getScattered(), sunAt(40.0, 0.0), model,
+                                 LightingEngine::kScatteredAverageLights, LightingEngine::kScatteredAverageDeg));
+    EXPECT_EQ(second->getScattered().lights, 2);
+    EXPECT_EQ(second->getScattered().moments, expected.moments);
+    EXPECT_NE(second->getScattered().moments, own);
+
+    // A jump: the relight's own.
+    osg::ref_ptr<const LightVolume> jumped = lightFor(sunAt(40.0, 20.0));
+    EXPECT_EQ(jumped->getScattered().lights, 1);
+    EXPECT_EQ(jumped->getScattered().moments, computeLight(*v, sunAt(40.0, 20.0), model).light->getScattered().moments);
+    // Averaging off.
+    engine->setScatteredAveraging(1);
+    osg::ref_ptr<const LightVolume> off = lightFor(sunAt(40.0, 21.0));
+    EXPECT_EQ(off->getScattered().lights, 1);
+    EXPECT_EQ(off->getScattered().moments, computeLight(*v, sunAt(40.0, 21.0), model).light->getScattered().moments);
+    // Another volume of the same layout (the weather moving on): its first light is its own.
+    engine->setScatteredAveraging(4);
+    osg::ref_ptr<CloudVolume> step = field(24, 8, 12);
+    ASSERT_TRUE(step->sameLayout(*v));
+    engine->setVolume(step.get());
+    ASSERT_TRUE(engine->waitIdle(60000.0));
+    EXPECT_EQ(engine->getLight()->getScattered().lights, 1);
+}
+
+TEST(LightingEngine, TheAutomaticBudgetPacesOnASoftwareRendererAndNotWhenFramesStop)
+{
+    osg::ref_ptr<CloudVolume> v = field(200, 50);
+    osg::ref_ptr<LightingEngine> engine = makeEngine();
+    EXPECT_TRUE(engine->isFrameBudgetAutomatic());
+    EXPECT_EQ(engine->getFrameBudgetMs(), 0.0) << "unpaced until a software renderer is reported";
+    engine->setSoftwareRenderer(true);
+    EXPECT_EQ(engine->getFrameBudgetMs(), LightingEngine::kSoftwareFrameBudgetMs);
+    engine->setVolume(v.get());
+    ASSERT_TRUE(engine->requestSun(sunAt(40.0, 0.0)));
+    ASSERT_TRUE(engine->waitIdle(60000.0)) << "the first relight is not paced";
+
+    // Frames coming: the relight computes only inside them (one slice here, then none).
+    ASSERT_TRUE(engine->requestSun(sunAt(40.0, 1.0)));
+    ASSERT_TRUE(waitStarted(*engine, 2));
+    engine->frame();
+    EXPECT_FALSE(engine->waitIdle(0.5 * LightingEngine::kPaceStallMs)) << "a paced relight ran between frames";
+    const LightingEngine::Stats waiting = engine->getStats();
+    EXPECT_EQ(waiting.completed, 1u);
+    // No frame for kPaceStallMs: the automatic budget lets it run on its own.
+    EXPECT_TRUE(engine->waitIdle(60000.0)) << "a host that stopped drawing got no light";
+    EXPECT_EQ(engine->getGeneration(), 2u);
+
+    // An explicit budget does not run on its own; an explicit 0 is unpaced on a software GL too.
+    engine->setFrameBudgetMs(5.0);
+    EXPECT_FALSE(engine->isFrameBudgetAutomatic());
+    ASSERT_TRUE(engine->requestSun(sunAt(40.0, 2.0)));
+    ASSERT_TRUE(waitStarted(*engine, 3));
+    EXPECT_FALSE(engine->waitIdle(2.0 * LightingEngine::kPaceStallMs)) << "an explicit budget ran without frames";
+    engine->setFrameBudgetMs(0.0);
+    EXPECT_TRUE(engine->waitIdle(60000.0));
+    EXPECT_EQ(engine->getGeneration(), 3u);
+    // Back to automatic, on a hardware GL: unpaced.
+    engine->setFrameBudgetMs(-1.0);
+    engine->setSoftwareRenderer(false);
+    EXPECT_TRUE(engine->isFrameBudgetAutomatic());
+    EXPECT_EQ(engine->getFrameBudgetMs(), 0.0);
+}
+
 TEST(LightingEngine, APacedRelightGoesOnOnlyFrameByFrame)
 {
     // With a frame budget, a relight after the first computes until its budget is spent and then

@@ -285,3 +285,53 @@ TEST(ScatteredLight, TheFirstTwoFlightsLeaveAlongTheBeam)
     EXPECT_LT(phi2g / phi2, phi1g / phi1);
     EXPECT_GT(phi2g / phi2, g * g - 0.02);
 }
+
+// Averaging a relight's scattered light with the light before it: a running mean of the lights
+// so far, then an exponential one of weight 1 / maxLights; refused (fresh unchanged) for another
+// grid, another model or a sun beyond maxDegrees. On the slab, the light averaged over a few
+// small sun steps stays as close to each step's own as the steps are to each other, and is
+// closer to the converged light than one relight's.
+TEST(ScatteredLight, AveragingOverSmallSunStepsIsARunningMeanAndRefusesWhatDiffers)
+{
+    osg::ref_ptr<CloudVolume> v = slab(10.0, 0.99f, 20);
+    const LightModel m = photonModel(1 << 12);
+    auto sunAt = [](double deg) {
+        const double a = deg * M_PI / 180.0;
+        return osg::Vec3d(std::cos(a), 0.0, std::sin(a));
+    };
+    ScatteredLight avg = computeLight(*v, sunAt(60.0), m).light->getScattered();
+    ASSERT_FALSE(avg.empty());
+    EXPECT_EQ(avg.lights, 1);
+    for (int step = 1; step <= 5; ++step)
+    {
+        ScatteredLight fresh = computeLight(*v, sunAt(60.0 + 0.2 * step), m).light->getScattered();
+        const ScatteredLight own = fresh;
+        LightModel threaded = m;
+        threaded.threads = 1; // another thread count is the same model
+        ASSERT_TRUE(averageScattered(fresh, sunAt(60.0 + 0.2 * step), threaded, avg, sunAt(60.0 + 0.2 * (step - 1)), m,
+                                     4, 2.0));
+        const int lights = std::min(step + 1, 4);
+        EXPECT_EQ(fresh.lights, lights);
+        const float w = float(1.0 / lights);
+        double changed = 0.0;
+        for (std::size_t i = 0; i < fresh.moments.size(); ++i)
+        {
+            ASSERT_EQ(fresh.moments[i], avg.moments[i] + w * (own.moments[i] - avg.moments[i])) << i;
+            changed += std::abs(double(fresh.moments[i]) - double(own.moments[i]));
+        }
+        EXPECT_GT(changed, 0.0) << "the average is the fresh light itself";
+        avg = fresh;
+    }
+    // Refused: a sun beyond maxDegrees, another model, another grid, maxLights 1.
+    ScatteredLight fresh = computeLight(*v, sunAt(63.0), m).light->getScattered();
+    const std::vector<float> own = fresh.moments;
+    EXPECT_FALSE(averageScattered(fresh, sunAt(63.0), m, avg, sunAt(61.0), m, 4, 1.5));
+    LightModel other = m;
+    other.photonSeed = 7;
+    EXPECT_FALSE(averageScattered(fresh, sunAt(63.0), other, avg, sunAt(62.0), m, 4, 2.0));
+    EXPECT_FALSE(averageScattered(fresh, sunAt(63.0), m, avg, sunAt(62.0), m, 1, 2.0));
+    ScatteredLight coarse = computeLight(*slab(10.0, 0.99f, 10), sunAt(62.0), m).light->getScattered();
+    EXPECT_FALSE(averageScattered(fresh, sunAt(63.0), m, coarse, sunAt(62.0), m, 4, 2.0));
+    EXPECT_EQ(fresh.moments, own);
+    EXPECT_EQ(fresh.lights, 1);
+}

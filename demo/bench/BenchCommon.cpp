@@ -100,7 +100,11 @@ double readNumber(osg::ArgumentParser& args, const std::string& flag, double fal
     std::string text;
     if (!readValue(args, flag, text))
         return fallback;
-    const double v = parseNumber(flag, text);
+    return rangeChecked(flag, parseNumber(flag, text), lo, hi, note);
+}
+
+double rangeChecked(const std::string& flag, double v, double lo, double hi, const std::string& note)
+{
     if (v < lo || v > hi)
         throw UsageError(flag + " = " + Json::number(v) + " is outside [" + Json::number(lo) + ", " +
                          Json::number(hi) + "]" + (note.empty() ? "" : " (" + note + ")"));

@@ -49,6 +49,8 @@ double readNumber(osg::ArgumentParser& args, const std::string& flag, double fal
  *  as Json::number). The fallback is returned unchecked. */
 double readNumber(osg::ArgumentParser& args, const std::string& flag, double fallback, double lo, double hi,
                   const std::string& note = "");
+/** v when it lies in [lo, hi], else readNumber's UsageError. */
+double rangeChecked(const std::string& flag, double v, double lo, double hi, const std::string& note = "");
 /** The integer after flag, in [lo, hi] (parseInteger), or fallback when flag is absent. */
 long long readInteger(osg::ArgumentParser& args, const std::string& flag, long long fallback, long long lo,
                       long long hi);

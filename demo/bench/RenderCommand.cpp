@@ -99,8 +99,9 @@ struct RenderOptions
     bool noTightBounds = false;
     /** llvmpipe's rasterizer threads (LP_NUM_THREADS; 0: llvmpipe's choice, one a core). */
     int renderThreads = 0;
-    /** The worker's frame budget during the sun run, ms (0: unpaced). */
-    double lightBudgetMs = 0.0;
+    /** The worker's frame budget during the sun run, ms (0: unpaced; negative: automatic, the
+     *  node's default: paced on a software GL). */
+    double lightBudgetMs = -1.0;
     /** The relight threads' priority during the sun run. */
     LightingEngine::WorkerPriority lightPriority = LightingEngine::PRIORITY_IDLE;
     /** The bench's scene has no opaque geometry: no depth copy (CloudEffects::sceneDepth). */
@@ -560,6 +561,9 @@ struct SunRun
     unsigned int changes = 0;
     double stepDeg = 0.0;
     std::string priority;
+    double budgetMs = 0.0; // the budget in force
+    bool budgetAutomatic = false;
+    bool softwareRenderer = false;
     headless::FrameStats stats;
     double maxOverMedian = std::numeric_limits<double>::quiet_NaN();
     unsigned int framesOver15 = 0;
@@ -653,6 +657,9 @@ SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, 
     harness.renderFrame();
     node.getLightingEngine()->waitIdle(600000.0);
     renderUntil(harness, [&]() { return node.getUploadedGeneration() > 0; });
+    s.budgetMs = node.getLightingEngine()->getFrameBudgetMs();
+    s.budgetAutomatic = node.getLightingEngine()->isFrameBudgetAutomatic();
+    s.softwareRenderer = node.getLightingEngine()->getSoftwareRenderer();
     harness.timeFrames(o.warmup, 0);
     const LightingEngine::Stats before = node.getLightingEngine()->getStats();
 
@@ -787,7 +794,8 @@ int runRender(osg::ArgumentParser& args)
     o.noJitter = args.read("--no-jitter");
     readValue(args, "--volume", o.volumeFile);
     o.noTightBounds = args.read("--no-tight-bounds");
-    o.lightBudgetMs = readNumber(args, "--light-budget", o.lightBudgetMs, 0.0, 1e6);
+    if (readValue(args, "--light-budget", text))
+        o.lightBudgetMs = text == "auto" ? -1.0 : rangeChecked("--light-budget", parseNumber("--light-budget", text), 0.0, 1e6);
     o.renderThreads = int(readInteger(args, "--render-threads", o.renderThreads, 0, 64));
     if (readValue(args, "--light-priority", text))
     {
@@ -1052,7 +1060,9 @@ int runRender(osg::ArgumentParser& args)
         {
             Json s;
             s.field("light_priority", sun.priority)
-                .field("light_budget_ms", o.lightBudgetMs)
+                .field("light_budget_ms", sun.budgetMs)
+                .field("light_budget_automatic", sun.budgetAutomatic)
+                .field("software_renderer", sun.softwareRenderer)
                 .field("changes", int(sun.changes))
                 .field("step_deg", sun.stepDeg)
                 .field("frame_ms", frameJson(sun.stats))

@@ -41,7 +41,7 @@ void describe(osg::ApplicationUsage& usage)
                                          "cvvr,paper, --reference-steps 512, --nx/--ny/--nz, --elevation 30, "
                                          "--azimuth 40, --sun-changes 100, --sun-step 0.5, --flicker-steps 4 (0: none), --pt-paths 1024, "
                                          "--pt-size 48x30, --light-threads 0, --light-priority idle|background|normal, "
-                                         "--light-budget MS, --light-downsample F, --photons N, --render-threads N (llvmpipe), "
+                                         "--light-budget MS|auto (auto: paced on a software GL), --light-downsample F, --photons N, --render-threads N (llvmpipe), "
                                          "--volume FILE (a WRF .nc or any .clouds source instead of the field, "
                                          "framed on its clouds), "
                                          "--step-cells, --skip-block (0: off), --early-exit, --max-steps, --ms-octaves, --ms-energy, "

@@ -413,6 +413,8 @@ void CloudNode::update()
         _volumeDirty = false;
         _sunDirty = true;
     }
+    // A software GL shares the cores with the lighting: the automatic budget paces relights.
+    _engine->setSoftwareRenderer(_technique->drawsOnSoftwareRenderer());
     _engine->frame();
     if (_sunDirty && _volume.valid() && !_night)
     {

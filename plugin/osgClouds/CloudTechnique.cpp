@@ -14,6 +14,7 @@
 #include <osgUtil/CullVisitor>
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cstdint>
 #include <cstring>
@@ -507,7 +508,11 @@ public:
         osg::State& state = *renderInfo.getState();
         const osg::GLExtensions* ext = state.get<osg::GLExtensions>();
         if (_limits.valid() && ext)
-            _limits->note(state.getContextID(), ext->maxTexture3DSize);
+        {
+            const GLubyte* renderer = glGetString(GL_RENDERER);
+            _limits->note(state.getContextID(), ext->maxTexture3DSize,
+                          renderer && CloudTechnique::isSoftwareRenderer(reinterpret_cast<const char*>(renderer)));
+        }
     }
 
 private:
@@ -1220,10 +1225,22 @@ CloudTechnique::ViewSlot& CloudTechnique::viewSlot(osgUtil::CullVisitor* cv)
     return view.slots[view.used++];
 }
 
-void CloudTechnique::ContextLimits::note(unsigned int contextID, int limit)
+bool CloudTechnique::isSoftwareRenderer(const std::string& glRenderer)
+{
+    std::string r = glRenderer;
+    std::transform(r.begin(), r.end(), r.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    for (const char* name : {"llvmpipe", "softpipe", "software rasterizer", "swiftshader"})
+        if (r.find(name) != std::string::npos)
+            return true;
+    return false;
+}
+
+void CloudTechnique::ContextLimits::note(unsigned int contextID, int limit, bool softwareRenderer)
 {
     std::lock_guard<std::mutex> lock(_mutex);
     _limits[contextID] = limit;
+    if (softwareRenderer)
+        _software.store(true);
     if (limit > 0 && (_smallest.load() == 0 || limit < _smallest.load()))
         _smallest.store(limit);
 }

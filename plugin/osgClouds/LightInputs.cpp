@@ -2,6 +2,7 @@
 #include "LightInputs.h"
 
 #include <osgClouds/GridSampling>
+#include <osgClouds/LightModel>
 
 #include <algorithm>
 
@@ -43,7 +44,7 @@ VolumeGrid photonGrid(const VolumeGrid& g, int f)
 
 // Averages over blocks of downsample^3 cells: extinction by volume, albedo by extinction,
 // lobe weights by scattering (so the block scatters what its cells scatter).
-void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool uniformLevels)
+void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool uniformLevels, LightPacer* pacer)
 {
     const VolumeGrid& g = volume.getGrid();
     const PhaseLobes& lobes = volume.getLobes();
@@ -81,6 +82,11 @@ void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool unifo
     const float* albedo = volume.getAlbedo().data();
     const float* weights = volume.getPhaseWeights().data();
     for (int k = 0; k < g.nz; ++k)
+    {
+        // A level at a time under a pacer (LightingEngine's frame budget): the whole grid at once
+        // took 100+ ms beside the frames of a software GL.
+        if (pacer)
+            pacer->beforeSlab();
         for (int j = 0; j < g.ny; ++j)
             for (int i = 0; i < g.nx; ++i)
             {
@@ -103,6 +109,7 @@ void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool unifo
                     wPlain[cell * in.lobes + l] += v * norm;
                 }
             }
+    }
     in.ownSigma.resize(n);
     in.ownAlbedo.resize(n);
     in.ownWeights.resize(n * in.lobes);

@@ -12,6 +12,8 @@
 
 namespace osgClouds
 {
+class LightPacer;
+
 
 const int kMaxLobes = 4;
 
@@ -39,8 +41,10 @@ VolumeGrid photonGrid(const VolumeGrid& g, int f);
 
 /** The inputs at downsample f: the volume's own arrays at 1, otherwise averages over blocks
  *  (extinction by volume, albedo by extinction, lobe weights by scattering) on lightGrid's grid,
- *  or photonGrid's with uniformLevels. */
-void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool uniformLevels = false);
+ *  or photonGrid's with uniformLevels. Under a pacer, pacer->beforeSlab() before each density
+ *  level averaged. */
+void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool uniformLevels = false,
+                   LightPacer* pacer = nullptr);
 
 /** Density grid g with each cell split into r x r x r (its levels each split in r equal parts). */
 VolumeGrid refinedGrid(const VolumeGrid& g, int r);

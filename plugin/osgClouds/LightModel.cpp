@@ -138,13 +138,18 @@ bool LightModel::parseMode(const std::string& name, Mode& m)
 }
 
 LightVolume::LightVolume(const VolumeGrid& grid, std::vector<float> radiance, const osg::Vec3d& sunDirection,
-                         const LightModel& model)
+                         const LightModel& model, LightPacer* pacer)
     : _grid(grid), _radiance(std::move(radiance)), _sunDirection(sunDirection), _model(model)
 {
     _logRadiance.resize(_radiance.size());
     const float darkLog = float(optics::CLOUDS_DARK_LOG), dark = std::exp(darkLog);
+    const std::size_t slab = std::size_t(1) << 18;
     for (std::size_t c = 0; c < _radiance.size(); ++c)
+    {
+        if (pacer && c % slab == 0)
+            pacer->beforeSlab();
         _logRadiance[c] = _radiance[c] > dark ? std::log(_radiance[c]) : darkLog;
+    }
 }
 
 LightVolume::~LightVolume() {}
@@ -451,7 +456,7 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     ScatteredLight scattered;
     auto finish = [&](const VolumeGrid& grid, std::vector<float>& radiance)
     {
-        result.light = new LightVolume(grid, std::move(radiance), sun, model);
+        result.light = new LightVolume(grid, std::move(radiance), sun, model, pacer);
         result.light->setScattered(std::move(scattered));
         result.light->computeMs = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
         return result;

@@ -189,8 +189,20 @@ public:
                 e._sliceDone.notify_all();
             }
         }
-        while (e._pacing && e._budgetMs > 0.0 && !e._sliceOpen && !e._cancel.load())
-            e._paceWake.wait(lock);
+        while (e._pacing && e.budgetLocked() > 0.0 && !e._sliceOpen && !e._cancel.load())
+        {
+            if (!e.isAutomaticLocked())
+            {
+                e._paceWake.wait(lock);
+                continue;
+            }
+            // Automatic: frames that stopped coming leave the relight free until the next one.
+            const double since =
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - e._lastFrame).count();
+            if (since >= kPaceStallMs)
+                break;
+            e._paceWake.wait_for(lock, std::chrono::duration<double, std::milli>(kPaceStallMs - since));
+        }
         _start = std::chrono::steady_clock::now();
     }
 
@@ -213,22 +225,54 @@ void LightingEngine::setFrameBudgetMs(double ms)
 {
     {
         std::lock_guard<std::mutex> lock(_paceMutex);
-        _budgetMs = std::isfinite(ms) && ms > 0.0 ? ms : 0.0;
+        _budgetMs = std::isnan(ms) ? _budgetMs : ms < 0.0 ? -1.0 : std::isfinite(ms) ? ms : 0.0;
     }
     _paceWake.notify_all();
+}
+
+double LightingEngine::budgetLocked() const
+{
+    if (_budgetMs >= 0.0)
+        return _budgetMs;
+    return _softwareRenderer ? kSoftwareFrameBudgetMs : 0.0;
 }
 
 double LightingEngine::getFrameBudgetMs() const
 {
     std::lock_guard<std::mutex> lock(_paceMutex);
-    return _budgetMs;
+    return budgetLocked();
+}
+
+bool LightingEngine::isFrameBudgetAutomatic() const
+{
+    std::lock_guard<std::mutex> lock(_paceMutex);
+    return isAutomaticLocked();
+}
+
+void LightingEngine::setSoftwareRenderer(bool software)
+{
+    {
+        std::lock_guard<std::mutex> lock(_paceMutex);
+        if (_softwareRenderer == software)
+            return;
+        _softwareRenderer = software;
+    }
+    _paceWake.notify_all();
+}
+
+bool LightingEngine::getSoftwareRenderer() const
+{
+    std::lock_guard<std::mutex> lock(_paceMutex);
+    return _softwareRenderer;
 }
 
 void LightingEngine::frame()
 {
     std::unique_lock<std::mutex> lock(_paceMutex);
     ++_frames;
-    if (!_pacing || !(_budgetMs > 0.0))
+    _lastFrame = std::chrono::steady_clock::now();
+    const double budget = budgetLocked();
+    if (!_pacing || !(budget > 0.0))
         return;
     // The paced relight runs now, on the worker's threads, while this frame waits: for the
     // slice's budget, or until the relight ends, or (a slab longer than the budget) at most 3x
@@ -236,7 +280,7 @@ void LightingEngine::frame()
     _usedMs = 0.0;
     _sliceOpen = true;
     _paceWake.notify_all();
-    _sliceDone.wait_for(lock, std::chrono::duration<double, std::milli>(3.0 * _budgetMs),
+    _sliceDone.wait_for(lock, std::chrono::duration<double, std::milli>(3.0 * budget),
                         [this] { return !_sliceOpen || !_pacing; });
 }
 
@@ -247,7 +291,9 @@ namespace
 // memory bandwidth from a software GL's frames (the bench's sun run on the 400 x 400 x 50 field:
 // 3 frames in 100 over 1.5x the median, the slowest 1.6-1.8x; with one thread none, 1.19x). The
 // first light, with nothing drawn yet, takes them all. The result is the same on any number of
-// threads.
+// threads. Paced relights keep to one thread too: what runs outside the slices (the inputs'
+// preparation; a slab that outlasts its slice) then takes one core, not both (the same sun run:
+// 10 ms slices on both threads made one frame 1.64x the median, on one thread at most 1.42x).
 LightModel relightModel(const LightModel& model, bool drawn)
 {
     LightModel m = model;
@@ -279,6 +325,11 @@ void applyWorkerPriority(int priority, int& applied)
 }
 } // namespace
 
+void LightingEngine::setScatteredAveraging(int lights)
+{
+    _scatteredAveraging.store(std::max(1, std::min(lights, 1024)));
+}
+
 void LightingEngine::setShadowMapTexels(int texels)
 {
     std::lock_guard<std::mutex> lock(_mutex);
@@ -307,6 +358,8 @@ void LightingEngine::run()
         _runningVolume = volume;
         _runningProtected = _lastCancelled;
         const bool paced = _volumeLit; // something of this layout is drawn already
+        // The light before, when it was this volume's: its scattered light may be averaged in.
+        osg::ref_ptr<const LightVolume> previous = _lightVolume.get() == volume.get() ? _light : nullptr;
         ++_stats.started;
         _cancel.store(false);
         lock.unlock();
@@ -327,6 +380,14 @@ void LightingEngine::run()
             _sliceOpen = false;
         }
         _sliceDone.notify_all();
+        if (result.light && previous.valid() && result.light->hasScattered())
+        {
+            ScatteredLight scattered = result.light->takeScattered();
+            averageScattered(scattered, sun, result.light->getModel(), previous->getScattered(),
+                             previous->getSunDirection(), previous->getModel(), _scatteredAveraging.load(),
+                             kScatteredAverageDeg);
+            result.light->setScattered(std::move(scattered));
+        }
         // The shadow table of the same sun, published with the light; a cancel drops both.
         const int shadowTexels = _shadowTexels.load();
         bool shadowed = false;
@@ -365,6 +426,7 @@ void LightingEngine::run()
             result.light->generation = _generation.load() + 1;
             replaced = _light;
             _light = result.light;
+            _lightVolume = volume.get();
             _stats.lastMs = result.light->computeMs;
             ++_stats.completed;
             if (shadowed)
@@ -380,6 +442,7 @@ void LightingEngine::run()
         // without the lock, which the update traversal takes every frame.
         lock.unlock();
         replaced = nullptr;
+        previous = nullptr;
         result = LightResult();
         volume = nullptr;
         lock.lock();

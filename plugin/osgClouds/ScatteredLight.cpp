@@ -179,7 +179,7 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
     if (refinement > 1)
         refineInputs(volume, refinement, in);
     else
-        prepareInputs(volume, model.photonFactor(volume.getGrid()), in, true);
+        prepareInputs(volume, model.photonFactor(volume.getGrid()), in, true, pacer);
     const VolumeGrid& g = in.grid;
     const std::size_t n = g.voxelCount();
     out.grid = g;
@@ -389,6 +389,33 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
         for (int block = 0; block < ScatteredLight::kBlocks; ++block)
             smoothMoments(out.moments.data() + n * 4 * std::size_t(block), g, pool);
     out.ms = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
+    return true;
+}
+
+bool averageScattered(ScatteredLight& fresh, const osg::Vec3d& freshSun, const LightModel& freshModel,
+                      const ScatteredLight& previous, const osg::Vec3d& previousSun, const LightModel& previousModel,
+                      int maxLights, double maxDegrees)
+{
+    if (maxLights < 2 || fresh.empty() || previous.empty() || fresh.moments.size() != previous.moments.size() ||
+        fresh.grid.nx != previous.grid.nx || fresh.grid.ny != previous.grid.ny || fresh.grid.nz != previous.grid.nz)
+        return false;
+    LightModel a = freshModel, b = previousModel;
+    a.threads = b.threads = 0;
+    if (!(a == b))
+        return false;
+    const double la = freshSun.length(), lb = previousSun.length();
+    if (!(la > 0.0 && lb > 0.0))
+        return false;
+    const double cosine = std::clamp(freshSun * previousSun / (la * lb), -1.0, 1.0);
+    if (!(std::acos(cosine) <= maxDegrees * M_PI / 180.0))
+        return false;
+    const int lights = std::min(previous.lights + 1, maxLights);
+    const float w = float(1.0 / double(lights));
+    float* f = fresh.moments.data();
+    const float* p = previous.moments.data();
+    for (std::size_t i = 0, n = fresh.moments.size(); i < n; ++i)
+        f[i] = p[i] + w * (f[i] - p[i]);
+    fresh.lights = lights;
     return true;
 }
 
