@@ -418,6 +418,30 @@ TEST(LightingEngine, TheAutomaticBudgetPacesOnASoftwareRendererAndNotWhenFramesS
     EXPECT_EQ(engine->getFrameBudgetMs(), 0.0);
 }
 
+TEST(LightingEngine, TheFirstLightAndPacedRelightsRunAtTheRendersPriority)
+{
+    // The worker priority (SCHED_IDLE by default) is for relights beside a drawn light: the
+    // first light (nothing drawn waits for it) and a paced one (the frame waits for its slice)
+    // run at the render's priority.
+    osg::ref_ptr<CloudVolume> v = field(48, 24);
+    osg::ref_ptr<LightingEngine> engine = new LightingEngine(LightModel());
+    ASSERT_EQ(engine->getWorkerPriority(), LightingEngine::PRIORITY_IDLE);
+    engine->setVolume(v.get());
+    ASSERT_TRUE(engine->requestSun(sunAt(40.0, 0.0)));
+    ASSERT_TRUE(engine->waitIdle(60000.0));
+    EXPECT_EQ(engine->getStats().lastPriority, int(LightingEngine::PRIORITY_NORMAL));
+    engine->setSoftwareRenderer(true);
+    ASSERT_TRUE(engine->requestSun(sunAt(40.0, 5.0)));
+    const auto start = std::chrono::steady_clock::now();
+    while ((engine->isBusy() || engine->getGeneration() < 2u) && msSince(start) < 60000.0)
+    {
+        engine->frame();
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    EXPECT_EQ(engine->getGeneration(), 2u);
+    EXPECT_EQ(engine->getStats().lastPriority, int(LightingEngine::PRIORITY_NORMAL));
+}
+
 TEST(LightingEngine, APacedRelightGoesOnOnlyFrameByFrame)
 {
     // With a frame budget, a relight after the first computes until its budget is spent and then

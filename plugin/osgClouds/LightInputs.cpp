@@ -44,6 +44,19 @@ VolumeGrid photonGrid(const VolumeGrid& g, int f)
 
 // Averages over blocks of downsample^3 cells: extinction by volume, albedo by extinction,
 // lobe weights by scattering (so the block scatters what its cells scatter).
+void growInSlabs(std::vector<float>& v, std::size_t n, float value, LightPacer* pacer)
+{
+    const std::size_t slab = std::size_t(1) << 18;
+    v.clear();
+    v.reserve(n);
+    while (v.size() < n)
+    {
+        if (pacer)
+            pacer->beforeSlab();
+        v.resize(std::min(n, v.size() + slab), value);
+    }
+}
+
 void prepareInputs(const CloudVolume& volume, int f, LightInputs& in, bool uniformLevels, LightPacer* pacer)
 {
     const VolumeGrid& g = volume.getGrid();

@@ -39,6 +39,11 @@ VolumeGrid lightGrid(const VolumeGrid& g, int f);
  *  count f does not divide gets uniform levels over the same height (not a shorter last one). */
 VolumeGrid photonGrid(const VolumeGrid& g, int f);
 
+/** v resized to n copies of value, a megabyte at a time with pacer->beforeSlab() before each
+ *  when there is a pacer: the first touch of fresh memory is what costs (on this project's
+ *  machine 32 MB took 130 ms, beside the frames of a paced relight when done at once). */
+void growInSlabs(std::vector<float>& v, std::size_t n, float value, LightPacer* pacer);
+
 /** The inputs at downsample f: the volume's own arrays at 1, otherwise averages over blocks
  *  (extinction by volume, albedo by extinction, lobe weights by scattering) on lightGrid's grid,
  *  or photonGrid's with uniformLevels. Under a pacer, pacer->beforeSlab() before each density

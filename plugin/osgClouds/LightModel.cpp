@@ -40,6 +40,8 @@
 #include <osg/Timer>
 
 #include <algorithm>
+#include <map>
+#include <utility>
 #include <cmath>
 #include <memory>
 #include <mutex>
@@ -141,14 +143,15 @@ LightVolume::LightVolume(const VolumeGrid& grid, std::vector<float> radiance, co
                          const LightModel& model, LightPacer* pacer)
     : _grid(grid), _radiance(std::move(radiance)), _sunDirection(sunDirection), _model(model)
 {
-    _logRadiance.resize(_radiance.size());
+    // Reserved, then filled: the fresh memory is first touched slab by slab (growInSlabs).
+    _logRadiance.reserve(_radiance.size());
     const float darkLog = float(optics::CLOUDS_DARK_LOG), dark = std::exp(darkLog);
     const std::size_t slab = std::size_t(1) << 18;
     for (std::size_t c = 0; c < _radiance.size(); ++c)
     {
         if (pacer && c % slab == 0)
             pacer->beforeSlab();
-        _logRadiance[c] = _radiance[c] > dark ? std::log(_radiance[c]) : darkLog;
+        _logRadiance.push_back(_radiance[c] > dark ? std::log(_radiance[c]) : darkLog);
     }
 }
 
@@ -478,7 +481,8 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     LightInputs in;
     prepareInputs(volume, model.downsample, in);
     const VolumeGrid& g = in.grid;
-    std::vector<float> radiance(g.voxelCount(), 0.0f);
+    std::vector<float> radiance;
+    growInSlabs(radiance, g.voxelCount(), 0.0f, pacer);
     if (g.voxelCount() == 0)
         return finish(g, radiance);
 
@@ -541,18 +545,16 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     // The pool of the calling thread, kept between relights: a lighting worker relights again and
     // again, and starting threads (stacks mapped, the process's memory map locked) in the middle
     // of the render's frames would cost them time.
-    // Its threads inherit the caller's scheduling when they start, so a change of it (the
-    // engine's worker priority) starts a new pool.
-    thread_local std::unique_ptr<WorkerPool> cachedPool;
-    thread_local long cachedScheduling = 0;
-    const long scheduling = callerScheduling();
-    if (!cachedPool || cachedPool->size() != resolveThreadCount(model.threads) || cachedScheduling != scheduling)
-    {
-        cachedPool.reset();
-        cachedPool.reset(new WorkerPool(model.threads));
-        cachedScheduling = scheduling;
-    }
-    WorkerPool& pool = *cachedPool;
+    // Its threads inherit the caller's scheduling when they start: one pool per scheduling (the
+    // engine's worker priority; a paced relight's) and thread count: the engine's first
+    // light takes every thread and the relights after it one fewer, and replacing the first pool
+    // at the second relight (its threads joined beside the render's frames) made a frame of the
+    // bench's sun run 1.5-1.7x the median, where keeping one thread count throughout gave 1.35x.
+    thread_local std::map<std::pair<long, int>, std::unique_ptr<WorkerPool>> cachedPools;
+    std::unique_ptr<WorkerPool>& cached = cachedPools[{callerScheduling(), resolveThreadCount(model.threads)}];
+    if (!cached)
+        cached.reset(new WorkerPool(model.threads));
+    WorkerPool& pool = *cached;
     if (pacer)
         pacer->beforeSlab();
     for (int step = 0; step < ns; ++step)

@@ -182,7 +182,7 @@ public:
         if (e._sliceOpen)
         {
             e._usedMs += std::chrono::duration<double, std::milli>(now - _start).count();
-            if (e._usedMs >= e._budgetMs)
+            if (e._usedMs >= e.budgetLocked())
             {
                 // The frame's slice is spent: hand the frame back.
                 e._sliceOpen = false;
@@ -291,13 +291,11 @@ namespace
 // memory bandwidth from a software GL's frames (the bench's sun run on the 400 x 400 x 50 field:
 // 3 frames in 100 over 1.5x the median, the slowest 1.6-1.8x; with one thread none, 1.19x). The
 // first light, with nothing drawn yet, takes them all. The result is the same on any number of
-// threads. Paced relights keep to one thread too: what runs outside the slices (the inputs'
-// preparation; a slab that outlasts its slice) then takes one core, not both (the same sun run:
-// 10 ms slices on both threads made one frame 1.64x the median, on one thread at most 1.42x).
-LightModel relightModel(const LightModel& model, bool drawn)
+// threads; so does a paced relight, which computes while the frame waits for its slice.
+LightModel relightModel(const LightModel& model, bool drawn, bool sliced)
 {
     LightModel m = model;
-    if (drawn && m.threads == 0)
+    if (drawn && !sliced && m.threads == 0)
         m.threads = std::max(1, resolveThreadCount(0) - 1);
     return m;
 }
@@ -364,14 +362,26 @@ void LightingEngine::run()
         _cancel.store(false);
         lock.unlock();
 
-        applyWorkerPriority(_workerPriority.load(), appliedPriority);
+        bool sliced = false;
         {
             std::lock_guard<std::mutex> pace(_paceMutex);
             _pacing = paced;
             _usedMs = 0.0;
+            sliced = paced && budgetLocked() > 0.0;
+        }
+        // The worker priority is for relights beside a drawn light. The first light of a volume
+        // (nothing of it drawn waits for it) and a sliced relight (the frame waits for it) run at
+        // the render's: sliced at SCHED_IDLE, the bench's sun run gave a relight 10 ms a frame and
+        // it still took four times its unpaced time. The worker thread lowers itself only on the
+        // first relight that runs beside a drawn light unpaced, since raising it again may take
+        // privileges a host does not have.
+        applyWorkerPriority(paced && !sliced ? _workerPriority.load() : int(PRIORITY_NORMAL), appliedPriority);
+        {
+            std::lock_guard<std::mutex> stats(_mutex);
+            _stats.lastPriority = appliedPriority;
         }
         Pacer pacer(*this);
-        LightResult result = computeLight(*volume, sun, relightModel(model, paced), &_cancel, &pacer);
+        LightResult result = computeLight(*volume, sun, relightModel(model, paced, sliced), &_cancel, &pacer);
         {
             // The relight's sweep is over (the shadow table is not paced): a frame waiting on
             // its slice goes on.

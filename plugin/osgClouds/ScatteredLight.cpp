@@ -229,12 +229,19 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
     const double inf = std::numeric_limits<double>::infinity();
     std::vector<double> emitted(kMaxChunks, 0.0);
     const int kChunks = int(std::clamp<std::size_t>(kTallyBytes / (n * kTally * sizeof(float)), 1, kMaxChunks));
-    std::vector<std::vector<float>> tallies(kChunks, std::vector<float>(n * kTally, 0.0f));
+    std::vector<std::vector<float>> tallies(kChunks);
+    for (std::vector<float>& tally : tallies)
+        growInSlabs(tally, n * kTally, 0.0f, pacer);
     std::uint64_t collisions[kMaxChunks] = {0}, capped[kMaxChunks] = {0};
 
-    // Photon i of chunk c: index c * perChunk + i; rounds of photons between cancel checks.
+    // Photon i of chunk c: index c * perChunk + i; rounds of photons between cancel checks and
+    // the pacer's slabs. A round is at least 16 photons of a chunk, at most 512 rounds: 32 rounds
+    // of the default 2^16 photons in the thick 400 x 400 x 50 field were 40+ ms each on one
+    // thread, longer than a paced frame's slice, and the rest of such a round ran beside the
+    // render. Each chunk traces its photons in the same order whatever the rounds, so the result
+    // does not depend on them.
     const std::uint64_t perChunk = (N + kChunks - 1) / kChunks;
-    const int rounds = int(std::min<std::uint64_t>(32, std::max<std::uint64_t>(1, perChunk / 64)));
+    const int rounds = int(std::min<std::uint64_t>(512, std::max<std::uint64_t>(1, perChunk / 16)));
     for (int round = 0; round < rounds; ++round)
     {
         if (pacer)
@@ -364,27 +371,35 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
     }
     out.photons = N;
     const std::size_t layer = std::size_t(g.nx) * std::size_t(g.ny);
-    pool.run(std::size_t(g.nz), [&](std::size_t kBegin, std::size_t kEnd) {
-        for (std::size_t k = kBegin; k < kEnd; ++k)
-        {
-            const double inv = 1.0 / cellVolume(g, int(k));
-            for (std::size_t cell = k * layer; cell < (k + 1) * layer; ++cell)
+    // A few levels a slab under a pacer.
+    const int levelsPerSlab = std::max(1, int(std::size_t(1 << 16) / std::max<std::size_t>(1, layer)));
+    for (int k0 = 0; k0 < g.nz; k0 += levelsPerSlab)
+    {
+        if (pacer)
+            pacer->beforeSlab();
+        const int k1 = std::min(g.nz, k0 + levelsPerSlab);
+        pool.run(std::size_t(k1 - k0), [&](std::size_t kBegin, std::size_t kEnd) {
+            for (std::size_t k = std::size_t(k0) + kBegin; k < std::size_t(k0) + kEnd; ++k)
             {
-                double s[kTally] = {0.0};
-                for (int c = 0; c < kChunks; ++c)
-                    for (int q = 0; q < kTally; ++q)
-                        s[q] += tallies[c][cell * kTally + q];
-                out.moments[cell * 4] = float(s[0] * inv);
-                for (int q = 0; q < 4; ++q)
-                    out.moments[(n + cell) * 4 + q] = float(s[7 + q] * inv);
-                const glm::dvec3 f = glm::dvec3(s[1], s[2], s[3]) * inv;
-                const glm::dvec3 odd = glm::dvec3(s[4], s[5], s[6]) * inv;
-                const glm::dvec3 f2 = fluxOfHalves(f - odd, odd, s[0] * inv);
-                for (int a = 0; a < 3; ++a)
-                    out.moments[cell * 4 + 1 + a] = float(f2[a]);
+                const double inv = 1.0 / cellVolume(g, int(k));
+                for (std::size_t cell = k * layer; cell < (k + 1) * layer; ++cell)
+                {
+                    double s[kTally] = {0.0};
+                    for (int c = 0; c < kChunks; ++c)
+                        for (int q = 0; q < kTally; ++q)
+                            s[q] += tallies[c][cell * kTally + q];
+                    out.moments[cell * 4] = float(s[0] * inv);
+                    for (int q = 0; q < 4; ++q)
+                        out.moments[(n + cell) * 4 + q] = float(s[7 + q] * inv);
+                    const glm::dvec3 f = glm::dvec3(s[1], s[2], s[3]) * inv;
+                    const glm::dvec3 odd = glm::dvec3(s[4], s[5], s[6]) * inv;
+                    const glm::dvec3 f2 = fluxOfHalves(f - odd, odd, s[0] * inv);
+                    for (int a = 0; a < 3; ++a)
+                        out.moments[cell * 4 + 1 + a] = float(f2[a]);
+                }
             }
-        }
-    });
+        });
+    }
     for (int pass = 0; pass < model.photonSmoothing; ++pass)
         for (int block = 0; block < ScatteredLight::kBlocks; ++block)
             smoothMoments(out.moments.data() + n * 4 * std::size_t(block), g, pool);
