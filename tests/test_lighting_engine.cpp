@@ -394,7 +394,11 @@ TEST(LightingEngine, TheAutomaticBudgetPacesOnASoftwareRendererAndNotWhenFramesS
     // Frames coming: the relight computes only inside them (one slice here, then none).
     ASSERT_TRUE(engine->requestSun(sunAt(40.0, 1.0)));
     ASSERT_TRUE(waitStarted(*engine, 2));
+    // The frame waits while the relight spends its slice (the budget in force, not the setting:
+    // an automatic slice once closed at the first slab, a millisecond a frame).
+    const auto sliceStart = std::chrono::steady_clock::now();
     engine->frame();
+    EXPECT_GE(msSince(sliceStart), 0.9 * LightingEngine::kSoftwareFrameBudgetMs);
     EXPECT_FALSE(engine->waitIdle(0.5 * LightingEngine::kPaceStallMs)) << "a paced relight ran between frames";
     const LightingEngine::Stats waiting = engine->getStats();
     EXPECT_EQ(waiting.completed, 1u);
