@@ -276,6 +276,12 @@ int runFlight(const Options& o)
         {
             const auto waitStart = std::chrono::steady_clock::now();
             ++lightWaits;
+            // No frame to share the cores with while it waits: the relight unpaced (on a software
+            // GL the automatic budget gives it 10 ms a frame), then the node's own budget again.
+            osgClouds::LightingEngine* engine = scene.getClouds()->getLightingEngine();
+            const bool automatic = engine->isFrameBudgetAutomatic();
+            const double budget = engine->getFrameBudgetMs();
+            engine->setFrameBudgetMs(0.0);
             while (scene.getLightAgeDeg() > o.maxLightAgeDeg && scene.getClouds()->getTechnique()->getError().empty() &&
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - waitStart).count() < 60.0)
             {
@@ -285,6 +291,7 @@ int runFlight(const Options& o)
                 scene.update(t, viewer->getCamera(), true, frameMs.empty() ? 0.0 : frameMs.back(), false);
                 std::this_thread::sleep_for(std::chrono::milliseconds(2));
             }
+            engine->setFrameBudgetMs(automatic ? -1.0 : budget);
             waitMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - waitStart).count();
         }
         maxAge = std::max(maxAge, scene.getClouds()->isNight() ? 0.0 : scene.getLightAgeDeg());
