@@ -1,6 +1,6 @@
 #version 330 compatibility
 // osgClouds view pass, fragment stage: the GLSL copy of the CPU view pass. The header comment of
-// <osgClouds/ReferenceRenderer> defines every step; the numbers (1.-7.) below refer to its items,
+// <osgClouds/ReferenceRenderer> defines every step; the numbers (1.-8.) below refer to its items,
 // and tests/test_glsl_raycast.cpp holds this file to ReferenceRenderer::render.
 //
 // Frame. Every position and direction is in the volume's local frame: world minus the density
