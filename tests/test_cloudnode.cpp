@@ -719,7 +719,8 @@ TEST(CloudNode, TwoViewsShareOneRelight)
 TEST(CloudTechnique, SoftwareRenderersAreKnownByTheirGLRenderer)
 {
     for (const char* software : {"llvmpipe (LLVM 15.0.6, 256 bits)", "softpipe", "Software Rasterizer",
-                                 "SwiftShader Device (Subzero) (0x0000C0DE)", "LLVMPIPE"})
+                                 "SwiftShader Device (Subzero) (0x0000C0DE)", "LLVMPIPE", "Apple Software Renderer",
+                                 "GDI Generic", "Microsoft Basic Render Driver"})
         EXPECT_TRUE(CloudTechnique::isSoftwareRenderer(software)) << software;
     for (const char* hardware : {"Mesa Intel(R) UHD Graphics 620 (KBL GT2)", "NVIDIA GeForce RTX 3060/PCIe/SSE2",
                                  "AMD Radeon RX 6800 (navi21, LLVM 15.0.6, DRM 3.49, 6.1.0-13-amd64)", "Apple M2", ""})
@@ -737,13 +738,14 @@ TEST(CloudNode, ANewSunRelightsAndChangesTheImage)
     ASSERT_TRUE(renderUntilLit(*harness, *node, 1));
     const std::uint64_t first = node->getUploadedGeneration();
     const Frame before = readFrame(*harness);
-    // OSMesa draws on llvmpipe: the node has told its lighting, whose automatic budget then paces
-    // the relight below (it finishes frame by frame).
+    // OSMesa draws on a software GL (llvmpipe here): the node has told its lighting, whose
+    // automatic budget then paces the relight below (it finishes frame by frame).
     const LightingEngine& engine = *node->getLightingEngine();
-    EXPECT_TRUE(node->getTechnique()->drawsOnSoftwareRenderer());
-    EXPECT_TRUE(engine.getSoftwareRenderer());
+    const bool software = CloudTechnique::isSoftwareRenderer(harness->getGLRenderer());
+    EXPECT_EQ(node->getTechnique()->drawsOnSoftwareRenderer(), software) << harness->getGLRenderer();
+    EXPECT_EQ(engine.getSoftwareRenderer(), software);
     EXPECT_TRUE(engine.isFrameBudgetAutomatic());
-    EXPECT_EQ(engine.getFrameBudgetMs(), LightingEngine::kSoftwareFrameBudgetMs);
+    EXPECT_EQ(engine.getFrameBudgetMs(), software ? LightingEngine::kSoftwareFrameBudgetMs : 0.0);
 
     node->setSunDirection(kOtherSun);
     ASSERT_TRUE(renderUntilLit(*harness, *node, first + 1)) << "no relight within the time limit";

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <thread>
 #include <cmath>
 
@@ -415,6 +416,11 @@ TEST(LightingEngine, TheAutomaticBudgetPacesOnASoftwareRendererAndNotWhenFramesS
     engine->setFrameBudgetMs(0.0);
     EXPECT_TRUE(engine->waitIdle(60000.0));
     EXPECT_EQ(engine->getGeneration(), 3u);
+    // Not finite: ignored.
+    engine->setFrameBudgetMs(std::numeric_limits<double>::quiet_NaN());
+    engine->setFrameBudgetMs(std::numeric_limits<double>::infinity());
+    EXPECT_EQ(engine->getFrameBudgetMs(), 0.0);
+    EXPECT_FALSE(engine->isFrameBudgetAutomatic());
     // Back to automatic, on a hardware GL: unpaced.
     engine->setFrameBudgetMs(-1.0);
     engine->setSoftwareRenderer(false);
@@ -422,11 +428,10 @@ TEST(LightingEngine, TheAutomaticBudgetPacesOnASoftwareRendererAndNotWhenFramesS
     EXPECT_EQ(engine->getFrameBudgetMs(), 0.0);
 }
 
-TEST(LightingEngine, TheFirstLightAndPacedRelightsRunAtTheRendersPriority)
+TEST(LightingEngine, TheFirstLightRunsAtTheRendersPriorityTheNextAtTheWorkers)
 {
-    // The worker priority (SCHED_IDLE by default) is for relights beside a drawn light: the
-    // first light (nothing drawn waits for it) and a paced one (the frame waits for its slice)
-    // run at the render's priority.
+    // The worker priority (SCHED_IDLE by default) is for relights beside a drawn light; the first
+    // light, which nothing drawn waits for, runs at the render's priority.
     osg::ref_ptr<CloudVolume> v = field(48, 24);
     osg::ref_ptr<LightingEngine> engine = new LightingEngine(LightModel());
     ASSERT_EQ(engine->getWorkerPriority(), LightingEngine::PRIORITY_IDLE);
@@ -434,16 +439,12 @@ TEST(LightingEngine, TheFirstLightAndPacedRelightsRunAtTheRendersPriority)
     ASSERT_TRUE(engine->requestSun(sunAt(40.0, 0.0)));
     ASSERT_TRUE(engine->waitIdle(60000.0));
     EXPECT_EQ(engine->getStats().lastPriority, int(LightingEngine::PRIORITY_NORMAL));
-    engine->setSoftwareRenderer(true);
+    // Niceness 10 rather than SCHED_IDLE here: an idle worker may get no core beside other tests.
+    engine->setWorkerPriority(LightingEngine::PRIORITY_BACKGROUND);
     ASSERT_TRUE(engine->requestSun(sunAt(40.0, 5.0)));
-    const auto start = std::chrono::steady_clock::now();
-    while ((engine->isBusy() || engine->getGeneration() < 2u) && msSince(start) < 60000.0)
-    {
-        engine->frame();
-        std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    }
+    ASSERT_TRUE(engine->waitIdle(60000.0));
     EXPECT_EQ(engine->getGeneration(), 2u);
-    EXPECT_EQ(engine->getStats().lastPriority, int(LightingEngine::PRIORITY_NORMAL));
+    EXPECT_EQ(engine->getStats().lastPriority, int(LightingEngine::PRIORITY_BACKGROUND));
 }
 
 TEST(LightingEngine, APacedRelightGoesOnOnlyFrameByFrame)

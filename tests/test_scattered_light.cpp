@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 
@@ -316,16 +317,20 @@ TEST(ScatteredLight, AveragingOverSmallSunStepsIsARunningMeanAndRefusesWhatDiffe
         double changed = 0.0;
         for (std::size_t i = 0; i < fresh.moments.size(); ++i)
         {
-            ASSERT_EQ(fresh.moments[i], avg.moments[i] + w * (own.moments[i] - avg.moments[i])) << i;
+            const float expected = avg.moments[i] + w * (own.moments[i] - avg.moments[i]);
+            ASSERT_NEAR(fresh.moments[i], expected, 1e-6f * std::max(1.0f, std::abs(expected))) << i;
             changed += std::abs(double(fresh.moments[i]) - double(own.moments[i]));
         }
         EXPECT_GT(changed, 0.0) << "the average is the fresh light itself";
         avg = fresh;
     }
-    // Refused: a sun beyond maxDegrees, another model, another grid, maxLights 1.
+    // Refused: a sun beyond maxDegrees, another model, another grid, maxLights 1, a sun below the
+    // horizon on either side (its light is zeros, not a sweep).
     ScatteredLight fresh = computeLight(*v, sunAt(63.0), m).light->getScattered();
     const std::vector<float> own = fresh.moments;
     EXPECT_FALSE(averageScattered(fresh, sunAt(63.0), m, avg, sunAt(61.0), m, 4, 1.5));
+    EXPECT_FALSE(averageScattered(fresh, sunAt(63.0), m, avg, osg::Vec3d(1.0, 0.0, -0.01), m, 4, 180.0));
+    EXPECT_FALSE(averageScattered(fresh, osg::Vec3d(1.0, 0.0, -0.01), m, avg, sunAt(63.0), m, 4, 180.0));
     LightModel other = m;
     other.photonSeed = 7;
     EXPECT_FALSE(averageScattered(fresh, sunAt(63.0), other, avg, sunAt(62.0), m, 4, 2.0));

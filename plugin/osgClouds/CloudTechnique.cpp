@@ -1229,7 +1229,8 @@ bool CloudTechnique::isSoftwareRenderer(const std::string& glRenderer)
 {
     std::string r = glRenderer;
     std::transform(r.begin(), r.end(), r.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    for (const char* name : {"llvmpipe", "softpipe", "software rasterizer", "swiftshader"})
+    for (const char* name : {"llvmpipe", "softpipe", "software rasterizer", "swiftshader", "apple software renderer",
+                             "gdi generic", "microsoft basic render driver"})
         if (r.find(name) != std::string::npos)
             return true;
     return false;

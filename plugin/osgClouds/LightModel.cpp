@@ -479,7 +479,7 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     if (pacer)
         pacer->beforeSlab();
     LightInputs in;
-    prepareInputs(volume, model.downsample, in);
+    prepareInputs(volume, model.downsample, in, false, pacer);
     const VolumeGrid& g = in.grid;
     std::vector<float> radiance;
     growInSlabs(radiance, g.voxelCount(), 0.0f, pacer);

@@ -71,6 +71,7 @@ std::uint64_t LightingEngine::setVolume(const CloudVolume* volume)
     const bool sameLayout = volume && _volume.valid() && volume->sameLayout(*_volume);
     _volumeLit = _volumeLit && sameLayout;
     _volume = volume;
+    ++_volumeSerial;
     // Lights are published under this lock, only for the volume current then (or one of its
     // layout that it replaced).
     _generationAtVolume = _generation.load();
@@ -197,11 +198,14 @@ public:
                 continue;
             }
             // Automatic: frames that stopped coming leave the relight free until the next one.
+            // Stopped means kPaceStallMs without one, or 4 of the last intervals between frames
+            // when they were that slow already.
+            const double stall = std::max(kPaceStallMs, 4.0 * e._frameIntervalMs);
             const double since =
                 std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - e._lastFrame).count();
-            if (since >= kPaceStallMs)
+            if (since >= stall)
                 break;
-            e._paceWake.wait_for(lock, std::chrono::duration<double, std::milli>(kPaceStallMs - since));
+            e._paceWake.wait_for(lock, std::chrono::duration<double, std::milli>(stall - since));
         }
         _start = std::chrono::steady_clock::now();
     }
@@ -225,7 +229,8 @@ void LightingEngine::setFrameBudgetMs(double ms)
 {
     {
         std::lock_guard<std::mutex> lock(_paceMutex);
-        _budgetMs = std::isnan(ms) ? _budgetMs : ms < 0.0 ? -1.0 : std::isfinite(ms) ? ms : 0.0;
+        if (std::isfinite(ms))
+            _budgetMs = ms < 0.0 ? -1.0 : ms;
     }
     _paceWake.notify_all();
 }
@@ -270,7 +275,10 @@ void LightingEngine::frame()
 {
     std::unique_lock<std::mutex> lock(_paceMutex);
     ++_frames;
-    _lastFrame = std::chrono::steady_clock::now();
+    const auto now = std::chrono::steady_clock::now();
+    if (_frames > 1)
+        _frameIntervalMs = std::chrono::duration<double, std::milli>(now - _lastFrame).count();
+    _lastFrame = now;
     const double budget = budgetLocked();
     if (!_pacing || !(budget > 0.0))
         return;
@@ -348,6 +356,7 @@ void LightingEngine::run()
             return;
         // Take an immutable snapshot of the job; the caller may change everything meanwhile.
         osg::ref_ptr<const CloudVolume> volume = _volume;
+        const std::uint64_t volumeSerial = _volumeSerial;
         LightModel model = _model;
         osg::Vec3d sun = _pendingSun;
         _hasPending = false;
@@ -357,7 +366,7 @@ void LightingEngine::run()
         _runningProtected = _lastCancelled;
         const bool paced = _volumeLit; // something of this layout is drawn already
         // The light before, when it was this volume's: its scattered light may be averaged in.
-        osg::ref_ptr<const LightVolume> previous = _lightVolume.get() == volume.get() ? _light : nullptr;
+        osg::ref_ptr<const LightVolume> previous = _lightSerial == volumeSerial ? _light : nullptr;
         ++_stats.started;
         _cancel.store(false);
         lock.unlock();
@@ -369,13 +378,11 @@ void LightingEngine::run()
             _usedMs = 0.0;
             sliced = paced && budgetLocked() > 0.0;
         }
-        // The worker priority is for relights beside a drawn light. The first light of a volume
-        // (nothing of it drawn waits for it) and a sliced relight (the frame waits for it) run at
-        // the render's: sliced at SCHED_IDLE, the bench's sun run gave a relight 10 ms a frame and
-        // it still took four times its unpaced time. The worker thread lowers itself only on the
-        // first relight that runs beside a drawn light unpaced, since raising it again may take
-        // privileges a host does not have.
-        applyWorkerPriority(paced && !sliced ? _workerPriority.load() : int(PRIORITY_NORMAL), appliedPriority);
+        // The worker priority is for relights beside a drawn light; the first light of a volume
+        // (nothing of it drawn waits for it, and at SCHED_IDLE it could starve behind a busy
+        // renderer) runs at the render's. Raising the worker again may need privileges a host
+        // does not have, so a lowered worker may stay lowered for it (logged at INFO).
+        applyWorkerPriority(paced ? _workerPriority.load() : int(PRIORITY_NORMAL), appliedPriority);
         {
             std::lock_guard<std::mutex> stats(_mutex);
             _stats.lastPriority = appliedPriority;
@@ -436,7 +443,7 @@ void LightingEngine::run()
             result.light->generation = _generation.load() + 1;
             replaced = _light;
             _light = result.light;
-            _lightVolume = volume.get();
+            _lightSerial = volumeSerial;
             _stats.lastMs = result.light->computeMs;
             ++_stats.completed;
             if (shadowed)

@@ -378,25 +378,24 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
         if (pacer)
             pacer->beforeSlab();
         const int k1 = std::min(g.nz, k0 + levelsPerSlab);
-        pool.run(std::size_t(k1 - k0), [&](std::size_t kBegin, std::size_t kEnd) {
-            for (std::size_t k = std::size_t(k0) + kBegin; k < std::size_t(k0) + kEnd; ++k)
+        // Over the cells, not the levels: a slab may be a single level.
+        const std::size_t first = std::size_t(k0) * layer;
+        pool.run(std::size_t(k1 - k0) * layer, [&](std::size_t cBegin, std::size_t cEnd) {
+            for (std::size_t cell = first + cBegin; cell < first + cEnd; ++cell)
             {
-                const double inv = 1.0 / cellVolume(g, int(k));
-                for (std::size_t cell = k * layer; cell < (k + 1) * layer; ++cell)
-                {
-                    double s[kTally] = {0.0};
-                    for (int c = 0; c < kChunks; ++c)
-                        for (int q = 0; q < kTally; ++q)
-                            s[q] += tallies[c][cell * kTally + q];
-                    out.moments[cell * 4] = float(s[0] * inv);
-                    for (int q = 0; q < 4; ++q)
-                        out.moments[(n + cell) * 4 + q] = float(s[7 + q] * inv);
-                    const glm::dvec3 f = glm::dvec3(s[1], s[2], s[3]) * inv;
-                    const glm::dvec3 odd = glm::dvec3(s[4], s[5], s[6]) * inv;
-                    const glm::dvec3 f2 = fluxOfHalves(f - odd, odd, s[0] * inv);
-                    for (int a = 0; a < 3; ++a)
-                        out.moments[cell * 4 + 1 + a] = float(f2[a]);
-                }
+                const double inv = 1.0 / cellVolume(g, int(cell / layer));
+                double s[kTally] = {0.0};
+                for (int c = 0; c < kChunks; ++c)
+                    for (int q = 0; q < kTally; ++q)
+                        s[q] += tallies[c][cell * kTally + q];
+                out.moments[cell * 4] = float(s[0] * inv);
+                for (int q = 0; q < 4; ++q)
+                    out.moments[(n + cell) * 4 + q] = float(s[7 + q] * inv);
+                const glm::dvec3 f = glm::dvec3(s[1], s[2], s[3]) * inv;
+                const glm::dvec3 odd = glm::dvec3(s[4], s[5], s[6]) * inv;
+                const glm::dvec3 f2 = fluxOfHalves(f - odd, odd, s[0] * inv);
+                for (int a = 0; a < 3; ++a)
+                    out.moments[cell * 4 + 1 + a] = float(f2[a]);
             }
         });
     }
@@ -418,13 +417,15 @@ bool averageScattered(ScatteredLight& fresh, const osg::Vec3d& freshSun, const L
     a.threads = b.threads = 0;
     if (!(a == b))
         return false;
+    // A sun below the horizon has no scattered light (zeros, not a sweep): never averaged in or
+    // onto, so dusk goes dark and dawn lights up at once.
     const double la = freshSun.length(), lb = previousSun.length();
-    if (!(la > 0.0 && lb > 0.0))
+    if (!(la > 0.0 && lb > 0.0) || freshSun.z() < 0.0 || previousSun.z() < 0.0)
         return false;
     const double cosine = std::clamp(freshSun * previousSun / (la * lb), -1.0, 1.0);
     if (!(std::acos(cosine) <= maxDegrees * M_PI / 180.0))
         return false;
-    const int lights = std::min(previous.lights + 1, maxLights);
+    const int lights = std::min(std::max(1, previous.lights) + 1, maxLights);
     const float w = float(1.0 / double(lights));
     float* f = fresh.moments.data();
     const float* p = previous.moments.data();
