@@ -1,2 +1,3 @@
 add_subdirectory(osgClouds)
+add_subdirectory(osgCloudsReaders)
 add_subdirectory(osgdb_clouds)

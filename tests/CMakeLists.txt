@@ -11,7 +11,7 @@ function(osgclouds_add_test name)
     # LOCK <resource>: every test of the executable holds it (a file it shares with another test).
     cmake_parse_arguments(T "" "LOCK" "" ${ARGN})
     add_executable(${name} ${T_UNPARSED_ARGUMENTS})
-    target_link_libraries(${name} PRIVATE osgClouds::osgClouds GTest::gtest GTest::gtest_main osgclouds_warnings)
+    target_link_libraries(${name} PRIVATE osgClouds::osgCloudsReaders GTest::gtest GTest::gtest_main osgclouds_warnings)
     target_compile_definitions(${name} PRIVATE
         OSGCLOUDS_TEST_DATA_DIR="${OSGCLOUDS_TEST_DATA_DIR}"
         OSGCLOUDS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -69,7 +69,8 @@ set_tests_properties(InstallAndFindPackage PROPERTIES TIMEOUT 600 RESOURCE_LOCK 
 osgclouds_add_test(test_plugin test_plugin.cpp)
 target_link_libraries(test_plugin PRIVATE ${OPENSCENEGRAPH_LIBRARIES})
 target_compile_definitions(test_plugin PRIVATE OSGCLOUDS_PLUGIN_PARENT_DIR="${PROJECT_BINARY_DIR}/lib")
-add_dependencies(test_plugin osgdb_clouds)
+add_dependencies(test_plugin osgdb_clouds osgclouds_vdb_reader)
+target_compile_definitions(test_plugin PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
 
 # The bench's command line: results of the documented commands, and clear errors for bad ones.
 function(osgclouds_bench_test name rc)
@@ -273,6 +274,9 @@ target_compile_definitions(test_serializers PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="$
 osgclouds_add_test(test_solar test_solar.cpp)
 osgclouds_add_test(test_vdb test_vdb.cpp)
 target_compile_definitions(test_vdb PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
+# The reader process's answer, decoded as readVdb() does (the library keeps it private).
+target_link_libraries(test_vdb PRIVATE osgclouds_vdb_grid)
+add_dependencies(test_vdb osgclouds_vdb_reader)
 # Bench.InfoCountsRepairsOnce has test_wrf write its synthetic file again: they share it.
 osgclouds_add_test(test_wrf test_wrf.cpp LOCK synthetic_wrf)
 target_include_directories(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
@@ -428,7 +432,7 @@ if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds_headless)
     # CMake would list after osgClouds, so libOSMesa must be put ahead of libosgClouds explicitly to
     # be the first NEEDED entry (before the libGL that osgClouds' libosg brings in).
     add_executable(test_cloudnode test_cloudnode.cpp support/NoGLErrors.cpp)
-    target_link_libraries(test_cloudnode PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgClouds
+    target_link_libraries(test_cloudnode PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgCloudsReaders
         GTest::gtest GTest::gtest_main osgclouds_warnings)
     target_compile_definitions(test_cloudnode PRIVATE OSGCLOUDS_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}" OSGCLOUDS_TEST_DATA_DIR="${OSGCLOUDS_TEST_DATA_DIR}"
         OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")

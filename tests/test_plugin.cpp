@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <fstream>
 
 namespace
 {
@@ -93,6 +94,31 @@ TEST_F(Plugin, ReadsOpenVdbWithOptions)
         EXPECT_NE(e.message().find(std::string(bad) == "grid=temperature" ? "temperature" : bad), std::string::npos)
             << bad << ": " << e.message();
     }
+}
+
+TEST_F(Plugin, AHostileVdbIsAnErrorInTheHostWhichGoesOn)
+{
+    // A file on which OpenVDB 10 overflows a heap buffer (tests/fuzz/dependency-findings): read
+    // through the plugin as a host does, OpenVDB runs in the reader process, so the host gets an
+    // error (under ASan too, where the overflow aborts that process) and reads on.
+    const std::string finding = std::string(OSGCLOUDS_SOURCE_DIR) +
+                                "/tests/fuzz/dependency-findings/fuzz_vdb/openvdb-bloscFromStream-heap-overflow";
+    const std::string hostile = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/plugin_hostile.vdb";
+    {
+        std::ifstream in(finding, std::ios::binary);
+        ASSERT_TRUE(in.good()) << finding;
+        std::ofstream(hostile, std::ios::binary) << in.rdbuf();
+    }
+    osgDB::ReaderWriter::ReadResult r = read(hostile + ".clouds", "");
+    if (!r.success())
+    {
+        EXPECT_EQ(r.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+        EXPECT_NE(r.message().find(hostile), std::string::npos) << r.message();
+        EXPECT_NE(r.message().find("OpenVDB"), std::string::npos) << r.message();
+    }
+    const std::string vdb = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wdas_cloud_sixteenth.vdb";
+    osgDB::ReaderWriter::ReadResult good = read(vdb + ".clouds", "downsample=2");
+    EXPECT_TRUE(good.success()) << "after the hostile file: " << good.message();
 }
 
 TEST_F(Plugin, WrfTimeStepsInterpolatedOrPlayed)

@@ -2,10 +2,15 @@
 // "density", 415,642 active voxels, index box (-66,-21,-90)-(59,64,63)) and on broken inputs.
 #include <osgClouds/VdbReader>
 
+#include "VdbGrid.h"
+
+#include <sys/stat.h>
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <fstream>
 #include <iterator>
@@ -188,4 +193,148 @@ TEST(VdbReader, BadInputsGiveClearErrors)
         EXPECT_FALSE(readVdb(kVdb, b.o, report, error).valid()) << b.field;
         EXPECT_NE(error.find(b.field), std::string::npos) << b.field << ": " << error;
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The reader process (osgclouds_vdb_reader): OpenVDB runs there, and whatever it does to itself,
+// the host gets an error naming the file and how the process ended.
+namespace
+{
+// A stand-in for the reader program, as a shell script.
+std::string fakeReader(const std::string& name, const std::string& body)
+{
+    const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/" + name + ".sh";
+    std::ofstream(path) << "#!/bin/sh\n" << body << "\n";
+    ::chmod(path.c_str(), 0755);
+    return path;
+}
+
+struct ReaderOverride
+{
+    explicit ReaderOverride(const std::string& program) { ::setenv("OSGCLOUDS_VDB_READER", program.c_str(), 1); }
+    ~ReaderOverride() { ::unsetenv("OSGCLOUDS_VDB_READER"); }
+};
+
+std::string copyAs(const std::string& from, const std::string& name)
+{
+    std::ifstream in(from, std::ios::binary);
+    const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/" + name;
+    std::ofstream(path, std::ios::binary) << in.rdbuf();
+    return path;
+}
+} // namespace
+
+TEST(VdbReader, AReaderProcessThatCrashesHangsOrBabblesIsAClearError)
+{
+    ASSERT_TRUE(haveFile(kVdb)) << "Disney's cloud is missing: " << kVdb;
+    struct Case
+    {
+        const char* name;
+        const char* body;
+        const char* expect;
+        const char* expectToo;
+    } cases[] = {
+        {"crashes", "kill -SEGV $$", "killed by signal 11", "this process is unharmed"},
+        {"aborts", "echo 'noise' >&2; echo '==1==ERROR: AddressSanitizer: heap-buffer-overflow' >&2; exit 1",
+         "exited with status 1", "): ==1==ERROR: AddressSanitizer: heap-buffer-overflow"},
+        {"hangs", "exec sleep 30", "stopped after 1 s", "too big to read in time"},
+        {"babbles", "echo this is not an answer", "answer is unusable", "does not start as an answer"},
+        {"says_nothing", "exit 0", "answer is unusable", "does not start as an answer"},
+    };
+    for (const Case& c : cases)
+    {
+        ReaderOverride reader(fakeReader(c.name, c.body));
+        VdbOptions o;
+        o.timeoutSeconds = 1.0;
+        VdbReport report;
+        std::string error;
+        EXPECT_FALSE(readVdb(kVdb, o, report, error).valid()) << c.name;
+        EXPECT_NE(error.find(kVdb), std::string::npos) << c.name << ": " << error;
+        EXPECT_NE(error.find(c.expect), std::string::npos) << c.name << ": " << error;
+        EXPECT_NE(error.find(c.expectToo), std::string::npos) << c.name << ": " << error;
+    }
+    {
+        ReaderOverride reader("/nonexistent/osgclouds_vdb_reader");
+        VdbReport report;
+        std::string error;
+        EXPECT_FALSE(readVdb(kVdb, VdbOptions(), report, error).valid());
+        EXPECT_NE(error.find("OSGCLOUDS_VDB_READER=/nonexistent/osgclouds_vdb_reader is not executable"),
+                  std::string::npos)
+            << error;
+    }
+    // The real one, found beside the library, still reads.
+    VdbReport report;
+    std::string error;
+    EXPECT_TRUE(readVdb(kVdb, VdbOptions(), report, error).valid()) << error;
+}
+
+TEST(VdbReader, HostileFilesFoundByTheFuzzerEndTheReaderProcessNotTheHost)
+{
+    // OpenVDB 10 overflows a heap buffer on the first (a crash, an abort or silent corruption in a
+    // release build, a sanitizer's abort under ASan) and allocates a declared size on the second:
+    // all of it in the reader process (tests/fuzz/dependency-findings/README.md).
+    const std::string findings = std::string(OSGCLOUDS_SOURCE_DIR) + "/tests/fuzz/dependency-findings/fuzz_vdb/";
+    for (const char* name : {"openvdb-bloscFromStream-heap-overflow", "openvdb-bloscFromStream-huge-new"})
+    {
+        const std::string hostile = copyAs(findings + name, std::string(name) + ".vdb");
+        ASSERT_TRUE(haveFile(hostile)) << hostile;
+        VdbReport report;
+        std::string error;
+        osg::ref_ptr<CloudVolume> v = readVdb(hostile, VdbOptions(), report, error);
+        // Silent corruption can still end in a grid: then it has passed every check of the answer.
+        if (!v.valid())
+        {
+            EXPECT_NE(error.find(hostile), std::string::npos) << name << ": " << error;
+            EXPECT_FALSE(error.empty()) << name;
+        }
+    }
+    VdbReport report;
+    std::string error;
+    EXPECT_TRUE(readVdb(kVdb, VdbOptions(), report, error).valid()) << "the host after the hostile files: " << error;
+}
+
+TEST(VdbReader, TheReaderProcessesAnswerIsCheckedAsUntrustedInput)
+{
+    VdbGrid grid;
+    grid.report.gridName = "density";
+    grid.report.activeVoxels = 6;
+    grid.report.voxelSize = 2.0;
+    grid.report.maxDensity = 1.0;
+    grid.nx = 3;
+    grid.ny = 2;
+    grid.nz = 1;
+    grid.density = {0.0f, 0.5f, 1.0f, 0.25f, 0.0f, 0.75f};
+    const std::uint64_t budget = 1u << 20;
+    const std::string bytes = encodeVdbGrid(grid);
+    VdbGrid back;
+    std::string message, error;
+    ASSERT_TRUE(decodeVdbAnswer(bytes, budget, back, message, error)) << error;
+    EXPECT_TRUE(message.empty());
+    EXPECT_EQ(back.density, grid.density);
+    EXPECT_EQ(back.report.gridName, "density");
+    EXPECT_EQ(back.nx, 3);
+    // An error answer carries its message.
+    ASSERT_TRUE(decodeVdbAnswer(encodeVdbError("OpenVDB file x.vdb: cannot open"), budget, back, message, error));
+    EXPECT_EQ(message, "OpenVDB file x.vdb: cannot open");
+    // Cut, padded, another magic, a NaN or negative density, more cells than the budget: refused.
+    auto refused = [&](const std::string& b, const char* what) {
+        error.clear();
+        EXPECT_FALSE(decodeVdbAnswer(b, budget, back, message, error)) << what;
+        EXPECT_FALSE(error.empty()) << what;
+    };
+    refused(bytes.substr(0, bytes.size() - 1), "cut by a byte");
+    refused(bytes + "x", "a byte too many");
+    refused("X" + bytes.substr(1), "another magic");
+    refused(std::string(), "empty");
+    for (float bad : {std::nanf(""), -1.0f, std::numeric_limits<float>::infinity()})
+    {
+        VdbGrid g = grid;
+        g.density[4] = bad;
+        refused(encodeVdbGrid(g), "a bad density");
+    }
+    VdbGrid wide = grid;
+    wide.nx = 1 << 20;
+    wide.density.clear();
+    refused(encodeVdbGrid(wide), "cells beyond the budget");
+    EXPECT_NE(error.find("memory budget"), std::string::npos) << error;
 }

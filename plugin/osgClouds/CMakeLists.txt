@@ -29,12 +29,9 @@ add_library(osgClouds SHARED
     CloudTechnique.cpp
     CloudNode.cpp
     CloudEffects.cpp
-    WrfReader.cpp
-    VdbReader.cpp
     CloudVolumeSequence.cpp
     CloudShadows.cpp
     SolarPosition.cpp
-    VolumeFile.cpp
     Serializers.cpp
     PluginPath.cpp
 )
@@ -62,26 +59,9 @@ target_include_directories(osgClouds PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
     $<BUILD_INTERFACE:${OSGCLOUDS_GENERATED_INCLUDE}>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-# netCDF (Debian: libnetcdf-dev) for the WRF reader; a private dependency of the library.
-find_library(OSGCLOUDS_NETCDF_LIBRARY NAMES netcdf REQUIRED)
-find_path(OSGCLOUDS_NETCDF_INCLUDE_DIR netcdf.h REQUIRED)
-target_include_directories(osgClouds PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
-# OpenVDB (Debian: libopenvdb-dev, whose headers also need libboost-dev) for the OpenVDB reader;
-# private too. Its headers use Imath's half and TBB, whose libraries must be named at link time.
-find_path(OSGCLOUDS_OPENVDB_INCLUDE_DIR openvdb/openvdb.h REQUIRED)
-find_library(OSGCLOUDS_OPENVDB_LIBRARY NAMES openvdb REQUIRED)
-find_library(OSGCLOUDS_TBB_LIBRARY NAMES tbb REQUIRED)
-find_library(OSGCLOUDS_IMATH_LIBRARY NAMES Imath Imath-3_1 REQUIRED)
-target_include_directories(osgClouds PRIVATE ${OSGCLOUDS_OPENVDB_INCLUDE_DIR})
-if(OSGCLOUDS_SANITIZE MATCHES "undefined")
-    # TBB's headers (through OpenVDB's) break an alignment rule of their own: this file recovers
-    # from those two checks so that tests/sanitizers/ubsan.supp can name TBB's header alone.
-    set_source_files_properties(VdbReader.cpp PROPERTIES COMPILE_OPTIONS "-fsanitize-recover=alignment,vptr")
-endif()
 target_link_libraries(osgClouds
     PUBLIC osgClouds::OpenSceneGraph glm::glm Threads::Threads
-    PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY} ${OSGCLOUDS_OPENVDB_LIBRARY} ${OSGCLOUDS_TBB_LIBRARY}
-        ${OSGCLOUDS_IMATH_LIBRARY} $<BUILD_INTERFACE:osgclouds_warnings>)
+    PRIVATE $<BUILD_INTERFACE:osgclouds_warnings>)
 set_target_properties(osgClouds PROPERTIES
     # The build tree mirrors the installed layout: the library in build/lib beside the plugin's
     # osgPlugins-<version>/, so OSG_LIBRARY_PATH=build/lib is all a program there needs (osgDB

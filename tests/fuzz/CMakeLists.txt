@@ -3,7 +3,7 @@
 #   Otherwise: the same targets with a replay driver, run by CTest over the seeds and the inputs
 #   kept in regressions/<target>/ (every finding is kept there).
 add_library(osgclouds_fuzz_support STATIC FuzzSupport.cpp)
-target_link_libraries(osgclouds_fuzz_support PUBLIC osgClouds::osgClouds PRIVATE osgclouds_warnings)
+target_link_libraries(osgclouds_fuzz_support PUBLIC osgClouds::osgCloudsReaders PRIVATE osgclouds_warnings)
 target_include_directories(osgclouds_fuzz_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 
 set(OSGCLOUDS_FUZZ_TARGETS "")
@@ -20,6 +20,8 @@ endfunction()
 
 osgclouds_fuzz_target(fuzz_wrf)
 osgclouds_fuzz_target(fuzz_vdb)
+# OpenVDB's parse in this process, as the reader process runs it (and the answer's decoder).
+target_link_libraries(fuzz_vdb PRIVATE osgclouds_vdb_grid)
 osgclouds_fuzz_target(fuzz_plugin_options ${PROJECT_SOURCE_DIR}/plugin/osgdb_clouds/PluginOptions.cpp)
 target_include_directories(fuzz_plugin_options PRIVATE ${PROJECT_SOURCE_DIR}/plugin/osgdb_clouds)
 osgclouds_fuzz_target(fuzz_bench_args ${PROJECT_SOURCE_DIR}/demo/bench/BenchCommon.cpp

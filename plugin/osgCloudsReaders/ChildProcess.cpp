@@ -1,0 +1,180 @@
+/* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
+// A program run as a child process with its output captured: ChildProcess.h.
+#include "ChildProcess.h"
+
+#include <osgDB/FileNameUtils>
+#include <osgDB/FileUtils>
+
+#include <dlfcn.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <csignal>
+#include <cstring>
+
+extern char** environ;
+
+namespace osgClouds
+{
+
+namespace
+{
+const std::size_t kStderrKept = 64 * 1024;
+
+void closeFd(int& fd)
+{
+    if (fd >= 0)
+        ::close(fd);
+    fd = -1;
+}
+
+/** Reads what fd has; false at its end (or an error). */
+bool drain(int fd, std::string& into, std::size_t keepLast)
+{
+    char buffer[65536];
+    const ssize_t n = ::read(fd, buffer, sizeof buffer);
+    if (n < 0)
+        return errno == EINTR || errno == EAGAIN;
+    if (n == 0)
+        return false;
+    into.append(buffer, std::size_t(n));
+    if (keepLast && into.size() > keepLast)
+        into.erase(0, into.size() - keepLast);
+    return true;
+}
+} // namespace
+
+std::string ChildResult::describe(double timeoutSeconds) const
+{
+    if (!startError.empty())
+        return startError;
+    if (timedOut)
+        return "was stopped after " + std::to_string(int(timeoutSeconds)) + " s";
+    if (outputCapped)
+        return "was stopped: it wrote more than the volume can hold";
+    if (signal)
+    {
+        const char* name = ::strsignal(signal);
+        return "was killed by signal " + std::to_string(signal) + (name ? std::string(" (") + name + ")" : std::string());
+    }
+    return "exited with status " + std::to_string(exitCode);
+}
+
+ChildResult runChild(const std::string& program, const std::vector<std::string>& args, std::size_t maxOutput,
+                     double timeoutSeconds)
+{
+    ChildResult r;
+    int outPipe[2] = {-1, -1}, errPipe[2] = {-1, -1};
+    if (::pipe2(outPipe, O_CLOEXEC) != 0 || ::pipe2(errPipe, O_CLOEXEC) != 0)
+    {
+        r.startError = std::string("cannot make a pipe: ") + std::strerror(errno);
+        closeFd(outPipe[0]);
+        closeFd(outPipe[1]);
+        return r;
+    }
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 0, "/dev/null", O_RDONLY, 0);
+    posix_spawn_file_actions_adddup2(&actions, outPipe[1], 1);
+    posix_spawn_file_actions_adddup2(&actions, errPipe[1], 2);
+    std::vector<char*> argv;
+    for (const std::string& a : args)
+        argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    pid_t pid = -1;
+    const int spawned = ::posix_spawn(&pid, program.c_str(), &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    closeFd(outPipe[1]);
+    closeFd(errPipe[1]);
+    if (spawned != 0)
+    {
+        r.startError = "cannot run " + program + ": " + std::strerror(spawned);
+        closeFd(outPipe[0]);
+        closeFd(errPipe[0]);
+        return r;
+    }
+
+    using Clock = std::chrono::steady_clock;
+    const Clock::time_point deadline =
+        Clock::now() + std::chrono::milliseconds(timeoutSeconds > 0.0 ? long(timeoutSeconds * 1000.0) : 0L);
+    bool stop = false;
+    while ((outPipe[0] >= 0 || errPipe[0] >= 0) && !stop)
+    {
+        pollfd fds[2];
+        int count = 0;
+        for (int fd : {outPipe[0], errPipe[0]})
+            if (fd >= 0)
+                fds[count++] = pollfd{fd, POLLIN, 0};
+        int wait = -1;
+        if (timeoutSeconds > 0.0)
+        {
+            const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+            if (left <= 0)
+            {
+                r.timedOut = stop = true;
+                break;
+            }
+            wait = int(std::min<long long>(left, 1000));
+        }
+        const int ready = ::poll(fds, nfds_t(count), wait);
+        if (ready < 0 && errno != EINTR)
+            break;
+        for (int i = 0; i < count && ready > 0; ++i)
+        {
+            if (!(fds[i].revents & (POLLIN | POLLHUP | POLLERR)))
+                continue;
+            const bool isOut = fds[i].fd == outPipe[0];
+            if (!drain(fds[i].fd, isOut ? r.out : r.err, isOut ? 0 : kStderrKept))
+                closeFd(isOut ? outPipe[0] : errPipe[0]);
+            if (isOut && r.out.size() > maxOutput)
+                r.outputCapped = stop = true;
+        }
+    }
+    if (stop)
+        ::kill(pid, SIGKILL);
+    closeFd(outPipe[0]);
+    closeFd(errPipe[0]);
+    // It may close its output and go on: the time limit holds until it has exited.
+    int status = 0;
+    for (;;)
+    {
+        const pid_t w = ::waitpid(pid, &status, timeoutSeconds > 0.0 && !stop ? WNOHANG : 0);
+        if (w == pid || (w < 0 && errno != EINTR))
+            break;
+        if (w == 0)
+        {
+            if (Clock::now() >= deadline)
+            {
+                r.timedOut = stop = true;
+                ::kill(pid, SIGKILL);
+            }
+            else
+                ::usleep(10000);
+        }
+    }
+    if (WIFEXITED(status))
+        r.exitCode = WEXITSTATUS(status);
+    else if (WIFSIGNALED(status) && !stop)
+        r.signal = WTERMSIG(status);
+    return r;
+}
+
+namespace
+{
+void anchor() {}
+} // namespace
+
+std::string directoryOfThisLibrary()
+{
+    Dl_info info;
+    if (::dladdr(reinterpret_cast<void*>(&anchor), &info) == 0 || !info.dli_fname)
+        return std::string();
+    return osgDB::getFilePath(osgDB::getRealPath(info.dli_fname));
+}
+
+} // namespace osgClouds
