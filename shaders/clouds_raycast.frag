@@ -67,7 +67,7 @@
 //   vec4  u_viewport           x, y, width, height of the viewport, pixels (CLOUDS_JITTER and
 //                              CLOUDS_SCENE_DEPTH).
 //   CLOUDS_JITTER:
-//   uint  u_jitterSeed         ReferenceRenderSettings::jitterSeed.
+//   uint  u_jitterSeed         RenderSettings::jitterSeed.
 //   CLOUDS_SKIP_EMPTY (EmptySpaceGrid):
 //   sampler3D u_skipMaxExtinction  R32F, one texel per macro cell, read with texelFetch.
 //   sampler1D u_skipZBounds    R32F, the nz + 1 macro-level boundaries, local frame, texelFetch.
@@ -83,7 +83,7 @@
 //                              phi_1, phi_1 g_1, phi_2, phi_2 g_2 above (5c.).
 //   vec3  u_scatteredOrigin, u_scatteredCells, u_scatteredInvSpacing   as for the light grid.
 //   vec4  u_lobeSpreadG        each lobe's g for the spread lobes (lobeSpreadG()).
-//   int   u_scatteredEvery     steps that share one fetch of it (ReferenceRenderSettings).
+//   int   u_scatteredEvery     steps that share one fetch of it (RenderSettings).
 //   sampler1D u_scatteredZCentres  CLOUDS_NONUNIFORM_Z: its level centres.
 //   CLOUDS_SCENE_DEPTH:
 //   sampler2D u_sceneDepth     the opaque scene's depth over this view's viewport (texel (0, 0) at

@@ -22,6 +22,11 @@ function(osgclouds_add_test name)
     endif()
 endfunction()
 
+# A host's cost of the node kit's main header: at most 900 lines of project headers, no <thread>.
+add_test(NAME Headers.CloudNodeAloneIsSmall COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER}
+    "-DINCLUDES=${PROJECT_SOURCE_DIR}/include;${PROJECT_BINARY_DIR}/include" -DMAX_LINES=900
+    -DWORK=${CMAKE_CURRENT_BINARY_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/header_budget.cmake)
+
 osgclouds_add_test(test_optics test_optics.cpp)
 osgclouds_add_test(test_optics_hardcases test_optics_hardcases.cpp)
 osgclouds_add_test(test_cloudvolume test_cloudvolume.cpp)
@@ -431,7 +436,8 @@ if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds_headless)
     # libOSMesa named again right after it: the harness is a static archive, whose own dependencies
     # CMake would list after osgClouds, so libOSMesa must be put ahead of libosgClouds explicitly to
     # be the first NEEDED entry (before the libGL that osgClouds' libosg brings in).
-    add_executable(test_cloudnode test_cloudnode.cpp support/NoGLErrors.cpp)
+    add_executable(test_cloudnode test_cloudnode.cpp test_cloudnode_golden.cpp test_cloudnode_light.cpp
+        test_cloudnode_data.cpp test_cloudnode_shadows.cpp test_cloudnode_stress.cpp support/NoGLErrors.cpp)
     target_link_libraries(test_cloudnode PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgCloudsReaders
         GTest::gtest GTest::gtest_main osgclouds_warnings)
     target_compile_definitions(test_cloudnode PRIVATE OSGCLOUDS_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}" OSGCLOUDS_TEST_DATA_DIR="${OSGCLOUDS_TEST_DATA_DIR}"

@@ -1,6 +1,7 @@
 // CloudVolume: grid validation, repair and rejection of bad values, cell lookup, and the exact
 // optical depth of a segment through the piecewise-constant extinction, in its hard cases.
 #include <osgClouds/CloudVolume>
+#include <osgClouds/Optics>
 #include <osgClouds/Random>
 
 #include <gtest/gtest.h>

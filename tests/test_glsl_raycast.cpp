@@ -20,7 +20,8 @@
 
 #include "support/TestScenes.h"
 
-#include <osgClouds/LightModel>
+#include <osgClouds/LightVolume>
+#include <osgClouds/Optics>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/ReferenceRenderer>
 #include <osgClouds/Shaders>
@@ -58,7 +59,7 @@ struct Scene
     osg::ref_ptr<CloudVolume> volume;
     osg::ref_ptr<LightVolume> light;
     ReferenceCamera camera;
-    ReferenceRenderSettings settings;
+    RenderSettings settings;
 };
 
 const osg::Vec3d kSun(0.5, 0.3, 0.6);
@@ -229,7 +230,7 @@ protected:
         const LightVolume& light = *scene.light;
         const VolumeGrid& g = volume.getGrid();
         const VolumeGrid& lg = light.getGrid();
-        const ReferenceRenderSettings& s = scene.settings;
+        const RenderSettings& s = scene.settings;
         const bool scattered = light.hasScattered();
         const VolumeGrid& sg = light.getScattered().grid;
         const bool nonUniform =
@@ -530,7 +531,7 @@ TEST_F(GlslRaycast, MatchesTheReferenceWithScatteredLight)
     ASSERT_TRUE(s.light->hasScattered());
     EXPECT_EQ(s.light->getScattered().grid.nx, (s.volume->getGrid().nx + 1) / 2);
     // Without the term the image differs by far more than the tolerance (the term is seen).
-    ReferenceRenderSettings plain = s.settings;
+    RenderSettings plain = s.settings;
     const RenderedImage with = renderReference(*s.volume, *s.light, s.camera, s.settings);
     osg::ref_ptr<LightVolume> bare = new LightVolume(s.light->getGrid(), s.light->getRadiance(),
                                                      s.light->getSunDirection(), s.light->getModel());

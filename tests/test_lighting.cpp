@@ -1,6 +1,7 @@
 // The lighting pre-pass: analytic checks in homogeneous media, hard cases, determinism.
-#include <osgClouds/LightModel>
+#include <osgClouds/LightVolume>
 #include <osgClouds/Numerics>
+#include <osgClouds/Optics>
 #include <osgClouds/ProceduralCumulus>
 
 #include <gtest/gtest.h>

@@ -1,5 +1,6 @@
 // The LightingEngine: never blocks, the latest sun wins, cancellation and destruction are
 // clean. Also run under ThreadSanitizer (see README).
+#include <osgClouds/LightVolume>
 #include <osgClouds/LightingEngine>
 #include <osgClouds/ProceduralCumulus>
 

@@ -4,6 +4,7 @@
 #include "OpticsTestUtil.h"
 
 #include <osgClouds/Numerics>
+#include <osgClouds/Optics>
 
 #include <cmath>
 #include <limits>

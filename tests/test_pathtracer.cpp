@@ -29,6 +29,8 @@
 
 #include <osgClouds/CloudVolume>
 #include <osgClouds/GridSampling>
+#include <osgClouds/LightVolume>
+#include <osgClouds/Optics>
 #include <osgClouds/PathTracer>
 #include <osgClouds/ReferenceRenderer>
 
@@ -849,7 +851,7 @@ TEST(PathTracerTrilinear, TheViewPassSeesTheSameMedium)
         osg::ref_ptr<CloudVolume> v = patternedField(uniformLevels);
         osg::ref_ptr<LightVolume> light = new LightVolume(
             v->getGrid(), std::vector<float>(v->getGrid().voxelCount(), 0.0f), osg::Vec3d(0, 0, 1), LightModel());
-        ReferenceRenderSettings settings;
+        RenderSettings settings;
         settings.steps = 20000;
         osg::ref_ptr<ReferenceRenderer> renderer = new ReferenceRenderer(*v, *light, settings);
         ASSERT_TRUE(renderer->valid()) << renderer->getError();

@@ -222,7 +222,7 @@ namespace
 {
 bool sameMode(const osgClouds::CloudNode& node, const osgClouds::CloudMode& mode)
 {
-    const osgClouds::ReferenceRenderSettings &s = node.getRenderSettings(), &m = mode.renderSettings;
+    const osgClouds::RenderSettings &s = node.getRenderSettings(), &m = mode.renderSettings;
     return node.getLightModel() == mode.lightModel && node.getEffects() == mode.effects && s.steps == m.steps &&
            s.stepCells == m.stepCells && s.skipEmpty == m.skipEmpty && s.tightBounds == m.tightBounds &&
            s.jitter == m.jitter && s.ambient == m.ambient && s.msOctaves == m.msOctaves &&

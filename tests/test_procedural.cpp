@@ -1,4 +1,5 @@
 // The procedural cumulus field: determinism, coverage, bounds, phase weights, parameter checks.
+#include <osgClouds/Optics>
 #include <osgClouds/ProceduralCumulus>
 
 #include <gtest/gtest.h>

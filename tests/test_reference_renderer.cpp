@@ -2,7 +2,9 @@
 // that miss, field sampling (non-uniform z levels, a coarse light grid), jitter, determinism,
 // early exit and bad inputs.
 #include <osgClouds/GridSampling>
-#include <osgClouds/LightModel>
+#include <osgClouds/LightVolume>
+#include <osgClouds/Optics>
+#include <osgClouds/PathTracer>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/Random>
 #include <osgClouds/ReferenceRenderer>
@@ -69,9 +71,9 @@ double mixturePhase(double w0, double w1, double cosTheta, double k = kSchlickK)
     return (w0 * optics::phaseRayleigh(cosTheta) + w1 * optics::phaseSchlick(k, cosTheta)) / (w0 + w1);
 }
 
-ReferenceRenderSettings settings(int steps, bool jitter = false, int threads = 0)
+RenderSettings settings(int steps, bool jitter = false, int threads = 0)
 {
-    ReferenceRenderSettings s;
+    RenderSettings s;
     s.steps = steps;
     s.jitter = jitter;
     s.threads = threads;
@@ -136,7 +138,7 @@ TEST(ReferenceRenderer, EmptyVolumeIsTransparent)
     cam.center = osg::Vec3d(300, 250, 200);
     cam.width = 16;
     cam.height = 12;
-    ReferenceRenderSettings s = settings(64);
+    RenderSettings s = settings(64);
     s.ambient = 0.3; // no extinction, nothing scatters even the sky
     RenderedImage img = renderReference(*v, *l, cam, s);
     ASSERT_TRUE(img.error.empty()) << img.error;
@@ -184,7 +186,7 @@ TEST(ReferenceRenderer, HomogeneousAxisRaysAreExactForAnyStepCount)
             for (int steps : {1, 2, 3, 17, 128, 4096})
                 for (const AxisRay& ray : rays)
                 {
-                    ReferenceRenderSettings s = settings(steps);
+                    RenderSettings s = settings(steps);
                     s.ambient = ambient;
                     osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(*v, *l, s);
                     ASSERT_TRUE(r->valid()) << r->getError();
@@ -223,7 +225,7 @@ TEST(ReferenceRenderer, RaysThatMissGiveNothing)
 {
     osg::ref_ptr<CloudVolume> v = homogeneous(4, 4, 4, 100.0, 0.01f, 1.0f);
     osg::ref_ptr<LightVolume> l = uniformLight(v->getGrid(), 1.0f, kSun);
-    ReferenceRenderSettings s = settings(32);
+    RenderSettings s = settings(32);
     s.ambient = 1.0;
     osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(*v, *l, s);
     ASSERT_TRUE(r->valid()) << r->getError();
@@ -416,7 +418,7 @@ TEST(ReferenceRenderer, ImageIndependentOfThreadCountAndEqualToItsRays)
     SmallCloud c = smallCloud(LightModel::CONE);
     for (bool jitter : {false, true})
     {
-        ReferenceRenderSettings s = settings(48, jitter, 1);
+        RenderSettings s = settings(48, jitter, 1);
         s.ambient = 0.1;
         RenderedImage one = renderReference(*c.volume, *c.light, c.camera, s);
         ASSERT_TRUE(one.error.empty()) << one.error;
@@ -446,7 +448,7 @@ TEST(ReferenceRenderer, ImageIndependentOfThreadCountAndEqualToItsRays)
 TEST(ReferenceRenderer, RadianceIsPremultipliedAndBounded)
 {
     SmallCloud c = smallCloud(LightModel::FORWARD);
-    ReferenceRenderSettings s = settings(64);
+    RenderSettings s = settings(64);
     s.ambient = 0.2;
     RenderedImage img = renderReference(*c.volume, *c.light, c.camera, s);
     ASSERT_TRUE(img.error.empty()) << img.error;
@@ -470,7 +472,7 @@ TEST(ReferenceRenderer, EarlyExitStopsWhenOpaqueAndChangesLittle)
     osg::ref_ptr<LightVolume> l = uniformLight(v->getGrid(), 0.6f, kSun);
     const osg::Vec3d origin(-100, 300, 200), dir(1, 0, 0);
     const double S = 0.95 * (mixturePhase(kW0, kW1, kSun.x()) * 0.6 + 0.1);
-    ReferenceRenderSettings s = settings(256);
+    RenderSettings s = settings(256);
     s.ambient = 0.1;
     osg::ref_ptr<ReferenceRenderer> full = new ReferenceRenderer(*v, *l, s);
     const ViewRayResult all = full->marchRay(origin, dir);
@@ -492,7 +494,7 @@ TEST(ReferenceRenderer, EarlyExitStopsWhenOpaqueAndChangesLittle)
     // On a real cloud: every pixel within the threshold times the bound on S.
     SmallCloud c = smallCloud(LightModel::CONE);
     const double pMax = mixturePhase(0.0, 1.0, 1.0, optics::schlickKFromG(0.85));
-    ReferenceRenderSettings cs = settings(200);
+    RenderSettings cs = settings(200);
     const RenderedImage ref = renderReference(*c.volume, *c.light, c.camera, cs);
     cs.earlyExitTransmittance = 0.05;
     const RenderedImage cut = renderReference(*c.volume, *c.light, c.camera, cs);
@@ -516,7 +518,7 @@ TEST(ReferenceRenderer, BadInputsGiveClearErrors)
 
     struct Bad
     {
-        ReferenceRenderSettings s;
+        RenderSettings s;
         const char* expect;
     };
     std::vector<Bad> bad;
@@ -555,7 +557,7 @@ TEST(ReferenceRenderer, BadInputsGiveClearErrors)
         EXPECT_TRUE(img.radiance.empty());
         EXPECT_FALSE(r->marchRay(cam.eye, osg::Vec3d(0, 1, 0)).hit);
     }
-    EXPECT_TRUE(ReferenceRenderSettings().validate().empty());
+    EXPECT_TRUE(RenderSettings().validate().empty());
     EXPECT_TRUE(settings(65536).validate().empty());
 
     // The camera.
@@ -655,7 +657,7 @@ TEST(ReferenceRenderer, StepCellsSetTheStepsOfEachRay)
     const osg::Vec3d eye(-50.0, 225.0, 110.0), dir(1.0, 0.0, 0.0);
     for (double cells : {0.0, 0.01, 0.3, 1.0, 2.5, 9.99, 10.0, 11.0})
     {
-        ReferenceRenderSettings s = settings(64);
+        RenderSettings s = settings(64);
         s.stepCells = cells;
         osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(*v, *light, s);
         ASSERT_TRUE(r->valid()) << r->getError();
@@ -667,13 +669,13 @@ TEST(ReferenceRenderer, StepCellsSetTheStepsOfEachRay)
     // Corner to corner: 10 cells on every axis at once, 21 steps of 0.48 cells.
     osg::Vec3d diag(1000.0, 500.0, 250.0);
     const double length = diag.normalize();
-    ReferenceRenderSettings s = settings(1000);
+    RenderSettings s = settings(1000);
     s.stepCells = 0.48;
     osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(*v, *light, s);
     const ViewRayResult ray = r->marchRay(osg::Vec3d(0, 0, 0), diag);
     EXPECT_EQ(ray.steps, 21);
     EXPECT_NEAR(ray.alpha, 1.0 - std::exp(-double(0.002f) * length), 1e-12);
-    ReferenceRenderSettings bad = settings(64);
+    RenderSettings bad = settings(64);
     bad.stepCells = -1.0;
     EXPECT_NE(bad.validate().find("stepCells"), std::string::npos);
     bad.stepCells = std::numeric_limits<double>::quiet_NaN();
@@ -745,7 +747,7 @@ TEST(ReferenceRenderer, SkippingEmptySpaceChangesNothingButTheWork)
         for (double stepCells : {0.0, 0.2})
             for (bool jitter : {false, true})
             {
-                ReferenceRenderSettings s = settings(96, jitter);
+                RenderSettings s = settings(96, jitter);
                 s.ambient = 0.1;
                 s.stepCells = stepCells;
                 s.skipBlock = 2;
@@ -835,7 +837,7 @@ TEST(ReferenceRenderer, TightBoundsHoldTheCloudAndShortenTheRays)
     EXPECT_GT(outside, 1000);
 
     // The image: the same cloud, with fewer samples (the steps cover the occupied part only).
-    ReferenceRenderSettings s = settings(96);
+    RenderSettings s = settings(96);
     s.ambient = 0.1;
     s.stepCells = 0.5;
     osg::ref_ptr<ReferenceRenderer> loose = new ReferenceRenderer(*c.volume, *c.light, s);

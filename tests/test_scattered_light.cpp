@@ -2,7 +2,7 @@
 // photons against the path tracer on a thick slab, a pattern that moves smoothly with the sun,
 // results independent of the thread count, and refused settings.
 #include <osgClouds/CloudEffects>
-#include <osgClouds/LightModel>
+#include <osgClouds/LightVolume>
 #include <osgClouds/PathTracer>
 #include <osgClouds/ReferenceRenderer>
 
@@ -97,7 +97,7 @@ TEST(ScatteredLight, AThickSlabReflectsWhatThePathTracerReflects)
     // the slab's sides let out (the sun is 30 degrees from the vertical over 40 km).
     EXPECT_NEAR(sc.emitted / (0.5 * std::sqrt(3.0) * 40000.0 * 40000.0), 1.0, 0.03);
 
-    ReferenceRenderSettings rs;
+    RenderSettings rs;
     rs.steps = 256;
     const ReferenceCamera cam = nadir(12);
     const double view = mean(renderReference(*v, *lit.light, cam, rs).radiance);

@@ -51,7 +51,7 @@ void expectSame(const CloudNode& a, const CloudNode& b, const std::string& what)
     EXPECT_EQ(a.getName(), b.getName());
     EXPECT_EQ(a.getSunDirection(), b.getSunDirection());
     EXPECT_TRUE(a.getLightModel() == b.getLightModel());
-    const ReferenceRenderSettings &s = a.getRenderSettings(), &t = b.getRenderSettings();
+    const RenderSettings &s = a.getRenderSettings(), &t = b.getRenderSettings();
     EXPECT_EQ(s.steps, t.steps);
     EXPECT_EQ(s.stepCells, t.stepCells);
     EXPECT_EQ(s.skipEmpty, t.skipEmpty);

@@ -19,7 +19,8 @@
 #include "PhysicsScene.h"
 
 #include <osgClouds/GridSampling>
-#include <osgClouds/LightModel>
+#include <osgClouds/LightVolume>
+#include <osgClouds/Optics>
 #include <osgClouds/ProceduralCumulus>
 
 #include <algorithm>

@@ -6,6 +6,7 @@
 #include "PhaseSpec.h"
 
 #include <osgClouds/Numerics>
+#include <osgClouds/Optics>
 #include <osgClouds/Random>
 
 #include <benchmark/benchmark.h>

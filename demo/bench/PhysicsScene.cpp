@@ -3,6 +3,10 @@
 #include "BenchCommon.h"
 
 #include <osgClouds/CloudNode>
+#include <osgClouds/LightVolume>
+#include <osgClouds/Optics>
+#include <osgClouds/PathTracer>
+#include <osgClouds/ReferenceRenderer>
 
 #include <algorithm>
 #include <chrono>
@@ -440,7 +444,7 @@ ModeImage PhysicsScene::evaluate(const CloudMode& mode) const
 }
 
 ModeImage PhysicsScene::evaluate(const LightModel& model, CloudEffects::Phase phase,
-                                 const ReferenceRenderSettings* multipleScattering) const
+                                 const RenderSettings* multipleScattering) const
 {
     ModeSettings m;
     m.name = LightModel::modeName(model.mode);

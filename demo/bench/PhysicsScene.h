@@ -64,7 +64,7 @@
 
 #include <osgClouds/CloudEffects>
 #include <osgClouds/CloudVolume>
-#include <osgClouds/LightModel>
+#include <osgClouds/LightVolume>
 #include <osgClouds/PathTracer>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/ReferenceRenderer>
@@ -191,7 +191,7 @@ struct ModeSettings
     std::string name;
     osgClouds::LightModel light;
     osgClouds::CloudEffects::Phase phase = osgClouds::CloudEffects::PHASE_VOLUME;
-    osgClouds::ReferenceRenderSettings view;
+    osgClouds::RenderSettings view;
 };
 
 /** The one place where a preset becomes a physics run: what a CloudNode in mode computes and
@@ -264,7 +264,7 @@ struct PhysicsScene
      *  given, lends its view-pass octaves (msOctaves and their parameters) to the view pass. */
     ModeImage evaluate(const osgClouds::LightModel& model,
                        osgClouds::CloudEffects::Phase phase = osgClouds::CloudEffects::PHASE_VOLUME,
-                       const osgClouds::ReferenceRenderSettings* multipleScattering = nullptr) const;
+                       const osgClouds::RenderSettings* multipleScattering = nullptr) const;
 };
 
 /** Builds the scene and path traces it; throws std::runtime_error when a stage fails or the

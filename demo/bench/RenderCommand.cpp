@@ -34,6 +34,10 @@
 #include <osgClouds/GridSampling>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/WrfReader>
+#include <osgClouds/LightVolume>
+#include <osgClouds/LightingEngine>
+#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/CloudTechnique>
 
 #include <osg/Image>
 #include <osg/Switch>
@@ -404,7 +408,7 @@ struct ModeResult
 };
 
 // The CPU view pass's samples per pixel for camera (every 4th pixel on both axes).
-double samplesPerPixel(const CloudVolume& volume, const LightVolume& light, const ReferenceRenderSettings& s,
+double samplesPerPixel(const CloudVolume& volume, const LightVolume& light, const RenderSettings& s,
                        const ReferenceCamera& camera)
 {
     osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(volume, light, s);
@@ -421,9 +425,9 @@ double samplesPerPixel(const CloudVolume& volume, const LightVolume& light, cons
     return n ? sum / double(n) : 0.0;
 }
 
-ReferenceRenderSettings referenceSettings(const ReferenceRenderSettings& mode, int steps)
+RenderSettings referenceSettings(const RenderSettings& mode, int steps)
 {
-    ReferenceRenderSettings r = mode;
+    RenderSettings r = mode;
     r.steps = steps;
     r.stepCells = 0.0;
     r.skipEmpty = false;
@@ -442,7 +446,7 @@ void applyOverrides(const RenderOptions& o, CloudMode& mode)
         mode.lightModel.photons = int(o.photons);
     if (mode.name == "naive")
         return;
-    ReferenceRenderSettings& s = mode.renderSettings;
+    RenderSettings& s = mode.renderSettings;
     if (std::isfinite(o.stepCells))
         s.stepCells = o.stepCells;
     if (o.skipBlock == 0)
@@ -979,7 +983,7 @@ int runRender(osg::ArgumentParser& args)
         std::vector<Json> modeJson;
         for (const ModeResult& r : results)
         {
-            const ReferenceRenderSettings& s = r.mode.renderSettings;
+            const RenderSettings& s = r.mode.renderSettings;
             Json j;
             j.field("mode", r.mode.name)
                 .field("lighting", LightModel::modeName(r.mode.lightModel.mode))

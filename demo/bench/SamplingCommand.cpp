@@ -4,6 +4,7 @@
 #include "PhaseSpec.h"
 
 #include <osgClouds/Numerics>
+#include <osgClouds/Optics>
 #include <osgClouds/Random>
 
 #include <cmath>

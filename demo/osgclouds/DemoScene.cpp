@@ -1,8 +1,12 @@
 // The demo's scene: see DemoScene.h.
 #include "DemoScene.h"
 
+#include <osgClouds/CloudTechnique>
 #include <osgClouds/GridSampling>
+#include <osgClouds/LightVolume>
+#include <osgClouds/LightingEngine>
 #include <osgClouds/ProceduralCumulus>
+#include <osgClouds/Shaders>
 #include <osgClouds/VolumeFile>
 
 #include <osg/BlendFunc>
@@ -104,92 +108,9 @@ double smooth(double x)
     return x * x * (3.0 - 2.0 * x);
 }
 
-const char* kTerrainVert = R"(#version 120
-varying vec3 v_world;
-varying vec3 v_normal;
-varying vec3 v_color;
-varying float v_distance;
-void main()
-{
-    v_world = gl_Vertex.xyz;
-    v_normal = gl_Normal;
-    v_color = gl_Color.rgb;
-    v_distance = length((gl_ModelViewMatrix * gl_Vertex).xyz);
-    gl_Position = gl_ModelViewProjectionMatrix * gl_Vertex;
-}
-)";
 
-// Lambert under the sun (times the clouds' shadow when DEMO_SHADOWS), the sky's light, and
-// distance haze (Koschmieder: 2 % contrast at the visibility) when DEMO_HAZE.
-const char* kTerrainFrag = R"(#version 120
-#pragma import_defines(DEMO_SHADOWS, DEMO_HAZE)
-varying vec3 v_world;
-varying vec3 v_normal;
-varying vec3 v_color;
-varying float v_distance;
-uniform vec3 u_sunDirection;
-uniform vec3 u_sunColor;
-uniform vec3 u_skyColor;
-uniform vec3 u_hazeColor;
-uniform float u_hazeDensity;
-float cloudsShadow(vec3 worldPos);
-void main()
-{
-    float lambert = max(dot(normalize(v_normal), u_sunDirection), 0.0);
-#ifdef DEMO_SHADOWS
-    lambert *= cloudsShadow(v_world);
-#endif
-    vec3 c = v_color * (u_sunColor * lambert + 0.35 * u_skyColor);
-#ifdef DEMO_HAZE
-    c = mix(u_hazeColor, c, exp(-u_hazeDensity * v_distance));
-#endif
-    gl_FragColor = vec4(c, 1.0);
-}
-)";
 
-// The sky behind everything: a horizon-to-zenith gradient lit by the sky colour, a
-// Henyey-Greenstein aureole (g = 0.76) and the sun's disc (0.27 degrees), a darker ground below
-// the horizon. Drawn as one clip-space quad at the far plane; the ray is rebuilt from the inverse
-// view-projection.
-const char* kSkyVert = R"(#version 120
-uniform mat4 u_invViewProj;
-uniform vec3 u_eye;
-varying vec3 v_dir;
-void main()
-{
-    vec4 far = u_invViewProj * vec4(gl_Vertex.xy, 1.0, 1.0);
-    v_dir = far.xyz / far.w - u_eye;
-    // Just inside the far plane: exactly at it, rounding may clip the quad away.
-    gl_Position = vec4(gl_Vertex.xy, 0.999999, 1.0);
-}
-)";
 
-const char* kSkyFrag = R"(#version 120
-#pragma import_defines(DEMO_HAZE)
-varying vec3 v_dir;
-uniform vec3 u_sunDirection;
-uniform vec3 u_sunColor;
-uniform vec3 u_skyColor;
-uniform vec3 u_hazeColor;
-void main()
-{
-    vec3 d = normalize(v_dir);
-    float h = max(d.z, 0.0);
-    vec3 c = u_skyColor * mix(vec3(0.95, 0.95, 0.95), vec3(0.32, 0.52, 1.0), pow(h, 0.45));
-    float mu = dot(d, u_sunDirection);
-    float g = 0.76;
-    float hg = (1.0 - g * g) / pow(1.0 + g * g - 2.0 * g * mu, 1.5);
-    c += u_sunColor * 0.02 * hg;
-    if (mu > 0.99998889)
-        c += u_sunColor * 20.0;
-    if (d.z < 0.0)
-        c = mix(c, u_skyColor * vec3(0.25, 0.24, 0.22), smoothstep(0.0, 0.05, -d.z));
-#ifdef DEMO_HAZE
-    c = mix(c, u_hazeColor, 0.5 * (1.0 - smoothstep(0.0, 0.15, abs(d.z))));
-#endif
-    gl_FragColor = vec4(c, 1.0);
-}
-)";
 } // namespace
 
 int runGuarded(const std::function<int()>& body)
@@ -542,8 +463,8 @@ void DemoScene::buildTerrain()
     }
     osg::ref_ptr<osg::Program> program = new osg::Program;
     program->setName("demo terrain");
-    program->addShader(new osg::Shader(osg::Shader::VERTEX, kTerrainVert));
-    program->addShader(new osg::Shader(osg::Shader::FRAGMENT, kTerrainFrag));
+    program->addShader(new osg::Shader(osg::Shader::VERTEX, osgClouds::shaderSource("demo_terrain.vert")));
+    program->addShader(new osg::Shader(osg::Shader::FRAGMENT, osgClouds::shaderSource("demo_terrain.frag")));
     program->addShader(osgClouds::CloudNode::getShadowShader());
     _terrain->getOrCreateStateSet()->setAttributeAndModes(program.get());
     _root->addChild(_terrain.get());
@@ -568,8 +489,8 @@ void DemoScene::buildSky()
     osg::StateSet* ss = _sky->getOrCreateStateSet();
     osg::ref_ptr<osg::Program> program = new osg::Program;
     program->setName("demo sky");
-    program->addShader(new osg::Shader(osg::Shader::VERTEX, kSkyVert));
-    program->addShader(new osg::Shader(osg::Shader::FRAGMENT, kSkyFrag));
+    program->addShader(new osg::Shader(osg::Shader::VERTEX, osgClouds::shaderSource("demo_sky.vert")));
+    program->addShader(new osg::Shader(osg::Shader::FRAGMENT, osgClouds::shaderSource("demo_sky.frag")));
     ss->setAttributeAndModes(program.get());
     ss->addUniform(_invViewProj.get());
     ss->addUniform(_eye.get());

@@ -21,6 +21,12 @@
 #include <sstream>
 #include <thread>
 
+#include <osgClouds/LightingEngine>
+
+#include <osgClouds/LightVolume>
+
+#include <osgClouds/CloudTechnique>
+
 namespace
 {
 using namespace demo;

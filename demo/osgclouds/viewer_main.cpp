@@ -21,6 +21,8 @@
 #include <unistd.h>
 #include <vector>
 
+#include <osgClouds/LightingEngine>
+
 namespace
 {
 using namespace demo;

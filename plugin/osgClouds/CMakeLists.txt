@@ -16,6 +16,7 @@ add_library(osgClouds SHARED
     Optics.cpp
     Numerics.cpp
     CloudVolume.cpp
+    CoarsenVolume.cpp
     ProceduralCumulus.cpp
     LightInputs.cpp
     LightModel.cpp
@@ -24,9 +25,11 @@ add_library(osgClouds SHARED
     WorkerPool.cpp
     GridSampling.cpp
     PathTracer.cpp
+    RenderSettings.cpp
     ReferenceRenderer.cpp
     Shaders.cpp
     CloudTechnique.cpp
+    CloudTechniqueLight.cpp
     CloudNode.cpp
     CloudEffects.cpp
     CloudVolumeSequence.cpp

@@ -77,7 +77,7 @@ bool CloudMode::preset(const std::string& name, CloudMode& mode)
     m.lightModel.sampler = optics::CLOUDS_SAMPLER_SCHLICK;
     m.lightModel.directions = 16;
     m.effects.phase = CloudEffects::PHASE_RAYLEIGH_SCHLICK;
-    ReferenceRenderSettings& r = m.renderSettings;
+    RenderSettings& r = m.renderSettings;
     r.ambient = 0.1;
     // The default view pass, shared by every mode but naive.
     r.steps = 512;

@@ -1,5 +1,9 @@
 /* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
 #include <osgClouds/CloudNode>
+#include <osgClouds/CloudShadows>
+#include <osgClouds/CloudTechnique>
+#include <osgClouds/LightVolume>
+#include <osgClouds/LightingEngine>
 
 #include <osg/Notify>
 #include <osgUtil/CullVisitor>
@@ -76,7 +80,7 @@ void CloudNode::setSunDirection(const osg::Vec3d& direction)
     _sunDirty = true;
 }
 
-void CloudNode::setRenderSettings(const ReferenceRenderSettings& settings)
+void CloudNode::setRenderSettings(const RenderSettings& settings)
 {
     const std::string error = settings.validate();
     if (!error.empty())
@@ -252,9 +256,9 @@ LightModel CloudNode::getEffectiveLightModel() const
     return model;
 }
 
-ReferenceRenderSettings CloudNode::getEffectiveRenderSettings() const
+RenderSettings CloudNode::getEffectiveRenderSettings() const
 {
-    ReferenceRenderSettings settings = _renderSettings;
+    RenderSettings settings = _renderSettings;
     settings.jitter = settings.jitter && _effects.jitter;
     if (!_effects.ambientSky)
         settings.ambient = 0.0;

@@ -2,7 +2,7 @@
 #include "LightInputs.h"
 
 #include <osgClouds/GridSampling>
-#include <osgClouds/LightModel>
+#include <osgClouds/LightVolume>
 
 #include <algorithm>
 

@@ -5,6 +5,7 @@
 #define OSGCLOUDS_LIGHTINPUTS_H
 
 #include <osgClouds/CloudVolume>
+#include <osgClouds/LightVolume>
 #include <osgClouds/Optics>
 
 #include <cstddef>

@@ -27,7 +27,8 @@
 // piecewise-linear extinction along the step. Both are resolution effects, shared by the
 // converged model; the path tracer measures them.
 
-#include <osgClouds/LightModel>
+#include <osgClouds/LightVolume>
+#include <osgClouds/Optics>
 
 #include "LightInputs.h"
 #include "ScatteredLight.h"
@@ -51,6 +52,8 @@
 
 namespace osgClouds
 {
+
+const int LightModel::kDefaultSampler = optics::CLOUDS_SAMPLER_SCHLICK;
 
 std::string LightModel::validate() const
 {

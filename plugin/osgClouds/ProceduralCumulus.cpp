@@ -1,4 +1,5 @@
 /* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
+#include <osgClouds/Optics>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/Random>
 

@@ -1,8 +1,10 @@
 /* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
 // The view pass on the CPU. The definition of every step is in the header; this file only
 // carries it out, in double precision, and checks its inputs.
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/LightVolume>
+#include <osgClouds/Optics>
 #include <osgClouds/Random>
+#include <osgClouds/ReferenceRenderer>
 
 #include "Format.h"
 #include "WorkerPool.h"
@@ -25,7 +27,6 @@ namespace osgClouds
 
 namespace
 {
-const int kMaxSteps = 65536;
 
 
 bool finite(const osg::Vec3d& v)
@@ -66,34 +67,6 @@ VolumeGrid usable(const VolumeGrid& grid)
 
 } // namespace
 
-std::string ReferenceRenderSettings::validate() const
-{
-    if (steps < 1 || steps > kMaxSteps)
-        return "ReferenceRenderSettings: steps = " + std::to_string(steps) + " is not in [1, " +
-               std::to_string(kMaxSteps) + "]";
-    if (!(earlyExitTransmittance >= 0.0 && earlyExitTransmittance <= 1.0))
-        return "ReferenceRenderSettings: earlyExitTransmittance = " + formatValue(earlyExitTransmittance) +
-               " is not in [0, 1]";
-    if (!(std::isfinite(ambient) && ambient >= 0.0))
-        return "ReferenceRenderSettings: ambient = " + formatValue(ambient) + " is not finite and >= 0";
-    if (!(std::isfinite(stepCells) && stepCells >= 0.0))
-        return "ReferenceRenderSettings: stepCells = " + formatValue(stepCells) + " is not finite and >= 0";
-    if (msOctaves < 0 || msOctaves > 8)
-        return "ReferenceRenderSettings: msOctaves = " + std::to_string(msOctaves) + " is not in [0, 8]";
-    if (scatteredEvery < 1 || scatteredEvery > 64)
-        return "ReferenceRenderSettings: scatteredEvery = " + std::to_string(scatteredEvery) + " is not in [1, 64]";
-    for (const auto& f : {std::make_pair("msEnergy", msEnergy), std::make_pair("msExtinction", msExtinction),
-                          std::make_pair("msAnisotropy", msAnisotropy)})
-        if (!(f.second > 0.0 && f.second <= 1.0))
-            return std::string("ReferenceRenderSettings: ") + f.first + " = " + formatValue(f.second) +
-                   " is not in (0, 1]";
-    if (skipBlock < 1 || skipBlock > 64)
-        return "ReferenceRenderSettings: skipBlock = " + std::to_string(skipBlock) + " is not in [1, 64]";
-    if (threads < 0 || threads > 1024)
-        return "ReferenceRenderSettings: threads = " + std::to_string(threads) + " is not in [0, 1024]";
-    return std::string();
-}
-
 std::uint32_t viewJitterHash(std::uint32_t x, std::uint32_t y, std::uint32_t seed)
 {
     return hash32(x + hash32(y + hash32(seed + 0x9e3779b9U)));
@@ -106,7 +79,7 @@ double viewJitterOffset(std::uint32_t x, std::uint32_t y, std::uint32_t seed)
 }
 
 ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolume& light,
-                                     const ReferenceRenderSettings& settings)
+                                     const RenderSettings& settings)
     : _volume(&volume), _light(&light), _settings(settings), _densitySampler(usable(volume.getGrid())),
       _lightSampler(usable(light.getGrid())),
       _scatteredSampler(usable(light.hasScattered() ? light.getScattered().grid : light.getGrid()))
@@ -189,7 +162,7 @@ namespace
 {
 // 2. The steps of a ray of length metres inside the box, crossing cellsPerMetre cells a metre on
 // its fastest axis.
-int viewStepCount(const ReferenceRenderSettings& settings, double length, double cellsPerMetre)
+int viewStepCount(const RenderSettings& settings, double length, double cellsPerMetre)
 {
     if (!(settings.stepCells > 0.0))
         return settings.steps;
@@ -398,7 +371,7 @@ RenderedImage ReferenceRenderer::render(const ReferenceCamera& camera,
 }
 
 RenderedImage renderReference(const CloudVolume& volume, const LightVolume& light,
-                              const ReferenceCamera& camera, const ReferenceRenderSettings& settings)
+                              const ReferenceCamera& camera, const RenderSettings& settings)
 {
     osg::ref_ptr<ReferenceRenderer> renderer = new ReferenceRenderer(volume, light, settings);
     return renderer->render(camera);

@@ -34,6 +34,8 @@
 
 #include "CellWalk.h"
 
+#include <osgClouds/LightVolume>
+#include <osgClouds/Optics>
 #include <osgClouds/Random>
 
 #include <osg/Timer>

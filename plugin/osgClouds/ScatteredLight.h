@@ -6,7 +6,7 @@
 #include "LightInputs.h"
 #include "WorkerPool.h"
 
-#include <osgClouds/LightModel>
+#include <osgClouds/LightVolume>
 
 #include <atomic>
 #include <vector>

@@ -21,6 +21,7 @@
 #include <osgClouds/CloudNode>
 #include <osgClouds/CloudVolume>
 #include <osgClouds/CloudVolumeSequence>
+#include <osgClouds/LightVolume>
 
 #include <osg/Notify>
 #include <osgDB/InputStream>
@@ -267,7 +268,7 @@ bool writeScatteredLight(osgDB::OutputStream& os, const CloudNode& node)
 bool readScatteredLight(osgDB::InputStream& is, CloudNode& node)
 {
     LightModel m = node.getLightModel();
-    ReferenceRenderSettings s = node.getRenderSettings();
+    RenderSettings s = node.getRenderSettings();
     is >> m.photons >> m.photonDownsample >> m.photonSeed >> m.photonSmoothing >> s.scatteredEvery;
     node.setLightModel(m); // refused (and logged) when invalid
     node.setRenderSettings(s);
@@ -281,7 +282,7 @@ bool checkRenderSettings(const CloudNode&)
 
 bool writeRenderSettings(osgDB::OutputStream& os, const CloudNode& node)
 {
-    const ReferenceRenderSettings& s = node.getRenderSettings();
+    const RenderSettings& s = node.getRenderSettings();
     os << s.steps;
     writeReal(os, s.stepCells);
     os << s.skipEmpty << s.skipBlock << s.skipZeroSamples << s.tightBounds << s.jitter << s.jitterSeed;
@@ -297,7 +298,7 @@ bool writeRenderSettings(osgDB::OutputStream& os, const CloudNode& node)
 
 bool readRenderSettings(osgDB::InputStream& is, CloudNode& node)
 {
-    ReferenceRenderSettings s;
+    RenderSettings s;
     is >> s.steps;
     readReal(is, s.stepCells);
     is >> s.skipEmpty >> s.skipBlock >> s.skipZeroSamples >> s.tightBounds >> s.jitter >> s.jitterSeed;

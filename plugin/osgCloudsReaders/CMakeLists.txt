@@ -25,6 +25,8 @@ target_link_libraries(osgclouds_vdb_answer PRIVATE osgClouds::osgClouds osgcloud
 
 add_library(osgCloudsReaders SHARED
     WrfReader.cpp
+    WrfPlacement.cpp
+    NetcdfGuard.cpp
     VdbReader.cpp
     ChildProcess.cpp
     VolumeFile.cpp

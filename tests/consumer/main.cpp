@@ -4,6 +4,7 @@
 #include <osgClouds/CloudEffects>
 #include <osgClouds/CloudNode>
 #include <osgClouds/CloudVolume>
+#include <osgClouds/LightingEngine>
 #include <osgClouds/Optics>
 #include <osgClouds/Version>
 

@@ -1,0 +1,46 @@
+/* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
+// The view pass's settings: <osgClouds/RenderSettings>.
+#include <osgClouds/RenderSettings>
+
+#include "Format.h"
+
+#include <cmath>
+#include <utility>
+
+namespace osgClouds
+{
+
+namespace
+{
+const int kMaxSteps = 65536;
+} // namespace
+
+std::string RenderSettings::validate() const
+{
+    if (steps < 1 || steps > kMaxSteps)
+        return "RenderSettings: steps = " + std::to_string(steps) + " is not in [1, " +
+               std::to_string(kMaxSteps) + "]";
+    if (!(earlyExitTransmittance >= 0.0 && earlyExitTransmittance <= 1.0))
+        return "RenderSettings: earlyExitTransmittance = " + formatValue(earlyExitTransmittance) +
+               " is not in [0, 1]";
+    if (!(std::isfinite(ambient) && ambient >= 0.0))
+        return "RenderSettings: ambient = " + formatValue(ambient) + " is not finite and >= 0";
+    if (!(std::isfinite(stepCells) && stepCells >= 0.0))
+        return "RenderSettings: stepCells = " + formatValue(stepCells) + " is not finite and >= 0";
+    if (msOctaves < 0 || msOctaves > 8)
+        return "RenderSettings: msOctaves = " + std::to_string(msOctaves) + " is not in [0, 8]";
+    if (scatteredEvery < 1 || scatteredEvery > 64)
+        return "RenderSettings: scatteredEvery = " + std::to_string(scatteredEvery) + " is not in [1, 64]";
+    for (const auto& f : {std::make_pair("msEnergy", msEnergy), std::make_pair("msExtinction", msExtinction),
+                          std::make_pair("msAnisotropy", msAnisotropy)})
+        if (!(f.second > 0.0 && f.second <= 1.0))
+            return std::string("RenderSettings: ") + f.first + " = " + formatValue(f.second) +
+                   " is not in (0, 1]";
+    if (skipBlock < 1 || skipBlock > 64)
+        return "RenderSettings: skipBlock = " + std::to_string(skipBlock) + " is not in [1, 64]";
+    if (threads < 0 || threads > 1024)
+        return "RenderSettings: threads = " + std::to_string(threads) + " is not in [0, 1024]";
+    return std::string();
+}
+
+} // namespace osgClouds
