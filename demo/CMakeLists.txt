@@ -18,7 +18,7 @@ add_executable(osgclouds_bench
 if(TARGET osgclouds_headless)
     # render draws through OSG on OSMesa: the harness and libOSMesa first (the link trap, see
     # headless/CMakeLists.txt), ahead of libosgClouds and the libGL its libosg brings in.
-    target_sources(osgclouds_bench PRIVATE bench/RenderCommand.cpp)
+    target_sources(osgclouds_bench PRIVATE bench/RenderCommand.cpp bench/RenderFrames.cpp bench/RenderSunRun.cpp)
     target_compile_definitions(osgclouds_bench PRIVATE OSGCLOUDS_BENCH_RENDER)
     target_link_libraries(osgclouds_bench PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY})
 endif()
@@ -30,7 +30,7 @@ install(TARGETS osgclouds_bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 # viewer runs the headless one when asked, or when there is no display.
 unset(OPENSCENEGRAPH_LIBRARIES)
 find_package(OpenSceneGraph 3.6 REQUIRED COMPONENTS osgViewer osgGA osgDB osgUtil osgText)
-add_library(osgclouds_demo_scene STATIC osgclouds/DemoScene.cpp)
+add_library(osgclouds_demo_scene STATIC osgclouds/DemoScene.cpp osgclouds/DemoOptions.cpp)
 target_include_directories(osgclouds_demo_scene PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/osgclouds ${OPENSCENEGRAPH_INCLUDE_DIRS})
 target_link_libraries(osgclouds_demo_scene PUBLIC osgClouds::osgCloudsReaders ${OPENSCENEGRAPH_LIBRARIES} PRIVATE osgclouds_warnings)
 if(TARGET osgclouds_headless)

@@ -12,6 +12,8 @@ function(osgclouds_add_test name)
     cmake_parse_arguments(T "" "LOCK" "" ${ARGN})
     add_executable(${name} ${T_UNPARSED_ARGUMENTS})
     target_link_libraries(${name} PRIVATE osgClouds::osgCloudsReaders GTest::gtest GTest::gtest_main osgclouds_warnings)
+    # The tests' own headers (support/, SlabIntegralEquation.h) from any test source or header.
+    target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
     target_compile_definitions(${name} PRIVATE
         OSGCLOUDS_TEST_DATA_DIR="${OSGCLOUDS_TEST_DATA_DIR}"
         OSGCLOUDS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
@@ -29,9 +31,9 @@ add_test(NAME Headers.CloudNodeAloneIsSmall COMMAND ${CMAKE_COMMAND} -DCXX=${CMA
 
 osgclouds_add_test(test_optics test_optics.cpp)
 osgclouds_add_test(test_optics_hardcases test_optics_hardcases.cpp)
-osgclouds_add_test(test_cloudvolume test_cloudvolume.cpp)
+osgclouds_add_test(test_cloudvolume test_cloudvolume.cpp test_cloudvolume_repair.cpp)
 osgclouds_add_test(test_procedural test_procedural.cpp)
-osgclouds_add_test(test_pathtracer test_pathtracer.cpp)
+osgclouds_add_test(test_pathtracer test_pathtracer.cpp test_pathtracer_trilinear.cpp)
 
 # The GLSL copy of the optics, compiled and run by Mesa in an OSMesa context. Links libOSMesa and
 # neither libGL nor OSG (shared/docs/DESIGN.md, the link trap); uses the headers only.
@@ -267,7 +269,7 @@ if(OSGCLOUDS_BUILD_DEMO)
     osgclouds_bench_test(RejectsSlabBadMaxBounces 2 ARGS slab --max-bounces -2 ERR "--max-bounces: -2 is outside")
     osgclouds_bench_test(RejectsSlabUnknownOption 2 ARGS slab --colour red ERR "unknown argument '--colour'")
 endif()
-osgclouds_add_test(test_reference_renderer test_reference_renderer.cpp)
+osgclouds_add_test(test_reference_renderer test_reference_renderer.cpp test_reference_renderer_work.cpp)
 osgclouds_add_test(test_cloudeffects test_cloudeffects.cpp)
 # The serializers: a CloudNode through .osgt/.osgb, and the WRF sample read as a node through
 # the plugin, written and read back (what osgconv storm.nc.clouds storm.osgt does).
@@ -283,7 +285,7 @@ target_compile_definitions(test_vdb PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_C
 target_link_libraries(test_vdb PRIVATE osgclouds_vdb_grid)
 add_dependencies(test_vdb osgclouds_vdb_reader)
 # Bench.InfoCountsRepairsOnce has test_wrf write its synthetic file again: they share it.
-osgclouds_add_test(test_wrf test_wrf.cpp LOCK synthetic_wrf)
+osgclouds_add_test(test_wrf test_wrf.cpp test_wrf_placement.cpp LOCK synthetic_wrf)
 target_include_directories(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
 target_link_libraries(test_wrf PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY})
 target_compile_definitions(test_wrf PRIVATE OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")
