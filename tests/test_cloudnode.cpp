@@ -123,8 +123,8 @@ TEST(CloudNode, OpaqueGeometryInsideTheBoxCutsTheRays)
     const ReferenceCamera camera = outsideCamera();
     osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
     ASSERT_TRUE(harness->valid()) << harness->getError();
-    harness->getCamera()->setProjectionMatrix(
-        osg::Matrixd::perspective(camera.fovyDeg, double(camera.width) / double(camera.height), 500.0, 20000.0));
+    harness->getCamera()->setProjectionMatrix(osg::Matrixd::perspective(
+        camera.fovyDeg, double(camera.width) / double(camera.height), 500.0, 20000.0));
     harness->setSceneData(root.get());
     ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << "no light within the time limit";
 
@@ -145,10 +145,11 @@ TEST(CloudNode, OpaqueGeometryInsideTheBoxCutsTheRays)
             }
         }
     ASSERT_GT(cut, kWidth * kHeight / 8) << "the wall should cover part of the image";
-    const Difference withWall = expectParity(*harness, *node, camera, "CloudNode, a wall inside the box", &distance);
+    const Difference withWall =
+        expectParity(*harness, *node, camera, "CloudNode, a wall inside the box", &distance);
     // The wall matters: the image differs from the uncut one far beyond the parity limits.
-    const RenderedImage uncut =
-        renderReference(*node->getDrawnVolume(), *node->getTechnique()->getLight(), camera, node->getEffectiveRenderSettings());
+    const RenderedImage uncut = renderReference(*node->getDrawnVolume(), *node->getTechnique()->getLight(),
+                                                camera, node->getEffectiveRenderSettings());
     const Difference againstUncut = compare(uncut, readFrame(*harness));
     EXPECT_GT(againstUncut.meanRadiance, 100.0 * testscenes::kMeanRadianceTol) << describe(againstUncut);
     (void)withWall;
@@ -198,7 +199,8 @@ TEST(CloudNode, EveryPresetMatchesTheReference)
         ASSERT_TRUE(renderUntilLit(*harness, *node, 1)) << name << ": no light within the time limit";
         EXPECT_EQ(node->getTechnique()->getLight()->getModel().mode, mode.lightModel.mode) << name;
         EXPECT_EQ(node->getDrawnVolume()->getLobes().count,
-                  mode.effects.phase == CloudEffects::PHASE_RAYLEIGH ? 1 : 2) << name;
+                  mode.effects.phase == CloudEffects::PHASE_RAYLEIGH ? 1 : 2)
+            << name;
         const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
         EXPECT_EQ(defines.count("CLOUDS_JITTER"), mode.renderSettings.jitter ? 1u : 0u) << name;
         EXPECT_EQ(defines.count("CLOUDS_SKIP_EMPTY"), mode.renderSettings.skipEmpty ? 1u : 0u) << name;
@@ -282,7 +284,8 @@ TEST(CloudNode, AVolumeBeyondTheTextureLimitIsCoarsenedWithANoticeAndDrawn)
     ASSERT_NE(node->getDrawnVolume(), nullptr);
     EXPECT_EQ(node->getDrawnVolume()->getGrid().nz, 1500);
     const osg::Vec3d a(10.0, 10.0, -1.0), b(10.0, 10.0, 3001.0);
-    EXPECT_NEAR(node->getDrawnVolume()->opticalDepth(a, b), tall->opticalDepth(a, b), 1e-5 * tall->opticalDepth(a, b));
+    EXPECT_NEAR(node->getDrawnVolume()->opticalDepth(a, b), tall->opticalDepth(a, b),
+                1e-5 * tall->opticalDepth(a, b));
     EXPECT_FALSE(allZero(readFrame(*harness)));
     expectParity(*harness, *node, camera, "CloudNode, a coarsened volume");
     EXPECT_EQ(harness->getGLErrorCount(), 0u) << harness->getFirstGLError();
@@ -457,11 +460,12 @@ TEST(CloudNode, TwoViewsShareOneRelight)
 TEST(CloudTechnique, SoftwareRenderersAreKnownByTheirGLRenderer)
 {
     for (const char* software : {"llvmpipe (LLVM 15.0.6, 256 bits)", "softpipe", "Software Rasterizer",
-                                 "SwiftShader Device (Subzero) (0x0000C0DE)", "LLVMPIPE", "Apple Software Renderer",
-                                 "GDI Generic", "Microsoft Basic Render Driver"})
+                                 "SwiftShader Device (Subzero) (0x0000C0DE)", "LLVMPIPE",
+                                 "Apple Software Renderer", "GDI Generic", "Microsoft Basic Render Driver"})
         EXPECT_TRUE(CloudTechnique::isSoftwareRenderer(software)) << software;
-    for (const char* hardware : {"Mesa Intel(R) UHD Graphics 620 (KBL GT2)", "NVIDIA GeForce RTX 3060/PCIe/SSE2",
-                                 "AMD Radeon RX 6800 (navi21, LLVM 15.0.6, DRM 3.49, 6.1.0-13-amd64)", "Apple M2", ""})
+    for (const char* hardware :
+         {"Mesa Intel(R) UHD Graphics 620 (KBL GT2)", "NVIDIA GeForce RTX 3060/PCIe/SSE2",
+          "AMD Radeon RX 6800 (navi21, LLVM 15.0.6, DRM 3.49, 6.1.0-13-amd64)", "Apple M2", ""})
         EXPECT_FALSE(CloudTechnique::isSoftwareRenderer(hardware)) << hardware;
 }
 

@@ -46,7 +46,8 @@ TEST(CloudNode, DrawsTheRealWrfFileHeadless)
     std::string error;
     osg::ref_ptr<CloudVolume> volume = readWrf(wrf, WrfOptions(), report, error);
     ASSERT_TRUE(volume.valid()) << "the WRF sample (tests/data): " << error;
-    drawRealVolume(*volume, osg::Vec3d(0.2, -1.1, 1.5), 0.05f, 100, "cloudnode_wrf.png", "CloudNode, the WRF sample");
+    drawRealVolume(*volume, osg::Vec3d(0.2, -1.1, 1.5), 0.05f, 100, "cloudnode_wrf.png",
+                   "CloudNode, the WRF sample");
 }
 
 TEST(CloudNode, DrawsDisneysCloudHeadless)
@@ -59,7 +60,8 @@ TEST(CloudNode, DrawsDisneysCloudHeadless)
     std::string error;
     osg::ref_ptr<CloudVolume> volume = readVdb(vdb, o, report, error);
     ASSERT_TRUE(volume.valid()) << "Disney's cloud (tests/data): " << error;
-    drawRealVolume(*volume, osg::Vec3d(0.3, -1.6, 0.4), 0.5f, 1000, "cloudnode_vdb.png", "CloudNode, Disney's cloud");
+    drawRealVolume(*volume, osg::Vec3d(0.3, -1.6, 0.4), 0.5f, 1000, "cloudnode_vdb.png",
+                   "CloudNode, Disney's cloud");
 }
 
 TEST(CloudNode, AFramebufferWithoutDepthStillDrawsTheClouds)
@@ -119,7 +121,8 @@ TEST(CloudNode, TheVisibilityQueryAgreesWithThePathTracerWhileRenderingRuns)
         ASSERT_TRUE(mc.error.empty()) << mc.error;
         // Within 1 %; the tracer's own noise is well below that (se about 0.05 % here).
         EXPECT_LT(mc.se, 0.002 * std::max(mc.T, 0.1));
-        EXPECT_NEAR(query, mc.T, 0.01 * mc.T) << "query " << query << ", path tracer " << mc.T << " +- " << mc.se;
+        EXPECT_NEAR(query, mc.T, 0.01 * mc.T)
+            << "query " << query << ", path tracer " << mc.T << " +- " << mc.se;
         expected.push_back(query);
     }
     EXPECT_EQ(expected.back(), 1.0);
@@ -132,15 +135,17 @@ TEST(CloudNode, TheVisibilityQueryAgreesWithThePathTracerWhileRenderingRuns)
     // From another thread while frames render and the sun moves: the same answers.
     std::atomic<bool> stop(false);
     std::atomic<int> wrong(0), asked(0);
-    std::thread host([&] {
-        while (!stop.load())
+    std::thread host(
+        [&]
         {
-            for (std::size_t s = 0; s < segments.size(); ++s)
-                if (node->transmittance(segments[s].first, segments[s].second) != expected[s])
-                    ++wrong;
-            ++asked;
-        }
-    });
+            while (!stop.load())
+            {
+                for (std::size_t s = 0; s < segments.size(); ++s)
+                    if (node->transmittance(segments[s].first, segments[s].second) != expected[s])
+                        ++wrong;
+                ++asked;
+            }
+        });
     for (int f = 0; f < 30; ++f)
     {
         node->setSunDirection(osg::Vec3d(0.5, 0.3 + 0.01 * f, 0.6));

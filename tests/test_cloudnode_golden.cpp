@@ -113,8 +113,8 @@ void expectGolden(const std::string& name, const ReferenceCamera& camera, osg::N
             }
         }
     const double mean = sum / (3.0 * frame->s() * frame->t());
-    std::printf("[ golden   ] %s: mean |diff| %.3f levels, max %d (limits %.2f, %d)\n", name.c_str(), mean, worst,
-                tolerance.meanLevels, tolerance.maxLevels);
+    std::printf("[ golden   ] %s: mean |diff| %.3f levels, max %d (limits %.2f, %d)\n", name.c_str(), mean,
+                worst, tolerance.meanLevels, tolerance.maxLevels);
     EXPECT_LE(mean, tolerance.meanLevels);
     EXPECT_LE(worst, tolerance.maxLevels);
 }

@@ -12,8 +12,17 @@ TEST(CloudNode, OneRelightServesTwoViewsOfACompositeViewer)
     right.eye = osg::Vec3d(-3000.0, -4500.0, 400.0);
     right.center = osg::Vec3d(0.0, 0.0, 1000.0);
     const int w = left.width, h = left.height;
-    const int attribs[] = {OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 24, OSMESA_PROFILE, OSMESA_COMPAT_PROFILE,
-                           OSMESA_CONTEXT_MAJOR_VERSION, 3, OSMESA_CONTEXT_MINOR_VERSION, 3, 0};
+    const int attribs[] = {OSMESA_FORMAT,
+                           OSMESA_RGBA,
+                           OSMESA_DEPTH_BITS,
+                           24,
+                           OSMESA_PROFILE,
+                           OSMESA_COMPAT_PROFILE,
+                           OSMESA_CONTEXT_MAJOR_VERSION,
+                           3,
+                           OSMESA_CONTEXT_MINOR_VERSION,
+                           3,
+                           0};
     OSMesaContext ctx = OSMesaCreateContextAttribs(attribs, nullptr);
     ASSERT_NE(ctx, nullptr);
     std::vector<float> buffer(std::size_t(4) * std::size_t(2 * w) * std::size_t(h), 0.0f);
@@ -28,7 +37,8 @@ TEST(CloudNode, OneRelightServesTwoViewsOfACompositeViewer)
     {
         osg::ref_ptr<osgViewer::CompositeViewer> viewer = new osgViewer::CompositeViewer;
         viewer->setThreadingModel(osgViewer::ViewerBase::SingleThreaded);
-        osg::ref_ptr<osgViewer::GraphicsWindowEmbedded> window = new osgViewer::GraphicsWindowEmbedded(0, 0, 2 * w, h);
+        osg::ref_ptr<osgViewer::GraphicsWindowEmbedded> window =
+            new osgViewer::GraphicsWindowEmbedded(0, 0, 2 * w, h);
         const ReferenceCamera* cams[2] = {&left, &right};
         for (int i = 0; i < 2; ++i)
         {
@@ -38,7 +48,8 @@ TEST(CloudNode, OneRelightServesTwoViewsOfACompositeViewer)
             camera->setViewport(new osg::Viewport(i * w, 0, w, h));
             camera->setClearColor(osg::Vec4(0.0f, 0.0f, 0.0f, 0.0f));
             camera->setComputeNearFarMode(osg::CullSettings::DO_NOT_COMPUTE_NEAR_FAR);
-            camera->setProjectionMatrix(osg::Matrixd::perspective(cams[i]->fovyDeg, double(w) / double(h), 1.0, 1e5));
+            camera->setProjectionMatrix(
+                osg::Matrixd::perspective(cams[i]->fovyDeg, double(w) / double(h), 1.0, 1e5));
             camera->setViewMatrix(osg::Matrixd::lookAt(cams[i]->eye, cams[i]->center, cams[i]->up));
             camera->setDrawBuffer(GL_FRONT);
             camera->setReadBuffer(GL_FRONT);
@@ -67,14 +78,16 @@ TEST(CloudNode, OneRelightServesTwoViewsOfACompositeViewer)
             for (int y = 0; y < h; ++y)
                 for (int x = 0; x < w; ++x)
                 {
-                    const float* p = &pixels[4 * (std::size_t(h - 1 - y) * std::size_t(2 * w) + std::size_t(i * w + x))];
+                    const float* p =
+                        &pixels[4 * (std::size_t(h - 1 - y) * std::size_t(2 * w) + std::size_t(i * w + x))];
                     half.radiance.push_back(p[0]);
                     half.alpha.push_back(p[3]);
                 }
-            RenderedImage cpu =
-                renderReference(*node->getDrawnVolume(), *light, *cams[i], node->getEffectiveRenderSettings());
+            RenderedImage cpu = renderReference(*node->getDrawnVolume(), *light, *cams[i],
+                                                node->getEffectiveRenderSettings());
             expectWithinParityTolerances(compare(cpu, half), w * h,
-                                         i == 0 ? "CompositeViewer, first view" : "CompositeViewer, second view");
+                                         i == 0 ? "CompositeViewer, first view"
+                                                : "CompositeViewer, second view");
         }
         EXPECT_EQ(node->getLightingEngine()->getStats().started, 1u);
         EXPECT_EQ(node->getLightingEngine()->getStats().completed, 1u);
@@ -253,9 +266,10 @@ TEST(CloudNode, EvolvingWeatherKeepsTheLightDrawnUntilTheNextAndEndsAtParity)
     EXPECT_EQ(node->getTechnique()->getLightAllocations(), 1u) << "the light storage is reused";
     // Half way: the optical depth is the mean of the two steps' along any ray.
     const osg::BoundingBoxd box = a->getGrid().bounds();
-    const osg::Vec3d p0(box.xMin(), box.center().y(), box.center().z()), p1(box.xMax(), box.center().y(), box.center().z());
-    EXPECT_NEAR(node->getVolume()->opticalDepth(p0, p1), 0.5 * (a->opticalDepth(p0, p1) + b->opticalDepth(p0, p1)),
-                1e-5 * a->opticalDepth(p0, p1));
+    const osg::Vec3d p0(box.xMin(), box.center().y(), box.center().z()),
+        p1(box.xMax(), box.center().y(), box.center().z());
+    EXPECT_NEAR(node->getVolume()->opticalDepth(p0, p1),
+                0.5 * (a->opticalDepth(p0, p1) + b->opticalDepth(p0, p1)), 1e-5 * a->opticalDepth(p0, p1));
     expectParity(*harness, *node, camera, "CloudNode half way between two weather steps");
     const Frame after = readFrame(*harness);
     double change = 0.0;

@@ -6,8 +6,9 @@ namespace
 // A ground plane 40 km wide at groundZ, drawn with cloudsShadow(worldPos) as its colour.
 osg::ref_ptr<osg::Geode> shadowGround(double groundZ)
 {
-    osg::ref_ptr<osg::Geometry> quad = osg::createTexturedQuadGeometry(
-        osg::Vec3(-20000.0f, -20000.0f, float(groundZ)), osg::Vec3(40000.0f, 0.0f, 0.0f), osg::Vec3(0.0f, 40000.0f, 0.0f));
+    osg::ref_ptr<osg::Geometry> quad =
+        osg::createTexturedQuadGeometry(osg::Vec3(-20000.0f, -20000.0f, float(groundZ)),
+                                        osg::Vec3(40000.0f, 0.0f, 0.0f), osg::Vec3(0.0f, 40000.0f, 0.0f));
     osg::ref_ptr<osg::Geode> ground = new osg::Geode;
     ground->addDrawable(quad.get());
     osg::ref_ptr<osg::Program> program = new osg::Program;
@@ -85,13 +86,14 @@ TEST(CloudNode, ShadowsDarkenTheTerrainUnderACloudAndCostNothingWithoutAReceiver
     // The view turned to the ground 15 km away, the clouds out of it: the shadows still follow
     // the sun (the light and its table are no longer held back for a view that draws no cloud).
     const osg::Matrixd under = harness->getCamera()->getViewMatrix();
-    harness->getCamera()->setViewMatrix(
-        osg::Matrixd::lookAt(osg::Vec3d(15000.0, 0.0, -1500.0), osg::Vec3d(15000.0, 0.0, groundZ), osg::Vec3d(0.0, 1.0, 0.0)));
+    harness->getCamera()->setViewMatrix(osg::Matrixd::lookAt(
+        osg::Vec3d(15000.0, 0.0, -1500.0), osg::Vec3d(15000.0, 0.0, groundZ), osg::Vec3d(0.0, 1.0, 0.0)));
     for (int f = 0; f < 3; ++f)
         ASSERT_TRUE(harness->renderFrame());
     const osg::Vec3d away(-0.2, 0.4, 1.0);
     node->setSunDirection(away);
-    ASSERT_TRUE(renderUntilSun(*harness, *node, away, 30.0)) << "the light is held back while no view draws the clouds";
+    ASSERT_TRUE(renderUntilSun(*harness, *node, away, 30.0))
+        << "the light is held back while no view draws the clouds";
     osg::Vec3d tableSun = node->getShadowMap()->sunDirection;
     tableSun.normalize();
     EXPECT_LT((tableSun - osg::Vec3d(away) / away.length()).length(), 1e-9) << "the shadows froze";
@@ -104,7 +106,8 @@ TEST(CloudNode, ShadowsDarkenTheTerrainUnderACloudAndCostNothingWithoutAReceiver
     ASSERT_TRUE(renderUntilLit(*harness, *node, node->getUploadedGeneration() + 1));
     EXPECT_EQ(node->getNumActiveShadowReceivers(), 0u);
     EXPECT_EQ(node->getLightingEngine()->getShadowMapTexels(), 0);
-    EXPECT_EQ(node->getLightingEngine()->getStats().shadowPasses, passes) << "a shadow pass without a receiver";
+    EXPECT_EQ(node->getLightingEngine()->getStats().shadowPasses, passes)
+        << "a shadow pass without a receiver";
 }
 
 TEST(CloudNode, ShadowsFallBeforeTheCloudsAreFirstSeen)
@@ -123,11 +126,12 @@ TEST(CloudNode, ShadowsFallBeforeTheCloudsAreFirstSeen)
     ReferenceCamera camera = outsideCamera();
     osg::ref_ptr<HeadlessViewer> harness = makeHarness(camera);
     ASSERT_TRUE(harness->valid()) << harness->getError();
-    harness->getCamera()->setViewMatrix(
-        osg::Matrixd::lookAt(osg::Vec3d(15000.0, 0.0, -1500.0), osg::Vec3d(15000.0, 0.0, groundZ), osg::Vec3d(0.0, 1.0, 0.0)));
+    harness->getCamera()->setViewMatrix(osg::Matrixd::lookAt(
+        osg::Vec3d(15000.0, 0.0, -1500.0), osg::Vec3d(15000.0, 0.0, groundZ), osg::Vec3d(0.0, 1.0, 0.0)));
     harness->setSceneData(root.get());
     const auto start = std::chrono::steady_clock::now();
-    while (!node->getShadowMap() && std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 30.0)
+    while (!node->getShadowMap() &&
+           std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 30.0)
         ASSERT_TRUE(harness->renderFrame());
     ASSERT_NE(node->getShadowMap(), nullptr) << "no shadows until the clouds are seen";
     EXPECT_FALSE(node->getTechnique()->hasLight()) << "the clouds were drawn";

@@ -126,23 +126,25 @@ TEST(Stress, TenThousandSunChangesWhileRenderingTearNoLightAndEndOnTheLastSun)
         if (i >= kWarmup && i % 100 == 0)
             peakMB = std::max(peakMB, residentMB());
     }
-    const double loopSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double loopSeconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const double endMB = residentMB();
     peakMB = std::max(peakMB, endMB);
     const osg::Vec3d lastSun = stressSun(kChanges);
     ASSERT_TRUE(renderUntilSun(*harness, *node, lastSun, 60.0)) << "the light never reached the last sun";
 
     const LightingEngine::Stats stats = node->getLightingEngine()->getStats();
-    std::printf("[ stress   ] %d sun changes in %d frames, %.1f s (%.2f ms a frame); %llu relights requested, "
-                "%llu started, %llu published, %llu cancelled, %llu superseded; %u uploads drawn, %zu generations "
-                "read back in %u frames; resident %.1f MB after %d frames, peak %.1f, end %.1f\n",
-                kChanges, kChanges, loopSeconds, 1000.0 * loopSeconds / kChanges,
-                (unsigned long long)stats.requested, (unsigned long long)stats.started,
-                (unsigned long long)stats.completed, (unsigned long long)stats.cancelled,
-                (unsigned long long)stats.superseded, uploadsSeen, readback->generations.size(),
-                readback->readbacks, warmMB, kWarmup, peakMB, endMB);
+    std::printf(
+        "[ stress   ] %d sun changes in %d frames, %.1f s (%.2f ms a frame); %llu relights requested, "
+        "%llu started, %llu published, %llu cancelled, %llu superseded; %u uploads drawn, %zu generations "
+        "read back in %u frames; resident %.1f MB after %d frames, peak %.1f, end %.1f\n",
+        kChanges, kChanges, loopSeconds, 1000.0 * loopSeconds / kChanges, (unsigned long long)stats.requested,
+        (unsigned long long)stats.started, (unsigned long long)stats.completed,
+        (unsigned long long)stats.cancelled, (unsigned long long)stats.superseded, uploadsSeen,
+        readback->generations.size(), readback->readbacks, warmMB, kWarmup, peakMB, endMB);
 
-    EXPECT_EQ(readback->mismatches, 0u) << "a light texture differs from its light: " << readback->firstMismatch;
+    EXPECT_EQ(readback->mismatches, 0u)
+        << "a light texture differs from its light: " << readback->firstMismatch;
     EXPECT_GE(readback->readbacks, unsigned(kChanges));
     EXPECT_EQ(backwards, 0u) << "the uploaded generation went backwards";
     EXPECT_GT(uploadsSeen, 50u) << "the display should follow the sun";
@@ -166,7 +168,8 @@ TEST(Stress, TenThousandSunChangesWhileRenderingTearNoLightAndEndOnTheLastSun)
     ASSERT_EQ(direct.light->getRadiance().size(), last->getRadiance().size());
     double maxDiff = 0.0;
     for (std::size_t c = 0; c < last->getRadiance().size(); ++c)
-        maxDiff = std::max(maxDiff, double(std::fabs(last->getRadiance()[c] - direct.light->getRadiance()[c])));
+        maxDiff =
+            std::max(maxDiff, double(std::fabs(last->getRadiance()[c] - direct.light->getRadiance()[c])));
     EXPECT_LT(maxDiff, 1e-6) << "the last light is not the last sun's";
     expectParity(*harness, *node, camera, "Stress, after 10,000 sun changes");
 }
@@ -228,14 +231,16 @@ TEST(Stress, NodesAddedRemovedAndDestroyedWhileTheirLightingComputes)
         const auto t0 = std::chrono::steady_clock::now();
         node = nullptr; // the last reference: the engine cancels and joins its worker
         slowestDestroyMs = std::max(
-            slowestDestroyMs, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+            slowestDestroyMs,
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
         for (int f = 0; f < 2; ++f)
             ASSERT_TRUE(harness->renderFrame());
     }
     const int threadsAfter = threadCount();
-    std::printf("[ stress   ] %d nodes added and removed: %d destroyed while lighting, %d removed while lighting "
-                "(%d added back and lit); slowest destruction %.1f ms; threads %d before, %d after\n",
-                kRounds, destroyedBusy, removedBusy, readded, slowestDestroyMs, threadsBefore, threadsAfter);
+    std::printf(
+        "[ stress   ] %d nodes added and removed: %d destroyed while lighting, %d removed while lighting "
+        "(%d added back and lit); slowest destruction %.1f ms; threads %d before, %d after\n",
+        kRounds, destroyedBusy, removedBusy, readded, slowestDestroyMs, threadsBefore, threadsAfter);
     EXPECT_GE(destroyedBusy, kRounds / 3) << "the test should destroy nodes while they light";
     EXPECT_GE(removedBusy, 1);
     EXPECT_LT(slowestDestroyMs, 5000.0) << "a destruction waited for a whole relight";
@@ -269,7 +274,8 @@ TEST(Stress, TwoViewersShareOneNodeAndOneThatStopsDrawingHoldsNoneBack)
     a->getCamera()->addPostDrawCallback(readA.get());
     b->getCamera()->addPostDrawCallback(readB.get());
 
-    auto both = [&](const osg::Vec3d& sun) {
+    auto both = [&](const osg::Vec3d& sun)
+    {
         const auto start = std::chrono::steady_clock::now();
         while (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < 30.0)
         {

@@ -331,7 +331,8 @@ TEST(CloudVolume, CoarseningKeepsTheOpticalMassAlbedoAndLobeShares)
     EXPECT_EQ(g.zLevels, (std::vector<double>{0.0, 100.0, 250.0}));
     EXPECT_DOUBLE_EQ(g.dx, 100.0);
     // Optical mass (sigma * volume) and scattering (sigma * albedo * volume) summed: equal.
-    auto sums = [](const CloudVolume& v, double& mass, double& scatter, double& rayleigh) {
+    auto sums = [](const CloudVolume& v, double& mass, double& scatter, double& rayleigh)
+    {
         const VolumeGrid& vg = v.getGrid();
         mass = scatter = rayleigh = 0.0;
         for (int k = 0; k < vg.nz; ++k)
@@ -358,7 +359,8 @@ TEST(CloudVolume, CoarseningKeepsTheOpticalMassAlbedoAndLobeShares)
     double tauCoarse = coarse->opticalDepth(a, b), tauFine = 0.0;
     for (int i = 0; i < 2; ++i)
         for (int j = 0; j < 2; ++j)
-            tauFine += fine->opticalDepth(a + osg::Vec3d(50.0 * i, 40.0 * j, 0.0), b + osg::Vec3d(50.0 * i, 40.0 * j, 0.0));
+            tauFine += fine->opticalDepth(a + osg::Vec3d(50.0 * i, 40.0 * j, 0.0),
+                                          b + osg::Vec3d(50.0 * i, 40.0 * j, 0.0));
     EXPECT_NEAR(tauCoarse, 0.25 * tauFine, 1e-6 * tauFine) << "the mean of the four columns it covers";
     EXPECT_FALSE(coarsenVolume(*fine, 0, 1, 1, error).valid());
     EXPECT_NE(error.find("at least 1"), std::string::npos) << error;

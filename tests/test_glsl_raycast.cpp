@@ -233,8 +233,8 @@ protected:
         const RenderSettings& s = scene.settings;
         const bool scattered = light.hasScattered();
         const VolumeGrid& sg = light.getScattered().grid;
-        const bool nonUniform =
-            (!g.isUniformZ() || !lg.isUniformZ() || (scattered && !sg.isUniformZ())) && !options.forceUniformZ;
+        const bool nonUniform = (!g.isUniformZ() || !lg.isUniformZ() || (scattered && !sg.isUniformZ())) &&
+                                !options.forceUniformZ;
         // The medium is uploaded as RG32F with the weights in their own texture: the variant a
         // node uses for 3 or 4 lobes (test_cloudnode covers the packed one).
         std::vector<std::string> defines = {"CLOUDS_SEPARATE_WEIGHTS"};
@@ -561,8 +561,9 @@ TEST_F(GlslRaycast, MatchesTheReferenceWithScatteredLightOnNonUniformLevels)
     s.settings.scatteredEvery = 3;
     s.settings.jitter = true;
     s.settings.jitterSeed = 5;
-    expectParity(s, "outside, non-uniform z, scattered light on a 3x coarser grid of its own, a fetch every 3rd "
-                    "shaded step, jitter, 64 steps");
+    expectParity(s,
+                 "outside, non-uniform z, scattered light on a 3x coarser grid of its own, a fetch every 3rd "
+                 "shaded step, jitter, 64 steps");
 }
 
 TEST_F(GlslRaycast, MatchesTheReferenceWithJitter)

@@ -345,7 +345,8 @@ TEST(LightingEngine, ASmallSunStepAveragesTheScatteredLightAJumpDoesNot)
     osg::ref_ptr<LightingEngine> engine = makeEngine(model);
     EXPECT_EQ(engine->getScatteredAveraging(), LightingEngine::kScatteredAverageLights);
     engine->setVolume(v.get());
-    auto lightFor = [&](const osg::Vec3d& sun) {
+    auto lightFor = [&](const osg::Vec3d& sun)
+    {
         EXPECT_TRUE(engine->requestSun(sun));
         EXPECT_TRUE(engine->waitIdle(60000.0));
         return engine->getLight();
@@ -357,8 +358,9 @@ TEST(LightingEngine, ASmallSunStepAveragesTheScatteredLightAJumpDoesNot)
     osg::ref_ptr<const LightVolume> second = lightFor(sunAt(40.0, 1.0));
     ScatteredLight expected = computeLight(*v, sunAt(40.0, 1.0), model).light->getScattered();
     const std::vector<float> own = expected.moments;
-    ASSERT_TRUE(averageScattered(expected, sunAt(40.0, 1.0), model, first->getScattered(), sunAt(40.0, 0.0), model,
-                                 LightingEngine::kScatteredAverageLights, LightingEngine::kScatteredAverageDeg));
+    ASSERT_TRUE(averageScattered(expected, sunAt(40.0, 1.0), model, first->getScattered(), sunAt(40.0, 0.0),
+                                 model, LightingEngine::kScatteredAverageLights,
+                                 LightingEngine::kScatteredAverageDeg));
     EXPECT_EQ(second->getScattered().lights, 2);
     EXPECT_EQ(second->getScattered().moments, expected.moments);
     EXPECT_NE(second->getScattered().moments, own);
@@ -366,12 +368,14 @@ TEST(LightingEngine, ASmallSunStepAveragesTheScatteredLightAJumpDoesNot)
     // A jump: the relight's own.
     osg::ref_ptr<const LightVolume> jumped = lightFor(sunAt(40.0, 20.0));
     EXPECT_EQ(jumped->getScattered().lights, 1);
-    EXPECT_EQ(jumped->getScattered().moments, computeLight(*v, sunAt(40.0, 20.0), model).light->getScattered().moments);
+    EXPECT_EQ(jumped->getScattered().moments,
+              computeLight(*v, sunAt(40.0, 20.0), model).light->getScattered().moments);
     // Averaging off.
     engine->setScatteredAveraging(1);
     osg::ref_ptr<const LightVolume> off = lightFor(sunAt(40.0, 21.0));
     EXPECT_EQ(off->getScattered().lights, 1);
-    EXPECT_EQ(off->getScattered().moments, computeLight(*v, sunAt(40.0, 21.0), model).light->getScattered().moments);
+    EXPECT_EQ(off->getScattered().moments,
+              computeLight(*v, sunAt(40.0, 21.0), model).light->getScattered().moments);
     // Another volume of the same layout (the weather moving on): its first light is its own.
     engine->setScatteredAveraging(4);
     osg::ref_ptr<CloudVolume> step = field(24, 8, 12);
@@ -401,7 +405,8 @@ TEST(LightingEngine, TheAutomaticBudgetPacesOnASoftwareRendererAndNotWhenFramesS
     const auto sliceStart = std::chrono::steady_clock::now();
     engine->frame();
     EXPECT_GE(msSince(sliceStart), 0.9 * LightingEngine::kSoftwareFrameBudgetMs);
-    EXPECT_FALSE(engine->waitIdle(0.5 * LightingEngine::kPaceStallMs)) << "a paced relight ran between frames";
+    EXPECT_FALSE(engine->waitIdle(0.5 * LightingEngine::kPaceStallMs))
+        << "a paced relight ran between frames";
     const LightingEngine::Stats waiting = engine->getStats();
     EXPECT_EQ(waiting.completed, 1u);
     // No frame for kPaceStallMs: the automatic budget lets it run on its own.
@@ -413,7 +418,8 @@ TEST(LightingEngine, TheAutomaticBudgetPacesOnASoftwareRendererAndNotWhenFramesS
     EXPECT_FALSE(engine->isFrameBudgetAutomatic());
     ASSERT_TRUE(engine->requestSun(sunAt(40.0, 2.0)));
     ASSERT_TRUE(waitStarted(*engine, 3));
-    EXPECT_FALSE(engine->waitIdle(2.0 * LightingEngine::kPaceStallMs)) << "an explicit budget ran without frames";
+    EXPECT_FALSE(engine->waitIdle(2.0 * LightingEngine::kPaceStallMs))
+        << "an explicit budget ran without frames";
     engine->setFrameBudgetMs(0.0);
     EXPECT_TRUE(engine->waitIdle(60000.0));
     EXPECT_EQ(engine->getGeneration(), 3u);

@@ -91,36 +91,43 @@ TEST(PathTracerTrilinear, OpticalDepthIsTheIntegralOfTheTrilinearField)
     // Oblique segments through the box, one starting inside, one along a row of cell centres, one
     // entering and leaving through the clamped margins, one crossing every level; on non-uniform
     // and on uniform levels (the tracer walks the two differently).
-    const osg::Vec3d segments[][2] = {
-        {osg::Vec3d(-5, 3, 2), osg::Vec3d(57, 36, 30)},  {osg::Vec3d(12, 7, 9), osg::Vec3d(44, 31, 25)},
-        {osg::Vec3d(-10, 15, 11), osg::Vec3d(60, 15, 11)}, {osg::Vec3d(2, 38, -3), osg::Vec3d(48, 1, 35)},
-        {osg::Vec3d(25, 20, -5), osg::Vec3d(25.5, 20.2, 40)}};
+    const osg::Vec3d segments[][2] = {{osg::Vec3d(-5, 3, 2), osg::Vec3d(57, 36, 30)},
+                                      {osg::Vec3d(12, 7, 9), osg::Vec3d(44, 31, 25)},
+                                      {osg::Vec3d(-10, 15, 11), osg::Vec3d(60, 15, 11)},
+                                      {osg::Vec3d(2, 38, -3), osg::Vec3d(48, 1, 35)},
+                                      {osg::Vec3d(25, 20, -5), osg::Vec3d(25.5, 20.2, 40)}};
     for (bool uniformLevels : {false, true})
         for (const auto& s : segments)
         {
             osg::ref_ptr<CloudVolume> field = patternedField(uniformLevels);
             const double exact = tracedOpticalDepth(*field, s[0], s[1], PathTracerSettings::TRILINEAR);
             const double fine = quadratureDepth(*field, s[0], s[1], 200000);
-            EXPECT_NEAR(exact, fine, 1e-6 * fine + 1e-9)
-                << "from " << s[0].x() << ", " << s[0].y() << ", " << s[0].z() << (uniformLevels ? ", uniform" : "");
+            EXPECT_NEAR(exact, fine, 1e-6 * fine + 1e-9) << "from " << s[0].x() << ", " << s[0].y() << ", "
+                                                         << s[0].z() << (uniformLevels ? ", uniform" : "");
             EXPECT_GT(fine, 0.1);
         }
     osg::ref_ptr<CloudVolume> v = patternedField();
     // Many segments at once: the same depths.
-    const std::vector<double> batch = tracedOpticalDepths(*v, {segments[0][0], segments[1][0]},
-                                                          {segments[0][1], segments[1][1]}, PathTracerSettings::TRILINEAR);
+    const std::vector<double> batch =
+        tracedOpticalDepths(*v, {segments[0][0], segments[1][0]}, {segments[0][1], segments[1][1]},
+                            PathTracerSettings::TRILINEAR);
     ASSERT_EQ(batch.size(), 2u);
-    EXPECT_EQ(batch[1], tracedOpticalDepth(*v, segments[1][0], segments[1][1], PathTracerSettings::TRILINEAR));
+    EXPECT_EQ(batch[1],
+              tracedOpticalDepth(*v, segments[1][0], segments[1][1], PathTracerSettings::TRILINEAR));
     EXPECT_TRUE(tracedOpticalDepths(*v, {segments[0][0]}, {}, PathTracerSettings::TRILINEAR).empty());
     // The piecewise-constant medium is CloudVolume::opticalDepth.
     EXPECT_EQ(tracedOpticalDepth(*v, segments[0][0], segments[0][1], PathTracerSettings::PIECEWISE_CONSTANT),
               v->opticalDepth(segments[0][0], segments[0][1]));
     // Outside the box, and degenerate segments.
-    EXPECT_EQ(tracedOpticalDepth(*v, osg::Vec3d(-10, -10, -10), osg::Vec3d(-10, 60, -10), PathTracerSettings::TRILINEAR),
+    EXPECT_EQ(tracedOpticalDepth(*v, osg::Vec3d(-10, -10, -10), osg::Vec3d(-10, 60, -10),
+                                 PathTracerSettings::TRILINEAR),
               0.0);
-    EXPECT_EQ(tracedOpticalDepth(*v, osg::Vec3d(5, 5, 5), osg::Vec3d(5, 5, 5), PathTracerSettings::TRILINEAR), 0.0);
+    EXPECT_EQ(tracedOpticalDepth(*v, osg::Vec3d(5, 5, 5), osg::Vec3d(5, 5, 5), PathTracerSettings::TRILINEAR),
+              0.0);
     osg::ref_ptr<CloudVolume> empty = new CloudVolume;
-    EXPECT_EQ(tracedOpticalDepth(*empty, osg::Vec3d(0, 0, 0), osg::Vec3d(1, 1, 1), PathTracerSettings::TRILINEAR), 0.0);
+    EXPECT_EQ(
+        tracedOpticalDepth(*empty, osg::Vec3d(0, 0, 0), osg::Vec3d(1, 1, 1), PathTracerSettings::TRILINEAR),
+        0.0);
 }
 
 TEST(PathTracerTrilinear, TransmittanceOfDeltaTrackingIsExpMinusTheTrilinearDepth)
@@ -131,17 +138,18 @@ TEST(PathTracerTrilinear, TransmittanceOfDeltaTrackingIsExpMinusTheTrilinearDept
                                       {osg::Vec3d(48, 2, 31), osg::Vec3d(3, 37, 1)}};
     for (bool uniformLevels : {false, true})
         for (const auto& s : segments)
-    {
-        osg::ref_ptr<CloudVolume> v = patternedField(uniformLevels);
-        const double expected = std::exp(-quadratureDepth(*v, s[0], s[1], 200000));
-        ASSERT_GT(expected, 0.005);
-        ASSERT_LT(expected, 0.98);
-        const TransmittanceEstimate t = traceTransmittance(*v, s[0], s[1], trilinear(n, 3));
-        ASSERT_TRUE(t.error.empty()) << t.error;
-        EXPECT_EQ(t.paths, n);
-        const double se = std::sqrt(expected * (1.0 - expected) / double(n));
-        EXPECT_NEAR(t.T, expected, 4.0 * se) << "from " << s[0].x() << ", " << s[0].y() << ", " << s[0].z();
-    }
+        {
+            osg::ref_ptr<CloudVolume> v = patternedField(uniformLevels);
+            const double expected = std::exp(-quadratureDepth(*v, s[0], s[1], 200000));
+            ASSERT_GT(expected, 0.005);
+            ASSERT_LT(expected, 0.98);
+            const TransmittanceEstimate t = traceTransmittance(*v, s[0], s[1], trilinear(n, 3));
+            ASSERT_TRUE(t.error.empty()) << t.error;
+            EXPECT_EQ(t.paths, n);
+            const double se = std::sqrt(expected * (1.0 - expected) / double(n));
+            EXPECT_NEAR(t.T, expected, 4.0 * se)
+                << "from " << s[0].x() << ", " << s[0].y() << ", " << s[0].z();
+        }
 }
 
 // Where the two media differ: a ray along x at y = 7.5 m lies in the first row of cells (y in
@@ -218,7 +226,8 @@ TEST(PathTracerTrilinear, SingleScatteringMatchesTheTrilinearIntegral)
     s.maxBounces = 1;
     const ReferenceImage tri = pathTraceImage(*v, sun, cam, s);
     ASSERT_TRUE(tri.error.empty()) << tri.error;
-    EXPECT_NEAR(tri.radiance[0], expected, 3.5 * tri.stdError[0] + 1e-4 * expected) << "se " << tri.stdError[0];
+    EXPECT_NEAR(tri.radiance[0], expected, 3.5 * tri.stdError[0] + 1e-4 * expected)
+        << "se " << tri.stdError[0];
     EXPECT_LT(tri.stdError[0], 0.01 * expected);
     PathTracerSettings c = settings(1000000, 21);
     c.maxBounces = 1;
@@ -235,8 +244,9 @@ TEST(PathTracerTrilinear, TheViewPassSeesTheSameMedium)
     for (bool uniformLevels : {false, true})
     {
         osg::ref_ptr<CloudVolume> v = patternedField(uniformLevels);
-        osg::ref_ptr<LightVolume> light = new LightVolume(
-            v->getGrid(), std::vector<float>(v->getGrid().voxelCount(), 0.0f), osg::Vec3d(0, 0, 1), LightModel());
+        osg::ref_ptr<LightVolume> light =
+            new LightVolume(v->getGrid(), std::vector<float>(v->getGrid().voxelCount(), 0.0f),
+                            osg::Vec3d(0, 0, 1), LightModel());
         RenderSettings settings;
         settings.steps = 20000;
         osg::ref_ptr<ReferenceRenderer> renderer = new ReferenceRenderer(*v, *light, settings);
@@ -250,10 +260,13 @@ TEST(PathTracerTrilinear, TheViewPassSeesTheSameMedium)
             d.normalize();
             const ViewRayResult view = renderer->marchRay(r[0], d);
             ASSERT_TRUE(view.hit);
-            const double traced = tracedOpticalDepth(*v, r[0], r[0] + d * 1000.0, PathTracerSettings::TRILINEAR);
+            const double traced =
+                tracedOpticalDepth(*v, r[0], r[0] + d * 1000.0, PathTracerSettings::TRILINEAR);
             const double cells = v->opticalDepth(r[0], r[0] + d * 1000.0);
-            EXPECT_NEAR(-std::log(view.transmittance), traced, 1e-4 * traced) << (uniformLevels ? "uniform" : "");
-            EXPECT_GT(std::fabs(cells - traced), 0.01 * traced) << "a ray the two media see alike tells nothing";
+            EXPECT_NEAR(-std::log(view.transmittance), traced, 1e-4 * traced)
+                << (uniformLevels ? "uniform" : "");
+            EXPECT_GT(std::fabs(cells - traced), 0.01 * traced)
+                << "a ray the two media see alike tells nothing";
         }
     }
 }

@@ -70,7 +70,8 @@ TEST_F(Plugin, UnknownSourcesAreNotHandledAndMissingFilesNotFound)
 {
     osgDB::ReaderWriter::ReadResult other = read("something.else.clouds", "");
     EXPECT_FALSE(other.success());
-    EXPECT_EQ(read("/nonexistent/cloud.vdb.clouds", "").status(), osgDB::ReaderWriter::ReadResult::FILE_NOT_FOUND);
+    EXPECT_EQ(read("/nonexistent/cloud.vdb.clouds", "").status(),
+              osgDB::ReaderWriter::ReadResult::FILE_NOT_FOUND);
 }
 
 TEST_F(Plugin, ReadsOpenVdbWithOptions)
@@ -91,7 +92,8 @@ TEST_F(Plugin, ReadsOpenVdbWithOptions)
     {
         osgDB::ReaderWriter::ReadResult e = read(vdb + ".clouds", bad);
         EXPECT_EQ(e.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE) << bad;
-        EXPECT_NE(e.message().find(std::string(bad) == "grid=temperature" ? "temperature" : bad), std::string::npos)
+        EXPECT_NE(e.message().find(std::string(bad) == "grid=temperature" ? "temperature" : bad),
+                  std::string::npos)
             << bad << ": " << e.message();
     }
 }
@@ -101,8 +103,9 @@ TEST_F(Plugin, AHostileVdbIsAnErrorInTheHostWhichGoesOn)
     // A file on which OpenVDB 10 overflows a heap buffer (tests/fuzz/dependency-findings): read
     // through the plugin as a host does, OpenVDB runs in the reader process, so the host gets an
     // error (under ASan too, where the overflow aborts that process) and reads on.
-    const std::string finding = std::string(OSGCLOUDS_SOURCE_DIR) +
-                                "/tests/fuzz/dependency-findings/fuzz_vdb/openvdb-bloscFromStream-heap-overflow";
+    const std::string finding =
+        std::string(OSGCLOUDS_SOURCE_DIR) +
+        "/tests/fuzz/dependency-findings/fuzz_vdb/openvdb-bloscFromStream-heap-overflow";
     const std::string hostile = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/plugin_hostile.vdb";
     {
         std::ifstream in(finding, std::ios::binary);
@@ -131,12 +134,14 @@ TEST_F(Plugin, WrfTimeStepsInterpolatedOrPlayed)
     ASSERT_TRUE(mid.valid());
     osgDB::ReaderWriter::ReadResult all = read(wrf + ".clouds", "time=all");
     ASSERT_TRUE(all.success()) << all.message();
-    osg::ref_ptr<osgClouds::CloudVolumeSequence> seq = dynamic_cast<osgClouds::CloudVolumeSequence*>(all.getObject());
+    osg::ref_ptr<osgClouds::CloudVolumeSequence> seq =
+        dynamic_cast<osgClouds::CloudVolumeSequence*>(all.getObject());
     ASSERT_TRUE(seq.valid()) << "time=all read as an object is the sequence";
     ASSERT_EQ(seq->getNumSteps(), 4u);
     osg::ref_ptr<const osgClouds::CloudVolume> expected = seq->atStep(1.5);
     EXPECT_EQ(mid->getExtinction(), expected->getExtinction());
-    EXPECT_EQ(read(wrf + ".clouds", "time=3.5").status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
+    EXPECT_EQ(read(wrf + ".clouds", "time=3.5").status(),
+              osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
 
     // As a node, time=all plays the weather: a CloudNode with a CloudWeatherCallback.
     osg::ref_ptr<osgDB::Options> o = new osgDB::Options("time=all weatherSpeed=600");
@@ -178,7 +183,8 @@ TEST_F(Plugin, ReadsWrfOutput)
     EXPECT_EQ(v->getGrid().nx, 10);
 
     // Not there: FILE_NOT_FOUND; a bad option: the option named; not WRF: the reader's error.
-    EXPECT_EQ(read("/nonexistent/storm.nc.clouds", "").status(), osgDB::ReaderWriter::ReadResult::FILE_NOT_FOUND);
+    EXPECT_EQ(read("/nonexistent/storm.nc.clouds", "").status(),
+              osgDB::ReaderWriter::ReadResult::FILE_NOT_FOUND);
     osgDB::ReaderWriter::ReadResult bad = read(wrf + ".clouds", "time=soon");
     EXPECT_EQ(bad.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
     EXPECT_NE(bad.message().find("time=soon"), std::string::npos) << bad.message();
@@ -188,7 +194,8 @@ TEST_F(Plugin, ReadsWrfOutput)
     osg::ref_ptr<osgClouds::CloudVolume> w = dynamic_cast<osgClouds::CloudVolume*>(water.getObject());
     ASSERT_TRUE(w.valid());
     // Optical depth summed over the columns (each read spans its own height: compare depths).
-    auto depth = [](const osgClouds::CloudVolume& volume) {
+    auto depth = [](const osgClouds::CloudVolume& volume)
+    {
         double tau = 0.0;
         const osgClouds::VolumeGrid& g = volume.getGrid();
         for (std::size_t c = 0; c < volume.getExtinction().size(); ++c)
@@ -223,10 +230,10 @@ namespace
 bool sameMode(const osgClouds::CloudNode& node, const osgClouds::CloudMode& mode)
 {
     const osgClouds::RenderSettings &s = node.getRenderSettings(), &m = mode.renderSettings;
-    return node.getLightModel() == mode.lightModel && node.getEffects() == mode.effects && s.steps == m.steps &&
-           s.stepCells == m.stepCells && s.skipEmpty == m.skipEmpty && s.tightBounds == m.tightBounds &&
-           s.jitter == m.jitter && s.ambient == m.ambient && s.msOctaves == m.msOctaves &&
-           s.earlyExitTransmittance == m.earlyExitTransmittance;
+    return node.getLightModel() == mode.lightModel && node.getEffects() == mode.effects &&
+           s.steps == m.steps && s.stepCells == m.stepCells && s.skipEmpty == m.skipEmpty &&
+           s.tightBounds == m.tightBounds && s.jitter == m.jitter && s.ambient == m.ambient &&
+           s.msOctaves == m.msOctaves && s.earlyExitTransmittance == m.earlyExitTransmittance;
 }
 } // namespace
 
@@ -240,8 +247,8 @@ TEST_F(Plugin, TheNodeIsInTheDefaultModeOrTheOneModeNames)
     osg::ref_ptr<osgClouds::CloudNode> node =
         dynamic_cast<osgClouds::CloudNode*>(osgDB::readRefNodeFile("procedural.clouds", o.get()).get());
     ASSERT_TRUE(node.valid());
-    EXPECT_TRUE(sameMode(*node, preset)) << "steps " << node->getRenderSettings().steps << ", octaves "
-                                         << node->getRenderSettings().msOctaves;
+    EXPECT_TRUE(sameMode(*node, preset))
+        << "steps " << node->getRenderSettings().steps << ", octaves " << node->getRenderSettings().msOctaves;
     osg::ref_ptr<osgClouds::CloudNode> bare = new osgClouds::CloudNode;
     EXPECT_FALSE(sameMode(*bare, preset)) << "the test must tell the preset from a bare node";
     // The same through readObject, as osgconv reads, and for a WRF file.
@@ -271,7 +278,8 @@ TEST_F(Plugin, TheNodeIsInTheDefaultModeOrTheOneModeNames)
     }
     osgDB::ReaderWriter::ReadResult bad = read("procedural.clouds", "mode=fast");
     EXPECT_EQ(bad.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE);
-    EXPECT_NE(bad.message().find("mode=fast is not a mode: naive, default, octaves, rtrc, cvvr, paper"), std::string::npos)
+    EXPECT_NE(bad.message().find("mode=fast is not a mode: naive, default, octaves, rtrc, cvvr, paper"),
+              std::string::npos)
         << bad.message();
 }
 
@@ -285,8 +293,9 @@ TEST_F(Plugin, UnknownAndRepeatedOptionsAreRefusedNamingTheKnownOnes)
     EXPECT_NE(foo.message().find("seed, mode)"), std::string::npos) << foo.message();
     const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc.clouds";
     osgDB::ReaderWriter::ReadResult unknown = read(wrf, "time=1 colour=red");
-    EXPECT_NE(unknown.message().find("a WRF file (.nc.clouds) has no option 'colour' (its options: time, levels,"),
-              std::string::npos)
+    EXPECT_NE(
+        unknown.message().find("a WRF file (.nc.clouds) has no option 'colour' (its options: time, levels,"),
+        std::string::npos)
         << unknown.message();
     // One string serves every file osgviewer reads, and osgconv hands it to the writer: another
     // source's keys and OSG's format options are left to them.

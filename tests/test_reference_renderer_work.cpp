@@ -69,7 +69,8 @@ TEST(ReferenceRenderer, StepCellsSetTheStepsOfEachRay)
         osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(*v, *light, s);
         ASSERT_TRUE(r->valid()) << r->getError();
         const ViewRayResult ray = r->marchRay(eye, dir);
-        const int expected = cells == 0.0 ? 64 : std::max(1, std::min(64, int(std::ceil(10.0 / cells - 1.0 / 256.0))));
+        const int expected =
+            cells == 0.0 ? 64 : std::max(1, std::min(64, int(std::ceil(10.0 / cells - 1.0 / 256.0))));
         EXPECT_EQ(ray.steps, expected) << "stepCells " << cells;
         EXPECT_NEAR(ray.alpha, 1.0 - std::exp(-double(0.002f) * 1000.0), 1e-12);
     }
@@ -98,8 +99,8 @@ TEST(ReferenceRenderer, EmptyMacroCellsHoldNoExtinctionAnywhere)
     // (the block dilated by one cell covers every trilinear footprint), on uniform and
     // non-uniform levels and for several block sizes, at random points and at macro-cell faces.
     osg::ref_ptr<CloudVolume> base = testscenes::smallCloudVolume();
-    osg::ref_ptr<CloudVolume> nonUniform = testscenes::withGrid(
-        *base, testscenes::withNonUniformLevels(base->getGrid(), 2000.0));
+    osg::ref_ptr<CloudVolume> nonUniform =
+        testscenes::withGrid(*base, testscenes::withNonUniformLevels(base->getGrid(), 2000.0));
     Pcg32 rng(11);
     for (const CloudVolume* v : {base.get(), nonUniform.get()})
         for (int block : {1, 2, 4, 8})
@@ -143,8 +144,8 @@ TEST(ReferenceRenderer, EmptyMacroCellsHoldNoExtinctionAnywhere)
 TEST(ReferenceRenderer, SkippingEmptySpaceChangesNothingButTheWork)
 {
     SmallCloud c = smallCloud(LightModel::CONE);
-    osg::ref_ptr<CloudVolume> nonUniform = testscenes::withGrid(
-        *c.volume, testscenes::withNonUniformLevels(c.volume->getGrid(), 2000.0));
+    osg::ref_ptr<CloudVolume> nonUniform =
+        testscenes::withGrid(*c.volume, testscenes::withNonUniformLevels(c.volume->getGrid(), 2000.0));
     LightResult nl = computeLight(*nonUniform, osg::Vec3d(0.5, 0.3, 0.6), LightModel());
     ASSERT_TRUE(nl.error.empty()) << nl.error;
     for (int grid = 0; grid < 2; ++grid)
@@ -165,7 +166,8 @@ TEST(ReferenceRenderer, SkippingEmptySpaceChangesNothingButTheWork)
                 ASSERT_GT(skipping->getEmptySpaceGrid().emptyShare(), 0.0);
                 const RenderedImage a = plain->render(c.camera), b = skipping->render(c.camera);
                 ASSERT_EQ(a.radiance.size(), b.radiance.size());
-                EXPECT_EQ(0, std::memcmp(a.radiance.data(), b.radiance.data(), a.radiance.size() * sizeof(float)))
+                EXPECT_EQ(
+                    0, std::memcmp(a.radiance.data(), b.radiance.data(), a.radiance.size() * sizeof(float)))
                     << "grid " << grid << ", stepCells " << stepCells << ", jitter " << jitter;
                 EXPECT_EQ(0, std::memcmp(a.alpha.data(), b.alpha.data(), a.alpha.size() * sizeof(float)));
                 long stepsPlain = 0, stepsSkipping = 0;
@@ -174,7 +176,8 @@ TEST(ReferenceRenderer, SkippingEmptySpaceChangesNothingButTheWork)
                     {
                         const osg::Vec3d d = c.camera.rayDirection(x, y);
                         stepsPlain += plain->marchRay(c.camera.eye, d, plain->pixelOffset(x, y)).steps;
-                        stepsSkipping += skipping->marchRay(c.camera.eye, d, skipping->pixelOffset(x, y)).steps;
+                        stepsSkipping +=
+                            skipping->marchRay(c.camera.eye, d, skipping->pixelOffset(x, y)).steps;
                     }
                 EXPECT_LT(double(stepsSkipping), 0.9 * double(stepsPlain))
                     << "skipping should save samples: " << stepsSkipping << " of " << stepsPlain;
@@ -239,7 +242,8 @@ TEST(ReferenceRenderer, TightBoundsHoldTheCloudAndShortenTheRays)
         if (occupied.contains(p - corner))
             continue;
         ++outside;
-        ASSERT_EQ(sampler.sample(c.volume->getExtinction().data(), p), 0.0f) << p.x() << " " << p.y() << " " << p.z();
+        ASSERT_EQ(sampler.sample(c.volume->getExtinction().data(), p), 0.0f)
+            << p.x() << " " << p.y() << " " << p.z();
     }
     EXPECT_GT(outside, 1000);
 

@@ -22,7 +22,8 @@ osg::ref_ptr<CloudVolume> slab(double tau, float albedo, int nz = 80)
 {
     CloudVolume::Fields f;
     const double W = 40000.0, H = 1000.0;
-    f.grid = VolumeGrid::uniform(40, 40, nz, osg::Vec3d(-W / 2, -W / 2, 1000.0), osg::Vec3d(W / 40, W / 40, H / nz));
+    f.grid = VolumeGrid::uniform(40, 40, nz, osg::Vec3d(-W / 2, -W / 2, 1000.0),
+                                 osg::Vec3d(W / 40, W / 40, H / nz));
     f.extinction.assign(f.grid.voxelCount(), float(tau / H));
     f.albedo.assign(f.grid.voxelCount(), albedo);
     f.lobes = PhaseLobes::rayleighSchlick(0.98);
@@ -141,8 +142,10 @@ TEST(ScatteredLight, ASmallSunStepChangesItSmoothly)
     const LightResult base = computeLight(*v, osg::Vec3d(std::cos(a), 0, std::sin(a)), m);
     const std::vector<float>& keep = base.light->getScattered().moments;
     const double step = relativeRms(computeLight(*v, sunB, m).light->getScattered().moments, keep);
-    const double reseed = relativeRms(computeLight(*v, osg::Vec3d(std::cos(a), 0, std::sin(a)), other).light->getScattered().moments, keep);
-    std::printf("[ flicker ] fluence RMS change: sun step 0.2 deg %.4f, new photon seed %.4f\n", step, reseed);
+    const double reseed = relativeRms(
+        computeLight(*v, osg::Vec3d(std::cos(a), 0, std::sin(a)), other).light->getScattered().moments, keep);
+    std::printf("[ flicker ] fluence RMS change: sun step 0.2 deg %.4f, new photon seed %.4f\n", step,
+                reseed);
     EXPECT_GT(reseed, 0.0);
     EXPECT_LT(step, 0.25 * reseed);
 }
@@ -165,7 +168,8 @@ TEST(ScatteredLight, IsTheSameOnAnyNumberOfThreads)
 TEST(ScatteredLight, LessAlbedoLessScatteredLight)
 {
     const LightModel m = photonModel(1 << 13);
-    const double white = mean(computeLight(*slab(10.0, 0.9999f, 20), kSun60, m).light->getScattered().moments);
+    const double white =
+        mean(computeLight(*slab(10.0, 0.9999f, 20), kSun60, m).light->getScattered().moments);
     const double grey = mean(computeLight(*slab(10.0, 0.9f, 20), kSun60, m).light->getScattered().moments);
     EXPECT_LT(grey, 0.6 * white);
 }
@@ -242,7 +246,8 @@ TEST(ScatteredLight, SmoothingLowersTheNoiseAndKeepsTheEnergy)
                                    computeLight(*v, kSun60, b).light->getScattered().moments);
     a.photonSmoothing = b.photonSmoothing = 1;
     const LightResult sa = computeLight(*v, kSun60, a);
-    const double smooth = relativeRms(sa.light->getScattered().moments, computeLight(*v, kSun60, b).light->getScattered().moments);
+    const double smooth = relativeRms(sa.light->getScattered().moments,
+                                      computeLight(*v, kSun60, b).light->getScattered().moments);
     std::printf("[ smoothing ] noise between two patterns: raw %.3f, one pass %.3f\n", raw, smooth);
     EXPECT_LT(smooth, 0.5 * raw);
     a.photonSmoothing = 0;
@@ -275,8 +280,8 @@ TEST(ScatteredLight, TheFirstTwoFlightsLeaveAlongTheBeam)
         phi2g += fl[4 * c + 3];
     }
     const double g = 0.95 * schlickGFromK(0.98);
-    std::printf("[ flights ] phi_1 / phi %.3f, phi_2 / phi %.3f, g_1 %.3f, g_2 %.3f (phase %.3f)\n", phi1 / phi, phi2 / phi,
-                phi1g / phi1, phi2g / phi2, g);
+    std::printf("[ flights ] phi_1 / phi %.3f, phi_2 / phi %.3f, g_1 %.3f, g_2 %.3f (phase %.3f)\n",
+                phi1 / phi, phi2 / phi, phi1g / phi1, phi2g / phi2, g);
     EXPECT_GT(phi1 / phi, 0.02);
     EXPECT_GT(phi2 / phi, 0.02);
     // Weighted by track length: the flights back up out of the slab are cut short, so the
@@ -296,7 +301,8 @@ TEST(ScatteredLight, AveragingOverSmallSunStepsIsARunningMeanAndRefusesWhatDiffe
 {
     osg::ref_ptr<CloudVolume> v = slab(10.0, 0.99f, 20);
     const LightModel m = photonModel(1 << 12);
-    auto sunAt = [](double deg) {
+    auto sunAt = [](double deg)
+    {
         const double a = deg * M_PI / 180.0;
         return osg::Vec3d(std::cos(a), 0.0, std::sin(a));
     };
@@ -309,8 +315,8 @@ TEST(ScatteredLight, AveragingOverSmallSunStepsIsARunningMeanAndRefusesWhatDiffe
         const ScatteredLight own = fresh;
         LightModel threaded = m;
         threaded.threads = 1; // another thread count is the same model
-        ASSERT_TRUE(averageScattered(fresh, sunAt(60.0 + 0.2 * step), threaded, avg, sunAt(60.0 + 0.2 * (step - 1)), m,
-                                     4, 2.0));
+        ASSERT_TRUE(averageScattered(fresh, sunAt(60.0 + 0.2 * step), threaded, avg,
+                                     sunAt(60.0 + 0.2 * (step - 1)), m, 4, 2.0));
         const int lights = std::min(step + 1, 4);
         EXPECT_EQ(fresh.lights, lights);
         const float w = float(1.0 / lights);

@@ -29,7 +29,8 @@ osg::ref_ptr<CloudNode> configuredNode()
     node->setName("storm");
     // Non-uniform levels, so the level boundaries are part of what must come back.
     osg::ref_ptr<CloudVolume> base = testscenes::smallCloudVolume();
-    node->setVolume(testscenes::withGrid(*base, testscenes::withNonUniformLevels(base->getGrid(), 2000.0)).get());
+    node->setVolume(
+        testscenes::withGrid(*base, testscenes::withNonUniformLevels(base->getGrid(), 2000.0)).get());
     node->setSunDirection(osg::Vec3d(0.3, -0.2, 0.9));
     CloudMode mode;
     EXPECT_TRUE(CloudMode::preset("cvvr", mode));
@@ -141,28 +142,33 @@ std::string damagedFile(const std::string& name, const std::function<void(std::s
 
 TEST(Serializers, AnAbsurdGridOrArrayCountFailsTheReadWithTheReason)
 {
-    const std::string grid = damagedFile("absurd_grid.osgt", [](std::string& s) {
-        const std::size_t at = s.find("Fields");
-        ASSERT_NE(at, std::string::npos);
-        const std::size_t end = s.find('\n', at);
-        s.replace(at, end - at, "Fields 100000 100000 100000");
-    });
+    const std::string grid = damagedFile("absurd_grid.osgt",
+                                         [](std::string& s)
+                                         {
+                                             const std::size_t at = s.find("Fields");
+                                             ASSERT_NE(at, std::string::npos);
+                                             const std::size_t end = s.find('\n', at);
+                                             s.replace(at, end - at, "Fields 100000 100000 100000");
+                                         });
     osgDB::ReaderWriter::ReadResult r = osgDB::Registry::instance()->readNode(grid, nullptr);
     EXPECT_FALSE(r.validNode());
     EXPECT_NE(r.message().find("a grid of 100000 x 100000 x 100000 cells"), std::string::npos) << r.message();
 
-    const std::string count = damagedFile("absurd_count.osgt", [](std::string& s) {
-        // The extinction array's count: the second array after Fields.
-        std::size_t at = s.find("Fields");
-        for (int arrays = 0; arrays < 2; ++arrays)
-            at = s.find('{', at + 1);
-        ASSERT_NE(at, std::string::npos);
-        std::size_t start = s.rfind(' ', at - 2) + 1;
-        s.replace(start, at - 1 - start, "999999999");
-    });
+    const std::string count = damagedFile("absurd_count.osgt",
+                                          [](std::string& s)
+                                          {
+                                              // The extinction array's count: the second array after Fields.
+                                              std::size_t at = s.find("Fields");
+                                              for (int arrays = 0; arrays < 2; ++arrays)
+                                                  at = s.find('{', at + 1);
+                                              ASSERT_NE(at, std::string::npos);
+                                              std::size_t start = s.rfind(' ', at - 2) + 1;
+                                              s.replace(start, at - 1 - start, "999999999");
+                                          });
     r = osgDB::Registry::instance()->readNode(count, nullptr);
     EXPECT_FALSE(r.validNode());
-    EXPECT_NE(r.message().find("an array of 999999999 values where at most"), std::string::npos) << r.message();
+    EXPECT_NE(r.message().find("an array of 999999999 values where at most"), std::string::npos)
+        << r.message();
 }
 
 TEST(Serializers, FormatsThatCannotHoldCloudsAreRefused)
@@ -179,13 +185,15 @@ TEST(Serializers, FormatsThatCannotHoldCloudsAreRefused)
         {
             osgDB::ReaderWriter::WriteResult w = osgDB::Registry::instance()->writeNode(*n, path, nullptr);
             EXPECT_FALSE(w.success()) << ext;
-            EXPECT_NE(w.message().find(std::string(".") + ext + " cannot hold a CloudNode"), std::string::npos)
+            EXPECT_NE(w.message().find(std::string(".") + ext + " cannot hold a CloudNode"),
+                      std::string::npos)
                 << w.message();
         }
         osgDB::ReaderWriter::WriteResult v =
             osgDB::Registry::instance()->writeObject(*node->getVolume(), path, nullptr);
         EXPECT_FALSE(v.success()) << ext;
-        EXPECT_NE(v.message().find("cannot hold an osgClouds::CloudVolume"), std::string::npos) << v.message();
+        EXPECT_NE(v.message().find("cannot hold an osgClouds::CloudVolume"), std::string::npos)
+            << v.message();
     }
     // A graph without clouds still goes to .osg.
     osg::ref_ptr<osg::Group> plain = new osg::Group;
@@ -196,7 +204,8 @@ TEST(Serializers, ThePluginsNodeKeepsItsModeThroughOsgt)
 {
     osgDB::Registry::instance()->getLibraryFilePathList().push_front(OSGCLOUDS_PLUGIN_PARENT_DIR);
     osg::ref_ptr<osgDB::Options> o = new osgDB::Options("nx=16 ny=12 nz=6");
-    osg::ref_ptr<CloudNode> node = dynamic_cast<CloudNode*>(osgDB::readRefNodeFile("procedural.clouds", o.get()).get());
+    osg::ref_ptr<CloudNode> node =
+        dynamic_cast<CloudNode*>(osgDB::readRefNodeFile("procedural.clouds", o.get()).get());
     ASSERT_TRUE(node.valid());
     const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/plugin_node.osgt";
     ASSERT_TRUE(osgDB::writeNodeFile(*node, path));

@@ -108,8 +108,8 @@ TEST_F(Shaders, EveryShaderFileIsEmbedded)
     std::sort(files.begin(), files.end());
     EXPECT_EQ(shaderNames(), files);
     for (const char* name :
-         {"clouds_optics.glsl", "clouds_hash.glsl", "clouds_raycast.vert", "clouds_raycast.frag", "clouds_shadow.glsl",
-          "demo_sky.frag", "demo_sky.vert", "demo_terrain.frag", "demo_terrain.vert"})
+         {"clouds_optics.glsl", "clouds_hash.glsl", "clouds_raycast.vert", "clouds_raycast.frag",
+          "clouds_shadow.glsl", "demo_sky.frag", "demo_sky.vert", "demo_terrain.frag", "demo_terrain.vert"})
         EXPECT_NE(std::find(files.begin(), files.end(), name), files.end()) << name;
 }
 

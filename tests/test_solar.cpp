@@ -84,7 +84,8 @@ TEST(SolarPosition, NoonElevationAzimuthAndDayLength)
     EXPECT_GT(morning.direction.x(), 0.0);
     EXPECT_NEAR(morning.direction.length(), 1.0, 1e-12);
     EXPECT_NEAR(std::asin(morning.direction.z()) * 180.0 / M_PI, morning.elevationDeg, 1e-9);
-    EXPECT_NEAR(std::atan2(morning.direction.x(), morning.direction.y()) * 180.0 / M_PI, morning.azimuthDeg, 1e-9);
+    EXPECT_NEAR(std::atan2(morning.direction.x(), morning.direction.y()) * 180.0 / M_PI, morning.azimuthDeg,
+                1e-9);
     nanjing.localHours = 15.0;
     EXPECT_LT(solarPosition(nanjing).direction.x(), 0.0);
     // Sunrise and sunset symmetric about solar noon; at the equator at an equinox the geometric

@@ -4,7 +4,9 @@
 
 #include "VdbGrid.h"
 
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <gtest/gtest.h>
 
@@ -40,7 +42,8 @@ std::string truncatedCopy(std::size_t bytes)
 {
     std::ifstream in(kVdb, std::ios::binary);
     std::vector<char> data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/truncated_" + std::to_string(bytes) + ".vdb";
+    const std::string path =
+        std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/truncated_" + std::to_string(bytes) + ".vdb";
     std::ofstream out(path, std::ios::binary);
     out.write(data.data(), std::streamsize(std::min(bytes, data.size())));
     return path;
@@ -159,7 +162,8 @@ TEST(VdbReader, BadInputsGiveClearErrors)
         const std::string cut = truncatedCopy(bytes);
         EXPECT_FALSE(readVdb(cut, VdbOptions(), report, error).valid()) << bytes;
         EXPECT_NE(error.find(cut), std::string::npos) << error;
-        EXPECT_TRUE(error.find("truncated") != std::string::npos || error.find("cannot read") != std::string::npos)
+        EXPECT_TRUE(error.find("truncated") != std::string::npos ||
+                    error.find("cannot read") != std::string::npos)
             << bytes << ": " << error;
     }
     // A grid that is not there.
@@ -211,7 +215,10 @@ std::string fakeReader(const std::string& name, const std::string& body)
 
 struct ReaderOverride
 {
-    explicit ReaderOverride(const std::string& program) { ::setenv("OSGCLOUDS_VDB_READER", program.c_str(), 1); }
+    explicit ReaderOverride(const std::string& program)
+    {
+        ::setenv("OSGCLOUDS_VDB_READER", program.c_str(), 1);
+    }
     ~ReaderOverride() { ::unsetenv("OSGCLOUDS_VDB_READER"); }
 };
 
@@ -268,12 +275,32 @@ TEST(VdbReader, AReaderProcessThatCrashesHangsOrBabblesIsAClearError)
     EXPECT_TRUE(readVdb(kVdb, VdbOptions(), report, error).valid()) << error;
 }
 
+TEST(VdbReader, TheReaderProcessGetsNoDescriptorOfTheHostButItsPipes)
+{
+    // A descriptor the host left inheritable (no close-on-exec): a reader taken over by a hostile
+    // file must not get it.
+    const int fd = ::open("/dev/null", O_RDONLY);
+    ASSERT_GE(fd, 0);
+    ASSERT_GE(::dup2(fd, 57), 0);
+    ::close(fd);
+    ReaderOverride reader(fakeReader("descriptors",
+                                     "if [ -e /proc/$$/fd/57 ]; then echo inherited fd 57 >&2; "
+                                     "else echo no fd 57 >&2; fi; exit 1"));
+    VdbReport report;
+    std::string error;
+    EXPECT_FALSE(readVdb(kVdb, VdbOptions(), report, error).valid());
+    EXPECT_NE(error.find("exited with status 1"), std::string::npos) << error;
+    EXPECT_NE(error.find(": no fd 57"), std::string::npos) << error;
+    ::close(57);
+}
+
 TEST(VdbReader, HostileFilesFoundByTheFuzzerEndTheReaderProcessNotTheHost)
 {
     // OpenVDB 10 overflows a heap buffer on the first (a crash, an abort or silent corruption in a
     // release build, a sanitizer's abort under ASan) and allocates a declared size on the second:
     // all of it in the reader process (tests/fuzz/dependency-findings/README.md).
-    const std::string findings = std::string(OSGCLOUDS_SOURCE_DIR) + "/tests/fuzz/dependency-findings/fuzz_vdb/";
+    const std::string findings =
+        std::string(OSGCLOUDS_SOURCE_DIR) + "/tests/fuzz/dependency-findings/fuzz_vdb/";
     for (const char* name : {"openvdb-bloscFromStream-heap-overflow", "openvdb-bloscFromStream-huge-new"})
     {
         const std::string hostile = copyAs(findings + name, std::string(name) + ".vdb");
@@ -290,7 +317,8 @@ TEST(VdbReader, HostileFilesFoundByTheFuzzerEndTheReaderProcessNotTheHost)
     }
     VdbReport report;
     std::string error;
-    EXPECT_TRUE(readVdb(kVdb, VdbOptions(), report, error).valid()) << "the host after the hostile files: " << error;
+    EXPECT_TRUE(readVdb(kVdb, VdbOptions(), report, error).valid())
+        << "the host after the hostile files: " << error;
 }
 
 TEST(VdbReader, TheReaderProcessesAnswerIsCheckedAsUntrustedInput)
@@ -314,10 +342,12 @@ TEST(VdbReader, TheReaderProcessesAnswerIsCheckedAsUntrustedInput)
     EXPECT_EQ(back.report.gridName, "density");
     EXPECT_EQ(back.nx, 3);
     // An error answer carries its message.
-    ASSERT_TRUE(decodeVdbAnswer(encodeVdbError("OpenVDB file x.vdb: cannot open"), budget, back, message, error));
+    ASSERT_TRUE(
+        decodeVdbAnswer(encodeVdbError("OpenVDB file x.vdb: cannot open"), budget, back, message, error));
     EXPECT_EQ(message, "OpenVDB file x.vdb: cannot open");
     // Cut, padded, another magic, a NaN or negative density, more cells than the budget: refused.
-    auto refused = [&](const std::string& b, const char* what) {
+    auto refused = [&](const std::string& b, const char* what)
+    {
         error.clear();
         EXPECT_FALSE(decodeVdbAnswer(b, budget, back, message, error)) << what;
         EXPECT_FALSE(error.empty()) << what;

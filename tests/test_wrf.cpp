@@ -178,7 +178,6 @@ TEST(WrfReader, BadInputsGiveClearErrors)
     EXPECT_NE(error.find("timeStep"), std::string::npos) << error;
 }
 
-
 TEST(WrfReader, RealFileQuirksAreHandledAndCounted)
 {
     const std::string path = makeSyntheticWrf("synthetic_wrf.nc");
@@ -192,7 +191,8 @@ TEST(WrfReader, RealFileQuirksAreHandledAndCounted)
     EXPECT_NE(report.summary().find("2 implausible values"), std::string::npos) << report.summary();
     EXPECT_LT(v->getMaxExtinction(), 1.0f) << "a corrupt value became cloud";
     for (const char* missing : {"QVAPOR", "QICE", "QSNOW", "QRAIN", "QGRAUP"})
-        EXPECT_NE(std::find(report.missing.begin(), report.missing.end(), missing), report.missing.end()) << missing;
+        EXPECT_NE(std::find(report.missing.begin(), report.missing.end(), missing), report.missing.end())
+            << missing;
     EXPECT_EQ(report.times.size(), 2u); // no Times variable: indices
     EXPECT_EQ(report.times[1], "1");
     // The one cloudy cell: 1000 + 500..1000 m in column 0, beta = 3 rho q / (2 rho_w r) with
@@ -294,7 +294,8 @@ TEST(WrfSequence, BetweenStepsTheOpticalDepthMovesLinearly)
     const double sa = double(ea[c]) * a.getAlbedo()[c], sb = double(eb[c]) * b.getAlbedo()[c];
     EXPECT_NEAR(half->getExtinction()[c], 0.5 * (ea[c] + eb[c]), 1e-6 * ea[c]);
     EXPECT_NEAR(half->getAlbedo()[c], 0.5 * (sa + sb) / (0.5 * (ea[c] + eb[c])), 1e-6);
-    auto share = [](const CloudVolume& v, std::size_t cell) {
+    auto share = [](const CloudVolume& v, std::size_t cell)
+    {
         const std::vector<float>& w = v.getPhaseWeights();
         return double(w[2 * cell]) / (double(w[2 * cell]) + double(w[2 * cell + 1]));
     };
@@ -359,26 +360,30 @@ TEST(WrfReader, AHeaderDeclaringMoreThanTheFileHoldsIsRefusedBeforeTheLibraryAll
     // A classic netCDF header whose one global attribute declares 2^31 - 1 characters in a file of
     // 40 bytes (libnetcdf would allocate them first: 2 GB, found by fuzz_wrf). Refused at once,
     // naming the byte; a header declaring 2^30 dimensions likewise.
-    auto write = [](const std::string& name, const std::vector<unsigned char>& bytes) {
+    auto write = [](const std::string& name, const std::vector<unsigned char>& bytes)
+    {
         const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/" + name;
-        std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()),
-                                                    std::streamsize(bytes.size()));
+        std::ofstream(path, std::ios::binary)
+            .write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
         return path;
     };
-    const std::vector<unsigned char> attribute = {'C', 'D', 'F', 1, 0, 0, 0, 0, // numrecs
-                                                  0, 0, 0, 0, 0, 0, 0, 0,       // no dimensions
-                                                  0, 0, 0, 0x0C, 0, 0, 0, 1,    // one global attribute
-                                                  0, 0, 0, 1, 'A', 0, 0, 0,     // named A
-                                                  0, 0, 0, 2, 0x7F, 0xFF, 0xFF, 0xFF}; // NC_CHAR x 2^31-1
+    const std::vector<unsigned char> attribute = {
+        'C', 'D', 'F', 1,    0,    0,    0,    0,     // numrecs
+        0,   0,   0,   0,    0,    0,    0,    0,     // no dimensions
+        0,   0,   0,   0x0C, 0,    0,    0,    1,     // one global attribute
+        0,   0,   0,   1,    'A',  0,    0,    0,     // named A
+        0,   0,   0,   2,    0x7F, 0xFF, 0xFF, 0xFF}; // NC_CHAR x 2^31-1
     WrfReport report;
     std::string error;
     const auto t0 = std::chrono::steady_clock::now();
     EXPECT_FALSE(readWrf(write("huge_attribute.nc", attribute), WrfOptions(), report, error).valid());
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    const double ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     EXPECT_NE(error.find("corrupt netCDF header at byte 40"), std::string::npos) << error;
     EXPECT_NE(error.find("2147483647"), std::string::npos) << error;
     EXPECT_LT(ms, 1000.0) << "the header should be refused before anything is allocated";
-    const std::vector<unsigned char> dims = {'C', 'D', 'F', 1, 0, 0, 0, 0, 0, 0, 0, 0x0A, 0x40, 0, 0, 0, 0, 0, 0, 0};
+    const std::vector<unsigned char> dims = {'C', 'D',  'F',  1, 0, 0, 0, 0, 0, 0,
+                                             0,   0x0A, 0x40, 0, 0, 0, 0, 0, 0, 0};
     EXPECT_FALSE(readWrf(write("huge_dimensions.nc", dims), WrfOptions(), report, error).valid());
     EXPECT_NE(error.find("corrupt netCDF header"), std::string::npos) << error;
     // The real file's header is sound.

@@ -12,15 +12,16 @@ const double kEarth = 6370000.0; // WRF's sphere
 // Great-circle distance on WRF's sphere (haversine: exact on a sphere, sound at these ranges).
 double greatCircle(double lat1, double lon1, double lat2, double lon2)
 {
-    const double a = std::pow(std::sin(0.5 * (lat2 - lat1) * kRad), 2.0) +
-                     std::cos(lat1 * kRad) * std::cos(lat2 * kRad) * std::pow(std::sin(0.5 * (lon2 - lon1) * kRad), 2.0);
+    const double a =
+        std::pow(std::sin(0.5 * (lat2 - lat1) * kRad), 2.0) +
+        std::cos(lat1 * kRad) * std::cos(lat2 * kRad) * std::pow(std::sin(0.5 * (lon2 - lon1) * kRad), 2.0);
     return 2.0 * kEarth * std::asin(std::min(1.0, std::sqrt(a)));
 }
 
 // Worst relative difference, over every pair of mass points, between the distance of their cells'
 // centres on a grid of spacing dx, dy and the great circle between their XLAT/XLONG.
-double worstDistanceError(const std::vector<float>& lat, const std::vector<float>& lon, int nx, int ny, double dx,
-                          double dy)
+double worstDistanceError(const std::vector<float>& lat, const std::vector<float>& lon, int nx, int ny,
+                          double dx, double dy)
 {
     double worst = 0.0;
     const int n = nx * ny;
@@ -185,12 +186,14 @@ std::string makeProjectedWrf(const std::string& name, const SyntheticGrid& s)
     double xc, yc;
     p.forward(s.cenLat, s.cenLon, xc, yc);
     // The latitude at plane point (i, j) of the grid (fractional indices for staggered points).
-    auto at = [&](double i, double j, double shift, double& lat, double& lon) {
-        p.inverse(xc + shift + (i - 0.5 * double(nx - 1)) * s.dx, yc + (j - 0.5 * double(ny - 1)) * s.dy, lat, lon);
+    auto at = [&](double i, double j, double shift, double& lat, double& lon)
+    {
+        p.inverse(xc + shift + (i - 0.5 * double(nx - 1)) * s.dx, yc + (j - 0.5 * double(ny - 1)) * s.dy, lat,
+                  lon);
     };
     const std::size_t cells = nz * ny * nx, w = (nz + 1) * ny * nx;
-    std::vector<float> P(nt * cells, 0.0f), PB(nt * cells), T(nt * cells, 0.0f), PH(nt * w, 0.0f), PHB(nt * w),
-        QC(nt * cells, 0.0f), lat(nt * ny * nx), lon(nt * ny * nx), m(ny * nx), u(ny * (nx + 1)),
+    std::vector<float> P(nt * cells, 0.0f), PB(nt * cells), T(nt * cells, 0.0f), PH(nt * w, 0.0f),
+        PHB(nt * w), QC(nt * cells, 0.0f), lat(nt * ny * nx), lon(nt * ny * nx), m(ny * nx), u(ny * (nx + 1)),
         v((ny + 1) * nx), my(ny * nx);
     for (std::size_t c = 0; c < nt * w; ++c)
         PHB[c] = float(9.81 * (500.0 + 1000.0 * double((c / (ny * nx)) % (nz + 1))));
@@ -361,9 +364,10 @@ TEST(WrfPlacement, TheLambertSampleMatchesItsGreatCircles)
     EXPECT_LT(geo.maxMapFactor - geo.minMapFactor, 0.002);
     const double worst = worstDistanceError(lat, lon, 10, 8, g.dx, g.dy);
     const double old = worstDistanceError(lat, lon, 10, 8, 30000.0, 30000.0);
-    std::printf("[ wrf      ] Lambert sample: worst cell-centre distance error %.4f %% (DX x cells: %.4f %%), "
-                "cells %.1f x %.1f m, %s\n",
-                100.0 * worst, 100.0 * old, g.dx, g.dy, geo.summary().c_str());
+    std::printf(
+        "[ wrf      ] Lambert sample: worst cell-centre distance error %.4f %% (DX x cells: %.4f %%), "
+        "cells %.1f x %.1f m, %s\n",
+        100.0 * worst, 100.0 * old, g.dx, g.dy, geo.summary().c_str());
     EXPECT_LT(worst, 0.005);
     EXPECT_LE(worst, old);
 
@@ -388,8 +392,8 @@ TEST(WrfPlacement, MercatorFarFromItsTrueLatitude)
     EXPECT_LT(geo.maxMapFactor, 1.11);
     WrfReport report;
     std::string error;
-    osg::ref_ptr<CloudVolume> v = readWrf(std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/mercator.nc", WrfOptions(),
-                                          report, error);
+    osg::ref_ptr<CloudVolume> v =
+        readWrf(std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/mercator.nc", WrfOptions(), report, error);
     ASSERT_TRUE(v.valid()) << error;
     const double extent = v->getGrid().nx * v->getGrid().dx;
     EXPECT_GT(std::fabs(extent / (24 * 20000.0) - 1.0), 0.05) << "the extent is DX x cells";
@@ -415,7 +419,8 @@ TEST(WrfPlacement, MercatorFarFromItsTrueLatitude)
     tall.cenLat = 24.0;
     GeoReference tallGeo;
     double tallOld = 0.0;
-    const double tallWorst = checkPlacement(makeProjectedWrf("mercator_tall.nc", tall), tall, tallOld, tallGeo);
+    const double tallWorst =
+        checkPlacement(makeProjectedWrf("mercator_tall.nc", tall), tall, tallOld, tallGeo);
     EXPECT_GT(tallGeo.spacingError, 0.005);
     EXPECT_LT(tallGeo.minMapFactor, 1.085);
     EXPECT_GT(tallGeo.maxMapFactor, 1.11);
@@ -550,7 +555,8 @@ TEST(WrfSequence, AMovingNestIsRefused)
     osg::ref_ptr<CloudVolume> first = readWrf(moving, WrfOptions(), report, error);
     ASSERT_TRUE(first.valid()) << error;
     const GeoReference &a = first->getGeoReference(), &b = late->getGeoReference();
-    const double moved = greatCircle(a.originLatitude, a.originLongitude, b.originLatitude, b.originLongitude);
+    const double moved =
+        greatCircle(a.originLatitude, a.originLongitude, b.originLatitude, b.originLongitude);
     EXPECT_NEAR(moved, 2.0 * 5000.0 / a.meanMapFactorX, 50.0);
     // XLAT/XLONG with Time that stay put are a fixed domain.
     s.driftPerStep = 0.0;

@@ -1,8 +1,8 @@
 // osgclouds_bench info FILE [--time T] [--levels N] [--json]: what a cloud source holds, read
 // the way the node would get it: a WRF file (.nc) through osgClouds::readWrf, an OpenVDB file
-// (.vdb) through osgClouds::readVdb at its default scale, or anything the .clouds plugin reads. Prints the grid, its extent in metres, the largest
-// extinction, the range of the cloudy columns' optical depths, the time steps, what was repaired,
-// and the variables used and missing.
+// (.vdb) through osgClouds::readVdb at its default scale, or anything the .clouds plugin reads. Prints the
+// grid, its extent in metres, the largest extinction, the range of the cloudy columns' optical depths, the
+// time steps, what was repaired, and the variables used and missing.
 #include "BenchCommon.h"
 
 #include <osgClouds/VolumeFile>
@@ -73,8 +73,9 @@ int runInfo(osg::ArgumentParser& args)
         tauMin = 0.0;
     // One count of the values repaired: the reader's (taken as 0 or as no cloud) and the volume's.
     const std::size_t readerRepaired =
-        isWrf ? wrf.negativeMixingRatios + wrf.nonFiniteValues + wrf.implausibleValues
-              : isVdb ? vdb.negativeValues + vdb.nonFiniteValues : 0;
+        isWrf   ? wrf.negativeMixingRatios + wrf.nonFiniteValues + wrf.implausibleValues
+        : isVdb ? vdb.negativeValues + vdb.nonFiniteValues
+                : 0;
     const std::size_t repaired = readerRepaired + volume->getReport().repaired();
 
     if (json)
@@ -82,11 +83,14 @@ int runInfo(osg::ArgumentParser& args)
         Json j;
         j.field("command", "info")
             .field("file", path)
-            .field("source", isWrf ? "wrf" : isVdb ? "openvdb" : "plugin")
+            .field("source", isWrf   ? "wrf"
+                             : isVdb ? "openvdb"
+                                     : "plugin")
             .field("nx", g.nx)
             .field("ny", g.ny)
             .field("nz", g.nz)
-            .field("extent_m", std::vector<double>{box.xMax() - box.xMin(), box.yMax() - box.yMin(), box.zMax() - box.zMin()})
+            .field("extent_m", std::vector<double>{box.xMax() - box.xMin(), box.yMax() - box.yMin(),
+                                                   box.zMax() - box.zMin()})
             .field("z_range_m", std::vector<double>{box.zMin(), box.zMax()})
             .field("max_extinction", double(volume->getMaxExtinction()))
             .field("cloudy_columns", (long long)cloudyColumns)
@@ -100,18 +104,22 @@ int runInfo(osg::ArgumentParser& args)
                 .field("negative_mixing_ratios", (long long)wrf.negativeMixingRatios)
                 .field("non_finite_values", (long long)wrf.nonFiniteValues)
                 .field("implausible_values", (long long)wrf.implausibleValues)
-                .field("variables_used", [&] {
-                    std::string s;
-                    for (const std::string& u : wrf.used)
-                        s += (s.empty() ? "" : ",") + u;
-                    return s;
-                }())
-                .field("variables_missing", [&] {
-                    std::string s;
-                    for (const std::string& m : wrf.missing)
-                        s += (s.empty() ? "" : ",") + m;
-                    return s;
-                }())
+                .field("variables_used",
+                       [&]
+                       {
+                           std::string s;
+                           for (const std::string& u : wrf.used)
+                               s += (s.empty() ? "" : ",") + u;
+                           return s;
+                       }())
+                .field("variables_missing",
+                       [&]
+                       {
+                           std::string s;
+                           for (const std::string& m : wrf.missing)
+                               s += (s.empty() ? "" : ",") + m;
+                           return s;
+                       }())
                 .field("centre_lat_lon", std::vector<double>{wrf.centreLatitude, wrf.centreLongitude});
             // Where the grid is on the Earth (the volume's GeoReference).
             const GeoReference& geo = volume->getGeoReference();
@@ -136,8 +144,9 @@ int runInfo(osg::ArgumentParser& args)
         std::cout << j.str() << std::endl;
         return 0;
     }
-    std::printf("%s: %d x %d x %d cells, %.0f x %.0f x %.0f m (z %.0f..%.0f m)\n", path.c_str(), g.nx, g.ny, g.nz,
-                box.xMax() - box.xMin(), box.yMax() - box.yMin(), box.zMax() - box.zMin(), box.zMin(), box.zMax());
+    std::printf("%s: %d x %d x %d cells, %.0f x %.0f x %.0f m (z %.0f..%.0f m)\n", path.c_str(), g.nx, g.ny,
+                g.nz, box.xMax() - box.xMin(), box.yMax() - box.yMin(), box.zMax() - box.zMin(), box.zMin(),
+                box.zMax());
     std::printf("max extinction %.4g 1/m; %zu cloudy columns, optical depth %.3g..%.3g\n",
                 double(volume->getMaxExtinction()), cloudyColumns, tauMin, tauMax);
     if (isWrf)

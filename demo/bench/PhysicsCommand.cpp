@@ -140,7 +140,8 @@ std::vector<double> vec(const osg::Vec3d& v)
 Json depthJson(const PhysicsScene& scene)
 {
     Json d;
-    d.field("view_median", quantile(scene.viewDepths, 0.5)).field("view_p90", quantile(scene.viewDepths, 0.9));
+    d.field("view_median", quantile(scene.viewDepths, 0.5))
+        .field("view_p90", quantile(scene.viewDepths, 0.9));
     d.field("view_max", quantile(scene.viewDepths, 1.0));
     d.field("column_median", quantile(scene.columnDepths, 0.5))
         .field("column_max", quantile(scene.columnDepths, 1.0));
@@ -191,7 +192,8 @@ int runPhysics(osg::ArgumentParser& args)
     {
         CloudMode m;
         if (!CloudMode::preset(name, m))
-            throw UsageError("--modes: unknown mode '" + name + "' (known: " + joined(CloudMode::presetNames()) + ")");
+            throw UsageError("--modes: unknown mode '" + name +
+                             "' (known: " + joined(CloudMode::presetNames()) + ")");
         for (const CloudMode& seen : modes)
             if (seen.name == name)
                 throw UsageError("--modes: '" + name + "' given twice");
@@ -219,13 +221,15 @@ int runPhysics(osg::ArgumentParser& args)
     settings.seed = std::uint32_t(readInteger(args, "--trace-seed", settings.seed, 0, 0xffffffffll));
     settings.supersample = int(readInteger(args, "--supersample", settings.supersample, 1, 8));
     settings.threads = int(readInteger(args, "--threads", settings.threads, 0, 1024));
-    settings.peakExtinction = readNumber(args, "--peak-extinction", settings.peakExtinction, 1e-9, 1.0, "1/m");
+    settings.peakExtinction =
+        readNumber(args, "--peak-extinction", settings.peakExtinction, 1e-9, 1.0, "1/m");
     settings.albedo = readNumber(args, "--albedo", settings.albedo, 1e-9, 1.0);
     settings.sunElevationDeg = readNumber(args, "--sun-elevation", settings.sunElevationDeg, 0.1, 90.0,
                                           "degrees; the tracer's only light is the sun");
-    settings.sunAzimuthDeg = readNumber(args, "--sun-azimuth", settings.sunAzimuthDeg, -360.0, 360.0, "degrees");
-    settings.cameraAzimuthDeg =
-        readNumber(args, "--camera-azimuth", settings.cameraAzimuthDeg, -360.0, 360.0, "degrees, the flank view");
+    settings.sunAzimuthDeg =
+        readNumber(args, "--sun-azimuth", settings.sunAzimuthDeg, -360.0, 360.0, "degrees");
+    settings.cameraAzimuthDeg = readNumber(args, "--camera-azimuth", settings.cameraAzimuthDeg, -360.0, 360.0,
+                                           "degrees, the flank view");
     if (readValue(args, "--medium", text))
     {
         if (text == "trilinear")
@@ -292,8 +296,10 @@ int runPhysics(osg::ArgumentParser& args)
             std::filesystem::create_directories(outDir);
             const std::string file = (std::filesystem::path(outDir) / ("physics_" + name + ".png")).string();
             writeStrip(file, v.scene, v.runs);
-            std::fprintf(stderr, "physics: wrote %s (path tracer, then %s; below: error / mean, +-100 %% full scale)\n",
-                         file.c_str(), joined(modeNames).c_str());
+            std::fprintf(
+                stderr,
+                "physics: wrote %s (path tracer, then %s; below: error / mean, +-100 %% full scale)\n",
+                file.c_str(), joined(modeNames).c_str());
         }
         results.push_back(std::move(v));
     }
@@ -332,7 +338,9 @@ int runPhysics(osg::ArgumentParser& args)
             fieldJson.field("peak_extinction_per_m", cloudScene->field.peakExtinction);
         else
             fieldJson.null("peak_extinction_per_m");
-        fieldJson.field("albedo", field.albedo).field("g", field.g).field("field_seed", (long long)field.seed);
+        fieldJson.field("albedo", field.albedo)
+            .field("g", field.g)
+            .field("field_seed", (long long)field.seed);
         Json column;
         if (cloudScene)
             column.field("median", quantile(cloudScene->columnDepths, 0.5))
@@ -366,8 +374,9 @@ int runPhysics(osg::ArgumentParser& args)
             cam.field("up", vec(sc.camera.up)).field("fovy_deg", sc.camera.fovyDeg);
             cam.field("width", sc.camera.width).field("height", sc.camera.height);
             j.field("camera", cam);
-            j.field("peak_extinction_per_m", slab ? PhysicsScene::slabOpticalDepth / PhysicsScene::slabThickness
-                                                  : sc.field.peakExtinction);
+            j.field("peak_extinction_per_m",
+                    slab ? PhysicsScene::slabOpticalDepth / PhysicsScene::slabThickness
+                         : sc.field.peakExtinction);
             j.field("cloud_pixels", (long long)sc.cloudPixels).field("optical_depth", depthJson(sc));
             j.field("tracer_noise", sc.full.noiseRelRmse);
             Json t;
@@ -380,8 +389,10 @@ int runPhysics(osg::ArgumentParser& args)
             {
                 j.field("mu0", sc.mu0);
                 j.field("slab_reflectance", reflectance(sc, sc.full.meanRadiance));
-                j.field("slab_reflectance_stderr", reflectance(sc, sc.full.meanRadiance) * sc.full.ratioStdError);
-                j.field("slab_flux_reflectance", sc.slabFlux.R).field("slab_flux_reflectance_stderr", sc.slabFlux.R_se);
+                j.field("slab_reflectance_stderr",
+                        reflectance(sc, sc.full.meanRadiance) * sc.full.ratioStdError);
+                j.field("slab_flux_reflectance", sc.slabFlux.R)
+                    .field("slab_flux_reflectance_stderr", sc.slabFlux.R_se);
                 j.field("slab_flux_paths", (long long)sc.slabFlux.paths);
             }
             if (sc.hasSingleScatterControl())
@@ -402,7 +413,9 @@ int runPhysics(osg::ArgumentParser& args)
             {
                 const ImageError& e = r.result.vsFull;
                 Json m;
-                m.field("mode", r.label).field("rmse", e.relRmse).field("rmse_minus_noise", e.relRmseMinusNoise);
+                m.field("mode", r.label)
+                    .field("rmse", e.relRmse)
+                    .field("rmse_minus_noise", e.relRmseMinusNoise);
                 m.field("brightness_ratio", e.meanRatio).field("p90_ratio", e.p90Ratio);
                 m.field("ms", r.result.relightMs + r.result.renderMs);
                 m.field("relight_ms", r.result.relightMs).field("render_ms", r.result.renderMs);
@@ -415,7 +428,10 @@ int runPhysics(osg::ArgumentParser& args)
         }
 
         Json j;
-        j.field("command", "physics").field("field", fieldJson).field("tracer", tracer).field("view_pass", viewPass);
+        j.field("command", "physics")
+            .field("field", fieldJson)
+            .field("tracer", tracer)
+            .field("view_pass", viewPass);
         j.field("width", settings.width).field("height", settings.height);
         j.field("views", viewsJson).field("wall_ms", wallMs).field("note", note);
         std::cout << j.str() << std::endl;
@@ -423,17 +439,17 @@ int runPhysics(osg::ArgumentParser& args)
     }
 
     std::printf("Lighting modes against path-traced multiple scattering, view by view\n");
-    std::printf("  field     %d x %d x %d cells over %.0f x %.0f x %.0f m, seed %u, albedo %g",
-                field.nx, field.ny, field.nz, field.sizeX, field.sizeY, field.height, field.seed, field.albedo);
+    std::printf("  field     %d x %d x %d cells over %.0f x %.0f x %.0f m, seed %u, albedo %g", field.nx,
+                field.ny, field.nz, field.sizeX, field.sizeY, field.height, field.seed, field.albedo);
     if (cloudScene)
         std::printf(", peak extinction %g 1/m; column optical depth median %.1f, max %.1f",
                     cloudScene->field.peakExtinction, quantile(cloudScene->columnDepths, 0.5),
                     quantile(cloudScene->columnDepths, 1.0));
-    const std::string effort =
-        settings.noiseTarget > 0.0
-            ? "paths until the noise is at most " + Json::number(100.0 * settings.noiseTarget) + " % (at most " +
-                  std::to_string(settings.maxPaths) + " a pixel)"
-            : std::to_string(settings.paths) + " paths a pixel";
+    const std::string effort = settings.noiseTarget > 0.0
+                                   ? "paths until the noise is at most " +
+                                         Json::number(100.0 * settings.noiseTarget) + " % (at most " +
+                                         std::to_string(settings.maxPaths) + " a pixel)"
+                                   : std::to_string(settings.paths) + " paths a pixel";
     std::printf("\n  tracer    %s medium, %s, %d x %d pixels; view pass %d x %d rays a pixel, no ambient, no "
                 "jitter\n",
                 settings.medium == PathTracerSettings::TRILINEAR ? "trilinear" : "piecewise-constant",
@@ -444,11 +460,12 @@ int runPhysics(osg::ArgumentParser& args)
         const bool slab = sc.settings.view == PhysicsView::SLAB;
         std::printf("\n%s: %s; sun %.0f deg up at azimuth %.0f\n", physicsViewName(sc.settings.view),
                     sc.description.c_str(), sc.sunElevationDeg, sc.sunAzimuthDeg);
-        std::printf("  %zu cloud pixels, view optical depth median %.1f, p90 %.1f, max %.1f; tracer noise %.2f %% "
-                    "(%llu paths a pixel, %.1f s)\n",
-                    sc.cloudPixels, quantile(sc.viewDepths, 0.5), quantile(sc.viewDepths, 0.9),
-                    quantile(sc.viewDepths, 1.0), 100.0 * sc.full.noiseRelRmse, (unsigned long long)sc.full.paths,
-                    sc.full.image.ms / 1000.0);
+        std::printf(
+            "  %zu cloud pixels, view optical depth median %.1f, p90 %.1f, max %.1f; tracer noise %.2f %% "
+            "(%llu paths a pixel, %.1f s)\n",
+            sc.cloudPixels, quantile(sc.viewDepths, 0.5), quantile(sc.viewDepths, 0.9),
+            quantile(sc.viewDepths, 1.0), 100.0 * sc.full.noiseRelRmse, (unsigned long long)sc.full.paths,
+            sc.full.image.ms / 1000.0);
         if (slab)
             std::printf("  slab reflectance pi L / mu0: tracer %.4f +- %.4f; traceSlab flux R %.4f +- %.4f\n",
                         reflectance(sc, sc.full.meanRadiance),
@@ -459,19 +476,19 @@ int runPhysics(osg::ArgumentParser& args)
         for (const ModeRun& r : v.runs)
         {
             const ImageError& e = r.result.vsFull;
-            std::printf("  %-8s %8.1f%% %11.1f%% %11.3f %10.3f %11.1f %10.1f", r.label.c_str(), 100.0 * e.relRmse,
-                        100.0 * e.relRmseMinusNoise, e.meanRatio, e.p90Ratio, r.result.relightMs,
-                        r.result.renderMs);
+            std::printf("  %-8s %8.1f%% %11.1f%% %11.3f %10.3f %11.1f %10.1f", r.label.c_str(),
+                        100.0 * e.relRmse, 100.0 * e.relRmseMinusNoise, e.meanRatio, e.p90Ratio,
+                        r.result.relightMs, r.result.renderMs);
             if (slab)
                 std::printf(" %12.4f", reflectance(sc, e.meanRadiance));
             std::printf("\n");
         }
         if (sc.hasSingleScatterControl())
-            std::printf("  single-scattering control: one scattering is %.1f %% of the light; the kit's single "
-                        "scattering against it: rmse %.1f %%, brightness %.3f\n",
-                        100.0 * sc.single.sumRadiance / sc.full.sumRadiance,
-                        100.0 * v.control.result.vsSingleScatter.relRmse,
-                        v.control.result.vsSingleScatter.meanRatio);
+            std::printf(
+                "  single-scattering control: one scattering is %.1f %% of the light; the kit's single "
+                "scattering against it: rmse %.1f %%, brightness %.3f\n",
+                100.0 * sc.single.sumRadiance / sc.full.sumRadiance,
+                100.0 * v.control.result.vsSingleScatter.relRmse, v.control.result.vsSingleScatter.meanRatio);
     }
     std::printf("\n  largest tracer noise %.2f %%; wall time %.1f s\n\n", 100.0 * maxNoise, wallMs / 1000.0);
     // The note, wrapped at about 100 columns.

@@ -46,7 +46,8 @@ ProceduralCumulusParams sceneField(const PhysicsSceneSettings& s)
     p.cloudBase = 400.0;
     p.cloudTop = 1700.0;
     p.coverage = 0.3;
-    p.peakExtinction = std::isnan(s.peakExtinction) ? (s.view == PhysicsView::FLANK ? 0.02 : 0.05) : s.peakExtinction;
+    p.peakExtinction =
+        std::isnan(s.peakExtinction) ? (s.view == PhysicsView::FLANK ? 0.02 : 0.05) : s.peakExtinction;
     if (!std::isnan(s.albedo))
         p.albedo = s.albedo;
     p.seed = s.fieldSeed;
@@ -60,7 +61,8 @@ osg::ref_ptr<CloudVolume> makeSlab(const ProceduralCumulusParams& field, std::st
     CloudVolume::Fields f;
     f.grid = VolumeGrid::uniform(40, 40, 8, osg::Vec3d(-20000.0, -20000.0, 1000.0),
                                  osg::Vec3d(1000.0, 1000.0, PhysicsScene::slabThickness / 8.0));
-    f.extinction.assign(f.grid.voxelCount(), float(PhysicsScene::slabOpticalDepth / PhysicsScene::slabThickness));
+    f.extinction.assign(f.grid.voxelCount(),
+                        float(PhysicsScene::slabOpticalDepth / PhysicsScene::slabThickness));
     f.albedo.assign(1, float(field.albedo));
     f.lobes = PhaseLobes::rayleighSchlick(optics::schlickKFromG(field.g));
     f.phaseWeights.resize(2 * f.grid.voxelCount());
@@ -163,13 +165,14 @@ void placeView(PhysicsScene& scene)
         eye.z() = 150.0;
         scene.camera = lookAt(eye, target, up, 18.0, w, h);
         elevation = 30.0;
-        scene.description = "the small cloud's sunlit +x flank and shadowed -y side, from 8 km, below the base";
+        scene.description =
+            "the small cloud's sunlit +x flank and shadowed -y side, from 8 km, below the base";
     }
     else if (s.view == PhysicsView::SLAB)
     {
         const osg::BoundingBoxd box = scene.volume->getGrid().bounds();
-        scene.camera = lookAt(osg::Vec3d(0.0, 0.0, box.zMax() + 3000.0), osg::Vec3d(0.0, 0.0, box.zMax()), north,
-                              20.0, w, h);
+        scene.camera = lookAt(osg::Vec3d(0.0, 0.0, box.zMax() + 3000.0), osg::Vec3d(0.0, 0.0, box.zMax()),
+                              north, 20.0, w, h);
         scene.description = "a homogeneous slab of optical depth 30, straight down from 3 km above it";
     }
     else
@@ -181,13 +184,15 @@ void placeView(PhysicsScene& scene)
         case PhysicsView::ABOVE:
         {
             const double down = 40.0 * kDeg;
-            scene.camera = lookAt(c + osg::Vec3d(std::cos(down), 0.0, std::sin(down)) * 6000.0, c, up, 24.0, w, h);
-            scene.description = "the tops from 6 km on the sun's side, 40 degrees down, the sun behind the camera";
+            scene.camera =
+                lookAt(c + osg::Vec3d(std::cos(down), 0.0, std::sin(down)) * 6000.0, c, up, 24.0, w, h);
+            scene.description =
+                "the tops from 6 km on the sun's side, 40 degrees down, the sun behind the camera";
             break;
         }
         case PhysicsView::NADIR:
-            scene.camera = lookAt(osg::Vec3d(c.x(), c.y(), 8000.0), osg::Vec3d(c.x(), c.y(), cloud.top), north, 22.0,
-                                  w, h);
+            scene.camera = lookAt(osg::Vec3d(c.x(), c.y(), 8000.0), osg::Vec3d(c.x(), c.y(), cloud.top),
+                                  north, 22.0, w, h);
             scene.description = "the tops straight down from 8 km";
             break;
         case PhysicsView::SIDE:
@@ -287,8 +292,9 @@ void summarize(const PhysicsScene& scene, TracedReference& ref)
 
 /** Traces one reference and sums its noise over the cloud pixels: settings.paths a pixel, or
  *  with a noise target and toTarget, rounds of fresh paths (each round its own seed) until the
- *  noise is at most the target (without toTarget, kControlPaths). A round is what the noise so far says is still missing (the noise falls as
- *  one over the square root of the paths), 5 % more, in whole kPathsPerRound, and never less. */
+ *  noise is at most the target (without toTarget, kControlPaths). A round is what the noise so far says is
+ * still missing (the noise falls as one over the square root of the paths), 5 % more, in whole
+ * kPathsPerRound, and never less. */
 TracedReference traceReference(const PhysicsScene& scene, int maxBounces, const std::string& stage,
                                bool toTarget = true)
 {
@@ -298,7 +304,7 @@ TracedReference traceReference(const PhysicsScene& scene, int maxBounces, const 
     TracedReference ref;
     std::vector<double> sum(scene.mask.size(), 0.0), sum2(scene.mask.size(), 0.0);
     std::uint64_t paths = 0;
-    std::uint64_t next = adaptive                  ? std::min<std::uint64_t>(round, s.maxPaths)
+    std::uint64_t next = adaptive              ? std::min<std::uint64_t>(round, s.maxPaths)
                          : s.noiseTarget > 0.0 ? PhysicsSceneSettings::kControlPaths
                                                : s.paths;
     for (int r = 0; next > 0; ++r)
@@ -314,7 +320,8 @@ TracedReference traceReference(const PhysicsScene& scene, int maxBounces, const 
             const double done = double(paths), all = double(paths + next);
             const std::string name =
                 adaptive ? stage + " (" + std::to_string(paths + next) + " paths a pixel)" : stage;
-            pts.progress = [&s, name, done, all](double f) { s.progress(name, (done + f * (all - done)) / all); };
+            pts.progress = [&s, name, done, all](double f)
+            { s.progress(name, (done + f * (all - done)) / all); };
         }
         const ReferenceImage image = pathTraceImage(*scene.volume, scene.sun, scene.camera, pts);
         if (!image.error.empty())
@@ -507,8 +514,8 @@ PhysicsScene makePhysicsScene(const PhysicsSceneSettings& settings)
     for (int j = 0; j < grid.ny; ++j)
         for (int i = 0; i < grid.nx; ++i)
         {
-            const osg::Vec3d foot(grid.origin.x() + (i + 0.5) * grid.dx, grid.origin.y() + (j + 0.5) * grid.dy,
-                                  box.zMin());
+            const osg::Vec3d foot(grid.origin.x() + (i + 0.5) * grid.dx,
+                                  grid.origin.y() + (j + 0.5) * grid.dy, box.zMin());
             from.push_back(foot);
             to.push_back(foot + osg::Vec3d(0.0, 0.0, box.zMax() - box.zMin()));
         }
@@ -531,11 +538,11 @@ PhysicsScene makePhysicsScene(const PhysicsSceneSettings& settings)
         if (settings.progress)
             pts.progress = [&settings](double f) { settings.progress("traceSlab, flux reflectance", f); };
         const ProceduralCumulusParams& f = scene.field;
-        scene.slabFlux = traceSlab(f.albedo, PhysicsScene::slabOpticalDepth,
-                                   rayleighSchlick<optics::PhaseMixture>(f.smallParticleShare,
-                                                                         1.0 - f.smallParticleShare,
-                                                                         optics::schlickKFromG(f.g)),
-                                   pts, scene.mu0);
+        scene.slabFlux =
+            traceSlab(f.albedo, PhysicsScene::slabOpticalDepth,
+                      rayleighSchlick<optics::PhaseMixture>(f.smallParticleShare, 1.0 - f.smallParticleShare,
+                                                            optics::schlickKFromG(f.g)),
+                      pts, scene.mu0);
         if (!scene.slabFlux.error.empty())
             throw std::runtime_error(scene.slabFlux.error);
     }

@@ -69,7 +69,6 @@ struct PaperFps
 };
 const PaperFps kPaperTable1[] = {{"rtrc", 19.4}, {"cvvr", 23.2}, {"paper", 25.8}};
 
-
 // A figure of the table: printf's format, or "-" for none (not computed, or nothing to compare).
 std::string tableNumber(double v, const char* format)
 {
@@ -165,7 +164,6 @@ void applyOverrides(const RenderOptions& o, CloudMode& mode)
     }
 }
 
-
 // One mode's node, lit and ready (the scene holds one per mode under a Switch, so that the frame
 // times of all modes are taken in interleaved rounds, each mode's lighting computed once).
 struct ModeNode
@@ -195,8 +193,8 @@ ModeNode makeModeNode(const RenderOptions& o, const CloudVolume& volume, const o
 }
 
 // Renders with only child `index` of the switch on until its node has the light of its mode.
-void lightMode(const RenderOptions& o, headless::HeadlessViewer& harness, osg::Switch& modes, unsigned int index,
-               ModeNode& m, const ReferenceCamera& camera)
+void lightMode(const RenderOptions& o, headless::HeadlessViewer& harness, osg::Switch& modes,
+               unsigned int index, ModeNode& m, const ReferenceCamera& camera)
 {
     modes.setSingleChildOn(index);
     CloudNode& node = *m.node;
@@ -221,8 +219,8 @@ void lightMode(const RenderOptions& o, headless::HeadlessViewer& harness, osg::S
 }
 
 // The mode's frame against its 512-step reference, and its PNG.
-void measureImage(const RenderOptions& o, headless::HeadlessViewer& harness, osg::Switch& modes, unsigned int index,
-                  ModeNode& m)
+void measureImage(const RenderOptions& o, headless::HeadlessViewer& harness, osg::Switch& modes,
+                  unsigned int index, ModeNode& m)
 {
     modes.setSingleChildOn(index);
     ModeResult& r = m.result;
@@ -296,7 +294,9 @@ int runRender(osg::ArgumentParser& args)
     readValue(args, "--volume", o.volumeFile);
     o.noTightBounds = args.read("--no-tight-bounds");
     if (readValue(args, "--light-budget", text))
-        o.lightBudgetMs = text == "auto" ? -1.0 : rangeChecked("--light-budget", parseNumber("--light-budget", text), 0.0, 1e6);
+        o.lightBudgetMs = text == "auto"
+                              ? -1.0
+                              : rangeChecked("--light-budget", parseNumber("--light-budget", text), 0.0, 1e6);
     o.renderThreads = int(readInteger(args, "--render-threads", o.renderThreads, 0, 64));
     if (readValue(args, "--light-priority", text))
     {
@@ -318,7 +318,8 @@ int runRender(osg::ArgumentParser& args)
     {
         CloudMode probe;
         if (!CloudMode::preset(m, probe))
-            throw UsageError("--modes: unknown mode '" + m + "' (known: " + joined(CloudMode::presetNames()) + ")");
+            throw UsageError("--modes: unknown mode '" + m + "' (known: " + joined(CloudMode::presetNames()) +
+                             ")");
     }
     if (!o.outDir.empty())
         std::filesystem::create_directories(o.outDir);
@@ -393,7 +394,8 @@ int runRender(osg::ArgumentParser& args)
             modes->setSingleChildOn(i);
             harness->renderFrame();
         }
-    progress(o, "timing " + std::to_string(o.frames) + " rounds of " + std::to_string(nodes.size()) + " modes");
+    progress(o,
+             "timing " + std::to_string(o.frames) + " rounds of " + std::to_string(nodes.size()) + " modes");
     std::vector<std::vector<double>> times(nodes.size());
     for (unsigned int f = 0; f < o.frames; ++f)
         for (unsigned int i = 0; i < nodes.size(); ++i)
@@ -419,8 +421,8 @@ int runRender(osg::ArgumentParser& args)
         ps.height = o.ptHeight;
         ps.paths = std::uint64_t(o.ptPaths);
         ps.singleScatterControl = false;
-        progress(o, "path tracing the small cloud (" + std::to_string(ps.width) + " x " + std::to_string(ps.height) +
-                        ", " + std::to_string(ps.paths) + " paths a pixel)");
+        progress(o, "path tracing the small cloud (" + std::to_string(ps.width) + " x " +
+                        std::to_string(ps.height) + ", " + std::to_string(ps.paths) + " paths a pixel)");
         const PhysicsScene scene = makePhysicsScene(ps);
         for (ModeResult& r : results)
         {
@@ -648,8 +650,8 @@ int runRender(osg::ArgumentParser& args)
         if (std::isfinite(paperOverRtrc))
             summary += "paper / rtrc frame time " + tableNumber(paperOverRtrc, "%.3f") + "; ";
         if (std::isfinite(defaultOverOctaves))
-            summary += "default / octaves frame time " + tableNumber(defaultOverOctaves, "%.3f") + ", relight " +
-                       tableNumber(relightOverOctaves, "%.3f") + "; ";
+            summary += "default / octaves frame time " + tableNumber(defaultOverOctaves, "%.3f") +
+                       ", relight " + tableNumber(relightOverOctaves, "%.3f") + "; ";
         std::printf("%s%u GL errors\n", summary.c_str(), glErrors);
         if (o.sunChanges > 0)
             std::printf(
@@ -664,7 +666,8 @@ int runRender(osg::ArgumentParser& args)
         {
             std::printf("flicker: %zu of %u sun steps of %g deg, image change a step at most %s RMS, another "
                         "photon pattern %s\n",
-                        sun.stepChanges.size(), sun.flickerSteps, sun.stepDeg, tableNumber(sun.stepChangeMax, "%.4f").c_str(),
+                        sun.stepChanges.size(), sun.flickerSteps, sun.stepDeg,
+                        tableNumber(sun.stepChangeMax, "%.4f").c_str(),
                         tableNumber(sun.reseedChange, "%.4f").c_str());
         }
     }

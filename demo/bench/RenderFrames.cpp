@@ -71,8 +71,6 @@ double cloudFraction(const FloatFrame& f)
     return f.alpha.empty() ? 0.0 : double(n) / double(f.alpha.size());
 }
 
-
-
 // The procedural field's view direction: north and atan(1.4 / 1.5) = 43.0 degrees down (14 km up
 // over the deck, the centre line reaching the ground 15 km ahead).
 const osg::Vec3d kViewDirection(0.0, 1.5, -1.4);

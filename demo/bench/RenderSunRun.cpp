@@ -44,7 +44,9 @@ void measureFlicker(const RenderOptions& o, headless::HeadlessViewer& harness, C
         sun = sunDirection(o.elevationDeg, o.azimuthDeg + double(o.sunChanges + k) * o.sunStepDeg);
         node.setSunDirection(sun);
         sun.normalize();
-        if (!renderUntilLight(harness, node, [&](const LightVolume& l) { return (l.getSunDirection() - sun).length() < 1e-12; }))
+        if (!renderUntilLight(harness, node,
+                              [&](const LightVolume& l)
+                              { return (l.getSunDirection() - sun).length() < 1e-12; }))
             return;
         const FloatFrame frame = readFrame(harness);
         s.stepChanges.push_back(relativeRmse(frame, previous));
@@ -104,7 +106,8 @@ SunRun runSunChanges(const RenderOptions& o, headless::HeadlessViewer& harness, 
         f.ms = ms.back();
         f.blending = node.getTechnique()->isBlendingLight();
         const LightingEngine::Stats is = node.getLightingEngine()->getStats();
-        f.relightEnded = is.completed + is.cancelled + is.failed != was.completed + was.cancelled + was.failed;
+        f.relightEnded =
+            is.completed + is.cancelled + is.failed != was.completed + was.cancelled + was.failed;
         s.frames.push_back(f);
         if (node.getUploadedGeneration() != lastUploaded)
         {
@@ -163,7 +166,10 @@ std::vector<Json> slowFrames(const SunRun& s)
         if (!(f.ms > 1.5 * s.stats.medianMs))
             continue;
         Json j;
-        j.field("frame", int(i + 1)).field("ms", f.ms).field("uploading", f.uploading).field("blending", f.blending)
+        j.field("frame", int(i + 1))
+            .field("ms", f.ms)
+            .field("uploading", f.uploading)
+            .field("blending", f.blending)
             .field("relight_ended", f.relightEnded);
         out.push_back(j);
     }

@@ -80,7 +80,8 @@ void writePlot(const std::string& file, const PhaseSpec& phase, const SamplerSpe
            << phase.text << "\\n"
            << sampler.text << "\"\n"
            << "set xlabel 'scattering angle (degrees)'\nset ylabel 'share per degree'\n"
-           << "set logscale y\nset xrange [0:180]\nset key top right\nset style fill solid 0.35\nset boxwidth 1 absolute\n"
+           << "set logscale y\nset xrange [0:180]\nset key top right\nset style fill solid 0.35\nset "
+              "boxwidth 1 absolute\n"
            << "plot '" << (dir / "density.dat").string()
            << "' using 1:($2>0?$2:1/0) with boxes title 'sampled', "
            << "'' using 1:3 with lines lw 2 title 'sampler, exact', "

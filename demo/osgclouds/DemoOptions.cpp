@@ -114,27 +114,38 @@ double parseClock(const std::string& option, const std::string& text)
 
 void Options::describe(osg::ApplicationUsage& u)
 {
-    u.addCommandLineOption("--volume <file>", "clouds from a file (.nc WRF, .vdb OpenVDB, <x>.clouds, .osgt); default: the built-in field");
+    u.addCommandLineOption(
+        "--volume <file>",
+        "clouds from a file (.nc WRF, .vdb OpenVDB, <x>.clouds, .osgt); default: the built-in field");
     u.addCommandLineOption("--terrain <file>", "terrain from a file (default: a procedural heightfield)");
-    u.addCommandLineOption("--write-terrain <file>", "write the terrain's geometry (e.g. terrain.osgt, for osgviewer beside the clouds) and exit");
-    u.addCommandLineOption("--mode <name>", "naive, default, octaves, rtrc, cvvr or paper (default: default)");
+    u.addCommandLineOption(
+        "--write-terrain <file>",
+        "write the terrain's geometry (e.g. terrain.osgt, for osgviewer beside the clouds) and exit");
+    u.addCommandLineOption("--mode <name>",
+                           "naive, default, octaves, rtrc, cvvr or paper (default: default)");
     u.addCommandLineOption("--place <name>", "nanjing (default), beijing, toulouse, denver, seattle, lhasa");
     u.addCommandLineOption("--lat <deg> --lon <deg> --utc-offset <h>", "a place by coordinates");
     u.addCommandLineOption("--date <YYYY-MM-DD>", "the day (default 2026-06-21)");
     u.addCommandLineOption("--time <HH:MM>", "local time at the start (default 05:00)");
-    u.addCommandLineOption("--sun-speed <h/s>", "hours of day per simulated second (default: headless, 16 h over the flight; a window, 1/60)");
+    u.addCommandLineOption(
+        "--sun-speed <h/s>",
+        "hours of day per simulated second (default: headless, 16 h over the flight; a window, 1/60)");
     u.addCommandLineOption("--flight-seconds <s>", "simulated seconds of the scripted flight (default 12)");
     u.addCommandLineOption("--visibility <km>", "distance haze; 0 turns it off (default 60)");
     u.addCommandLineOption("--no-shadows", "no cloud shadows on the terrain (no shadow receiver)");
     u.addCommandLineOption("--no-hud", "no text overlay");
     u.addCommandLineOption("--headless", "render with OSMesa (also when there is no display)");
-    u.addCommandLineOption("--frames <n>", "frames to render (headless: default 360; a window closes after them when given)");
+    u.addCommandLineOption("--frames <n>",
+                           "frames to render (headless: default 360; a window closes after them when given)");
     u.addCommandLineOption("--size <WxH>", "window or frame size (default 640x360)");
     u.addCommandLineOption("--out <dir>", "headless: PNG frames and summary.json (default out/demo)");
     u.addCommandLineOption("--png-every <n>", "headless: write every n-th frame (default 10; 0: none)");
     u.addCommandLineOption("--gif", "headless: also an animated GIF of the flight (ImageMagick's convert)");
-    u.addCommandLineOption("--max-light-age <deg>", "headless: wait for the lighting when the drawn light is further from the sun (default 4; 0: real time, never wait)");
-    u.addCommandLineOption("--light-priority <p>", "relights at idle, background (default: nice 10) or normal priority");
+    u.addCommandLineOption("--max-light-age <deg>",
+                           "headless: wait for the lighting when the drawn light is further from the sun "
+                           "(default 4; 0: real time, never wait)");
+    u.addCommandLineOption("--light-priority <p>",
+                           "relights at idle, background (default: nice 10) or normal priority");
     u.addCommandLineOption("--cost-table", "headless: frame time with and without each effect, then exit");
     u.addCommandLineOption("--quiet", "no progress on stderr");
 }
@@ -176,7 +187,8 @@ void Options::read(osg::ArgumentParser& args, bool headlessBuild)
             if (place == p.name)
                 found = &p;
         if (!found)
-            throw UsageError("--place: unknown place '" + place + "' (nanjing, beijing, toulouse, denver, seattle, lhasa)");
+            throw UsageError("--place: unknown place '" + place +
+                             "' (nanjing, beijing, toulouse, denver, seattle, lhasa)");
         start.latitudeDeg = found->lat;
         start.longitudeDeg = found->lon;
         start.utcOffsetHours = found->utcOffset;
@@ -204,7 +216,8 @@ void Options::read(osg::ArgumentParser& args, bool headlessBuild)
     {
         int w = 0, h = 0;
         char tail = 0;
-        if (std::sscanf(text.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 16 || h < 16 || w > 8192 || h > 8192)
+        if (std::sscanf(text.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 16 || h < 16 || w > 8192 ||
+            h > 8192)
             throw UsageError("--size: '" + text + "' is not WxH with each side in [16, 8192]");
         width = w;
         height = h;

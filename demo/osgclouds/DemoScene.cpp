@@ -43,8 +43,8 @@ double valueNoise(double x, double y, unsigned seed)
     const int xi = int(std::floor(x)), yi = int(std::floor(y));
     const double fx = x - xi, fy = y - yi;
     const double sx = fx * fx * (3.0 - 2.0 * fx), sy = fy * fy * (3.0 - 2.0 * fy);
-    const double a = hashCorner(xi, yi, seed), b = hashCorner(xi + 1, yi, seed), c = hashCorner(xi, yi + 1, seed),
-                 d = hashCorner(xi + 1, yi + 1, seed);
+    const double a = hashCorner(xi, yi, seed), b = hashCorner(xi + 1, yi, seed),
+                 c = hashCorner(xi, yi + 1, seed), d = hashCorner(xi + 1, yi + 1, seed);
     return (a * (1 - sx) + b * sx) * (1 - sy) + (c * (1 - sx) + d * sx) * sy;
 }
 
@@ -67,9 +67,6 @@ double smooth(double x)
     x = std::min(1.0, std::max(0.0, x));
     return x * x * (3.0 - 2.0 * x);
 }
-
-
-
 
 } // namespace
 
@@ -113,7 +110,8 @@ DemoScene::DemoScene(const Options& options) : _options(options)
     _invViewProj = new osg::Uniform("u_invViewProj", osg::Matrixf());
     _eye = new osg::Uniform("u_eye", osg::Vec3(0.0f, 0.0f, 0.0f));
     osg::StateSet* rootState = _root->getOrCreateStateSet();
-    for (osg::Uniform* u : {_sunDir.get(), _sunColor.get(), _skyColor.get(), _hazeColor.get(), _hazeDensity.get()})
+    for (osg::Uniform* u :
+         {_sunDir.get(), _sunColor.get(), _skyColor.get(), _hazeColor.get(), _hazeDensity.get()})
         rootState->addUniform(u);
     // The lighting uniforms change every frame while a draw may read them.
     rootState->setDataVariance(osg::Object::DYNAMIC);
@@ -203,7 +201,8 @@ void DemoScene::buildTerrain()
         osg::ref_ptr<osg::Vec3Array> nrm = new osg::Vec3Array;
         osg::ref_ptr<osg::Vec4Array> col = new osg::Vec4Array;
         const double step = size / (n - 1);
-        auto height = [&](double x, double y) {
+        auto height = [&](double x, double y)
+        {
             const double f = fbm(x / 30e3, y / 30e3);
             return _terrainBase + relief * smooth(1.6 * f - 0.35);
         };
@@ -213,12 +212,13 @@ void DemoScene::buildTerrain()
                 const double x = centre.x() - 0.5 * size + i * step, y = centre.y() - 0.5 * size + j * step;
                 const double z = height(x, y);
                 v->push_back(osg::Vec3(float(x), float(y), float(z)));
-                osg::Vec3d normal(height(x - step, y) - height(x + step, y), height(x, y - step) - height(x, y + step),
-                                  2.0 * step);
+                osg::Vec3d normal(height(x - step, y) - height(x + step, y),
+                                  height(x, y - step) - height(x, y + step), 2.0 * step);
                 normal.normalize();
                 nrm->push_back(osg::Vec3(normal));
                 const double t = (z - _terrainBase) / relief;
-                const osg::Vec4 low(0.22f, 0.32f, 0.14f, 1.0f), mid(0.38f, 0.33f, 0.22f, 1.0f), high(0.55f, 0.54f, 0.52f, 1.0f);
+                const osg::Vec4 low(0.22f, 0.32f, 0.14f, 1.0f), mid(0.38f, 0.33f, 0.22f, 1.0f),
+                    high(0.55f, 0.54f, 0.52f, 1.0f);
                 col->push_back(t < 0.5 ? low * float(1.0 - 2.0 * t) + mid * float(2.0 * t)
                                        : mid * float(2.0 - 2.0 * t) + high * float(2.0 * t - 1.0));
             }
@@ -300,7 +300,8 @@ void DemoScene::buildHud()
     _hudCamera->setAllowEventFocus(false);
     _hudText = new osgText::Text;
     _hudText->setCharacterSize(std::max(10.0f, float(_options.height) / 36.0f));
-    _hudText->setPosition(osg::Vec3(8.0f, float(_options.height) - 8.0f - _hudText->getCharacterHeight(), 0.0f));
+    _hudText->setPosition(
+        osg::Vec3(8.0f, float(_options.height) - 8.0f - _hudText->getCharacterHeight(), 0.0f));
     _hudText->setColor(osg::Vec4(1.0f, 1.0f, 0.85f, 1.0f));
     _hudText->setBackdropType(osgText::Text::OUTLINE);
     _hudText->setDataVariance(osg::Object::DYNAMIC);
@@ -356,7 +357,8 @@ void DemoScene::planFlight()
 
 void DemoScene::flightAt(double t, osg::Vec3d& eye, osg::Vec3d& center) const
 {
-    auto at = [this](double s) {
+    auto at = [this](double s)
+    {
         s = std::min(1.0, std::max(0.0, s));
         // Level under the base for the first third, a climb through the cloud, level above.
         const osg::Vec3d a = _flightStart, c = _flightCore, b = _flightEnd;
@@ -486,11 +488,17 @@ void DemoScene::update(double t, osg::Camera* camera, bool flyCamera, double fra
                       "mode %s   shadows %s   haze %s   in-cloud %s\n"
                       "%02d:%02d local, sun %.1f deg az %.0f deg%s",
                       frameMs, stats.lastMs,
-                      !light ? "computing..." : (std::string("age ") + std::to_string(int(ageDeg * 10.0 + 0.5) / 10) + "." +
-                                                 std::to_string(int(ageDeg * 10.0 + 0.5) % 10) + " deg").c_str(),
-                      _modeName.c_str(), _shadowsOn ? (_clouds->getNumActiveShadowReceivers() && !_clouds->isNight() ? "on" : "idle") : "off",
-                      _hazeOn ? "on" : "off", _clouds->getEffects().inCloud ? "on" : "off", hh, mm, _sun.elevationDeg,
-                      _sun.azimuthDeg, _clouds->isNight() ? "  (night: ambient only)" : (_sunPaused ? "  (paused)" : ""));
+                      !light ? "computing..."
+                             : (std::string("age ") + std::to_string(int(ageDeg * 10.0 + 0.5) / 10) + "." +
+                                std::to_string(int(ageDeg * 10.0 + 0.5) % 10) + " deg")
+                                   .c_str(),
+                      _modeName.c_str(),
+                      _shadowsOn
+                          ? (_clouds->getNumActiveShadowReceivers() && !_clouds->isNight() ? "on" : "idle")
+                          : "off",
+                      _hazeOn ? "on" : "off", _clouds->getEffects().inCloud ? "on" : "off", hh, mm,
+                      _sun.elevationDeg, _sun.azimuthDeg,
+                      _clouds->isNight() ? "  (night: ambient only)" : (_sunPaused ? "  (paused)" : ""));
         _hudText->setText(line);
     }
 }

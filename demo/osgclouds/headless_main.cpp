@@ -230,7 +230,8 @@ double waitForFirstLight(DemoScene& scene, headless::HeadlessViewer& viewer, con
         scene.update(0.0, viewer.getCamera(), true, 0.0);
         viewer.renderFrame(0.0);
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-        if (scene.getClouds()->getUploadedGeneration() > 0 && !scene.getClouds()->getTechnique()->isBlendingLight())
+        if (scene.getClouds()->getUploadedGeneration() > 0 &&
+            !scene.getClouds()->getTechnique()->isBlendingLight())
             return s * 1000.0;
         if (!scene.getClouds()->getTechnique()->getError().empty())
             return s * 1000.0; // nothing to draw (the clouds are off); a night has its dark light
@@ -249,7 +250,8 @@ int runFlight(const Options& o)
 {
     if (!o.quiet)
         std::fprintf(stderr, "osgclouds: building the scene%s\n",
-                     o.volumeFile.empty() ? " (the built-in cloud field)" : (" from " + o.volumeFile).c_str());
+                     o.volumeFile.empty() ? " (the built-in cloud field)"
+                                          : (" from " + o.volumeFile).c_str());
     const auto buildStart = std::chrono::steady_clock::now();
     DemoScene scene(o);
     const double buildMs =
@@ -260,8 +262,8 @@ int runFlight(const Options& o)
     const double firstLightMs = waitForFirstLight(scene, *viewer, o);
     scene.resetFrameCounters();
     if (!o.quiet)
-        std::fprintf(stderr, "osgclouds: scene %.0f ms, first light %.0f ms; flying %d frames\n", buildMs, firstLightMs,
-                     o.frames);
+        std::fprintf(stderr, "osgclouds: scene %.0f ms, first light %.0f ms; flying %d frames\n", buildMs,
+                     firstLightMs, o.frames);
 
     // Simulated time: the flight's seconds spread over the frames.
     const double dt = o.flightSeconds / double(o.frames);
@@ -288,7 +290,8 @@ int runFlight(const Options& o)
             const bool automatic = engine->isFrameBudgetAutomatic();
             const double budget = engine->getFrameBudgetMs();
             engine->setFrameBudgetMs(0.0);
-            while (scene.getLightAgeDeg() > o.maxLightAgeDeg && scene.getClouds()->getTechnique()->getError().empty() &&
+            while (scene.getLightAgeDeg() > o.maxLightAgeDeg &&
+                   scene.getClouds()->getTechnique()->getError().empty() &&
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - waitStart).count() < 60.0)
             {
                 // The relight alone on the cores first, then frames to upload and fade it in.
@@ -298,7 +301,8 @@ int runFlight(const Options& o)
                 std::this_thread::sleep_for(std::chrono::milliseconds(2));
             }
             engine->setFrameBudgetMs(automatic ? -1.0 : budget);
-            waitMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - waitStart).count();
+            waitMs += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - waitStart)
+                          .count();
         }
         maxAge = std::max(maxAge, scene.getClouds()->isNight() ? 0.0 : scene.getLightAgeDeg());
         viewer->renderFrame(t);
@@ -316,8 +320,8 @@ int runFlight(const Options& o)
             sunTrack.push_back({scene.getCurrentLocalHours(), elevation});
         }
         if (!o.quiet && (f + 1) % 60 == 0)
-            std::fprintf(stderr, "osgclouds: frame %d of %d, %.1f ms, sun %.1f deg\n", f + 1, o.frames, frameMs.back(),
-                         elevation);
+            std::fprintf(stderr, "osgclouds: frame %d of %d, %.1f ms, sun %.1f deg\n", f + 1, o.frames,
+                         frameMs.back(), elevation);
     }
     const headless::FrameStats fs = headless::summarizeFrameTimes(frameMs);
     // The flight's counts, before the lighting probe renders more frames.
@@ -343,36 +347,43 @@ int runFlight(const Options& o)
     }
 
     std::ostringstream j;
-    j << "{\"command\":\"osgclouds\",\"frames\":" << fs.frames << ",\"size\":\"" << o.width << "x" << o.height << "\""
+    j << "{\"command\":\"osgclouds\",\"frames\":" << fs.frames << ",\"size\":\"" << o.width << "x" << o.height
+      << "\""
       << ",\"frame_ms_median\":" << number(fs.medianMs) << ",\"frame_ms_p95\":" << number(fs.p95Ms)
       << ",\"frame_ms_max\":" << number(fs.maxMs) << ",\"frame_ms_mean\":" << number(fs.meanMs)
       << ",\"relights\":" << ls.completed << ",\"relights_started\":" << ls.started
-      << ",\"relights_cancelled\":" << ls.cancelled << ",\"relight_ms_median\":" << number(median(c.relightMs))
-      << ",\"first_light_ms\":" << number(firstLightMs) << ",\"max_light_age_deg\":" << number(o.maxLightAgeDeg)
-      << ",\"light_age_max_deg\":" << number(maxAge) << ",\"light_waits\":" << lightWaits
-      << ",\"light_wait_ms\":" << number(waitMs) << ",\"scene_build_ms\":" << number(buildMs)
-      << ",\"gl_errors\":" << viewer->getGLErrorCount() << ",\"mode\":\"" << scene.getMode() << "\""
+      << ",\"relights_cancelled\":" << ls.cancelled
+      << ",\"relight_ms_median\":" << number(median(c.relightMs))
+      << ",\"first_light_ms\":" << number(firstLightMs)
+      << ",\"max_light_age_deg\":" << number(o.maxLightAgeDeg) << ",\"light_age_max_deg\":" << number(maxAge)
+      << ",\"light_waits\":" << lightWaits << ",\"light_wait_ms\":" << number(waitMs)
+      << ",\"scene_build_ms\":" << number(buildMs) << ",\"gl_errors\":" << viewer->getGLErrorCount()
+      << ",\"mode\":\"" << scene.getMode() << "\""
       << ",\"clouds_error\":" << jsonString(scene.getClouds()->getTechnique()->getError())
       << ",\"renderer\":" << jsonString(viewer->getGLRenderer())
-      << ",\"volume\":" << jsonString(o.volumeFile.empty() ? "procedural" : o.volumeFile)
-      << ",\"layer_m\":[" << number(scene.getLayerBase()) << "," << number(scene.getLayerTop()) << "]"
-      << ",\"sun\":{\"date\":\"" << o.start.year << "-" << o.start.month << "-" << o.start.day << "\",\"lat\":"
-      << number(o.start.latitudeDeg) << ",\"lon\":" << number(o.start.longitudeDeg) << ",\"start_local_h\":"
-      << number(o.start.localHours) << ",\"hours_per_second\":" << number(o.sunSpeed) << "}"
-      << ",\"flight\":{\"below_layer_frames\":" << c.belowFrames << ",\"in_layer_frames\":" << c.insideLayerFrames
-      << ",\"above_layer_frames\":" << c.aboveFrames << ",\"in_cloud_frames\":" << c.inCloudFrames << "}"
-      << ",\"effects_run\":{\"shadows\":" << (ls.shadowPasses > 0 ? "true" : "false")
-      << ",\"shadow_passes\":" << ls.shadowPasses << ",\"shadow_receivers\":"
-      << receivers << ",\"haze\":" << (scene.getHaze() ? "true" : "false")
-      << ",\"in_cloud\":" << (c.inCloudFrames > 0 ? "true" : "false") << ",\"in_cloud_frames\":" << c.inCloudFrames
-      << ",\"night_frames\":" << c.nightFrames << ",\"clouds_drawn_frames\":" << c.cloudsDrawnFrames
-      << ",\"dark_lights\":" << ls.dark << ",\"sun_lighting\":" << (c.nightFrames < c.frames ? "true" : "false")
+      << ",\"volume\":" << jsonString(o.volumeFile.empty() ? "procedural" : o.volumeFile) << ",\"layer_m\":["
+      << number(scene.getLayerBase()) << "," << number(scene.getLayerTop()) << "]"
+      << ",\"sun\":{\"date\":\"" << o.start.year << "-" << o.start.month << "-" << o.start.day
+      << "\",\"lat\":" << number(o.start.latitudeDeg) << ",\"lon\":" << number(o.start.longitudeDeg)
+      << ",\"start_local_h\":" << number(o.start.localHours) << ",\"hours_per_second\":" << number(o.sunSpeed)
       << "}"
+      << ",\"flight\":{\"below_layer_frames\":" << c.belowFrames
+      << ",\"in_layer_frames\":" << c.insideLayerFrames << ",\"above_layer_frames\":" << c.aboveFrames
+      << ",\"in_cloud_frames\":" << c.inCloudFrames << "}"
+      << ",\"effects_run\":{\"shadows\":" << (ls.shadowPasses > 0 ? "true" : "false")
+      << ",\"shadow_passes\":" << ls.shadowPasses << ",\"shadow_receivers\":" << receivers
+      << ",\"haze\":" << (scene.getHaze() ? "true" : "false")
+      << ",\"in_cloud\":" << (c.inCloudFrames > 0 ? "true" : "false")
+      << ",\"in_cloud_frames\":" << c.inCloudFrames << ",\"night_frames\":" << c.nightFrames
+      << ",\"clouds_drawn_frames\":" << c.cloudsDrawnFrames << ",\"dark_lights\":" << ls.dark
+      << ",\"sun_lighting\":" << (c.nightFrames < c.frames ? "true" : "false") << "}"
       << ",\"lighting_probe\":{\"dawn_png\":\"dawn.png\",\"dawn_local_h\":" << number(probe.dawnHours)
-      << ",\"dawn_elevation\":" << number(probe.dawnElevation) << ",\"noon_png\":\"noon.png\",\"noon_local_h\":"
-      << number(probe.noonHours) << ",\"noon_elevation\":" << number(probe.noonElevation)
-      << ",\"difference\":" << number(probe.difference) << ",\"tops_png\":\"tops.png\",\"tops_luminance\":"
-      << number(probe.topsLuminance) << ",\"tops_cloud_pixels\":" << probe.topsPixels << "}"
+      << ",\"dawn_elevation\":" << number(probe.dawnElevation)
+      << ",\"noon_png\":\"noon.png\",\"noon_local_h\":" << number(probe.noonHours)
+      << ",\"noon_elevation\":" << number(probe.noonElevation)
+      << ",\"difference\":" << number(probe.difference)
+      << ",\"tops_png\":\"tops.png\",\"tops_luminance\":" << number(probe.topsLuminance)
+      << ",\"tops_cloud_pixels\":" << probe.topsPixels << "}"
       << ",\"gif\":" << (gif.empty() ? "null" : "\"" + gif + "\"") << ",\"pngs\":[";
     for (std::size_t i = 0; i < pngs.size(); ++i)
         j << (i ? "," : "") << "\"" << pngs[i] << "\"";
@@ -384,8 +395,9 @@ int runFlight(const Options& o)
     std::ofstream(summary) << j.str() << std::endl;
     std::cout << j.str() << std::endl;
     if (!o.quiet)
-        std::fprintf(stderr, "osgclouds: %u frames, median %.1f ms, p95 %.1f ms, max %.1f ms, %llu relights; %s\n",
-                     fs.frames, fs.medianMs, fs.p95Ms, fs.maxMs, (unsigned long long)ls.completed, summary.c_str());
+        std::fprintf(
+            stderr, "osgclouds: %u frames, median %.1f ms, p95 %.1f ms, max %.1f ms, %llu relights; %s\n",
+            fs.frames, fs.medianMs, fs.p95Ms, fs.maxMs, (unsigned long long)ls.completed, summary.c_str());
     return viewer->getGLErrorCount() == 0 ? 0 : 3;
 }
 
@@ -402,7 +414,8 @@ int runCostTable(const Options& base)
     scene.setSunPaused(true);
     osg::Vec3d eye, center;
     scene.flightAt(0.3 * o.flightSeconds, eye, center);
-    auto frameAt = [&](double t) {
+    auto frameAt = [&](double t)
+    {
         scene.update(t, viewer->getCamera(), false, 0.0);
         viewer->getCamera()->setViewMatrixAsLookAt(eye, center, osg::Vec3d(0, 0, 1));
         viewer->renderFrame(t);
@@ -415,8 +428,10 @@ int runCostTable(const Options& base)
         std::function<void(bool)> set;
     };
     osgClouds::CloudNode* clouds = scene.getClouds();
-    auto effect = [clouds](bool osgClouds::CloudEffects::*field) {
-        return [clouds, field](bool on) {
+    auto effect = [clouds](bool osgClouds::CloudEffects::*field)
+    {
+        return [clouds, field](bool on)
+        {
             osgClouds::CloudEffects e = clouds->getEffects();
             e.*field = on;
             clouds->setEffects(e);
@@ -430,9 +445,9 @@ int runCostTable(const Options& base)
                                    {"in_cloud_pass", effect(&osgClouds::CloudEffects::inCloud)}};
     const int rounds = 5, perRound = 8;
     std::ostringstream j;
-    j << "{\"command\":\"osgclouds --cost-table\",\"size\":\"" << o.width << "x" << o.height << "\",\"renderer\":\""
-      << viewer->getGLRenderer() << "\",\"rounds\":" << rounds << ",\"frames_per_round\":" << perRound
-      << ",\"effects\":[";
+    j << "{\"command\":\"osgclouds --cost-table\",\"size\":\"" << o.width << "x" << o.height
+      << "\",\"renderer\":\"" << viewer->getGLRenderer() << "\",\"rounds\":" << rounds
+      << ",\"frames_per_round\":" << perRound << ",\"effects\":[";
     double t = 0.0;
     for (std::size_t e = 0; e < effects.size(); ++e)
     {
@@ -456,11 +471,12 @@ int runCostTable(const Options& base)
         j << (e ? "," : "") << "{\"effect\":\"" << effects[e].name << "\",\"frame_ms_on\":" << number(mOn)
           << ",\"frame_ms_off\":" << number(mOff) << ",\"ratio_on_off\":" << number(mOn / mOff) << "}";
         if (!o.quiet)
-            std::fprintf(stderr, "osgclouds: %-14s on %.2f ms, off %.2f ms, on/off %.3f\n", effects[e].name, mOn, mOff,
-                         mOn / mOff);
+            std::fprintf(stderr, "osgclouds: %-14s on %.2f ms, off %.2f ms, on/off %.3f\n", effects[e].name,
+                         mOn, mOff, mOn / mOff);
     }
     // The shadow pass's relight price: a relight with and without the table.
-    auto relightMs = [&](bool shadows) {
+    auto relightMs = [&](bool shadows)
+    {
         scene.setShadows(shadows);
         frameAt(t += 0.01);
         std::vector<double> ms;
@@ -478,8 +494,9 @@ int runCostTable(const Options& base)
     };
     scene.setSunPaused(false);
     const double withShadow = relightMs(true), without = relightMs(false);
-    j << "],\"relight_ms_with_shadow_table\":" << number(withShadow) << ",\"relight_ms_without\":" << number(without)
-      << ",\"gl_errors\":" << viewer->getGLErrorCount() << "}";
+    j << "],\"relight_ms_with_shadow_table\":" << number(withShadow)
+      << ",\"relight_ms_without\":" << number(without) << ",\"gl_errors\":" << viewer->getGLErrorCount()
+      << "}";
     std::cout << j.str() << std::endl;
     if (!o.outDir.empty() && osgDB::makeDirectory(o.outDir))
         std::ofstream(o.outDir + "/cost_table.json") << j.str() << std::endl;
@@ -494,15 +511,17 @@ int main(int argc, char** argv)
         return 0;
     // OSG's messages on stderr: the summary on stdout stays clean JSON.
     osg::setNotifyHandler(new StderrNotifyHandler);
-    return runGuarded([&]() -> int {
-        Options o;
-        o.read(args, true);
-        rejectLeftovers(args);
-        if (!o.terrainOut.empty())
+    return runGuarded(
+        [&]() -> int
         {
-            DemoScene scene(o); // writes the terrain as it builds it
-            return 0;
-        }
-        return o.costTable ? runCostTable(o) : runFlight(o);
-    });
+            Options o;
+            o.read(args, true);
+            rejectLeftovers(args);
+            if (!o.terrainOut.empty())
+            {
+                DemoScene scene(o); // writes the terrain as it builds it
+                return 0;
+            }
+            return o.costTable ? runCostTable(o) : runFlight(o);
+        });
 }

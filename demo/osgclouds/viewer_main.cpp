@@ -112,7 +112,8 @@ int main(int argc, char** argv)
     const char* display = std::getenv("DISPLAY");
     bool wantHeadless = false;
     for (int i = 1; i < argc; ++i)
-        wantHeadless = wantHeadless || std::string(argv[i]) == "--headless" || std::string(argv[i]) == "--cost-table";
+        wantHeadless =
+            wantHeadless || std::string(argv[i]) == "--headless" || std::string(argv[i]) == "--cost-table";
     if (wantHeadless || !display || !*display)
     {
         if (!wantHeadless)
@@ -120,61 +121,64 @@ int main(int argc, char** argv)
         return runHeadless(argc, argv);
     }
     osg::setNotifyHandler(new StderrNotifyHandler);
-    return runGuarded([&]() -> int {
-        Options o;
-        o.read(args);
-        osgViewer::Viewer viewer(args);
-        rejectLeftovers(args);
-        std::fprintf(stderr, "osgclouds: building the scene...\n");
-        DemoScene scene(o);
-        if (!o.terrainOut.empty())
-            return 0; // the terrain is written
-        viewer.setSceneData(scene.getRoot());
-        viewer.setUpViewInWindow(50, 50, o.width, o.height);
-        osg::Camera* camera = viewer.getCamera();
-        camera->setComputeNearFarMode(osg::CullSettings::DO_NOT_COMPUTE_NEAR_FAR);
-        camera->setProjectionMatrix(scene.projection(double(o.width) / double(o.height)));
-        bool fly = true;
-        osg::ref_ptr<osgGA::TerrainManipulator> manipulator = new osgGA::TerrainManipulator;
-        viewer.setCameraManipulator(manipulator.get(), false);
-        viewer.addEventHandler(new osgViewer::StatsHandler);
-        viewer.addEventHandler(new osgViewer::ScreenCaptureHandler);
-        viewer.addEventHandler(new DemoKeys(scene, fly));
-        viewer.realize();
-        // The manipulator starts where the flight does.
-        osg::Vec3d eye, center;
-        scene.flightAt(0.0, eye, center);
-        manipulator->setTransformation(eye, center, osg::Vec3d(0, 0, 1));
-        double frameMs = 0.0;
-        int frame = 0;
-        double sumMs = 0.0;
-        while (!viewer.done() && !(o.framesGiven && frame >= o.frames))
+    return runGuarded(
+        [&]() -> int
         {
-            const auto start = std::chrono::steady_clock::now();
-            viewer.advance();
-            viewer.eventTraversal();
-            const double t = std::fmod(viewer.getFrameStamp()->getSimulationTime(), o.flightSeconds);
-            if (!fly)
-                camera->setViewMatrix(manipulator->getInverseMatrix());
-            scene.update(t, camera, fly, frameMs);
-            viewer.updateTraversal();
-            if (fly)
+            Options o;
+            o.read(args);
+            osgViewer::Viewer viewer(args);
+            rejectLeftovers(args);
+            std::fprintf(stderr, "osgclouds: building the scene...\n");
+            DemoScene scene(o);
+            if (!o.terrainOut.empty())
+                return 0; // the terrain is written
+            viewer.setSceneData(scene.getRoot());
+            viewer.setUpViewInWindow(50, 50, o.width, o.height);
+            osg::Camera* camera = viewer.getCamera();
+            camera->setComputeNearFarMode(osg::CullSettings::DO_NOT_COMPUTE_NEAR_FAR);
+            camera->setProjectionMatrix(scene.projection(double(o.width) / double(o.height)));
+            bool fly = true;
+            osg::ref_ptr<osgGA::TerrainManipulator> manipulator = new osgGA::TerrainManipulator;
+            viewer.setCameraManipulator(manipulator.get(), false);
+            viewer.addEventHandler(new osgViewer::StatsHandler);
+            viewer.addEventHandler(new osgViewer::ScreenCaptureHandler);
+            viewer.addEventHandler(new DemoKeys(scene, fly));
+            viewer.realize();
+            // The manipulator starts where the flight does.
+            osg::Vec3d eye, center;
+            scene.flightAt(0.0, eye, center);
+            manipulator->setTransformation(eye, center, osg::Vec3d(0, 0, 1));
+            double frameMs = 0.0;
+            int frame = 0;
+            double sumMs = 0.0;
+            while (!viewer.done() && !(o.framesGiven && frame >= o.frames))
             {
-                scene.flightAt(t, eye, center);
-                camera->setViewMatrixAsLookAt(eye, center, osg::Vec3d(0, 0, 1));
+                const auto start = std::chrono::steady_clock::now();
+                viewer.advance();
+                viewer.eventTraversal();
+                const double t = std::fmod(viewer.getFrameStamp()->getSimulationTime(), o.flightSeconds);
+                if (!fly)
+                    camera->setViewMatrix(manipulator->getInverseMatrix());
+                scene.update(t, camera, fly, frameMs);
+                viewer.updateTraversal();
+                if (fly)
+                {
+                    scene.flightAt(t, eye, center);
+                    camera->setViewMatrixAsLookAt(eye, center, osg::Vec3d(0, 0, 1));
+                }
+                else
+                    camera->setViewMatrix(manipulator->getInverseMatrix());
+                viewer.renderingTraversals();
+                frameMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+                              .count();
+                sumMs += frameMs;
+                ++frame;
             }
-            else
-                camera->setViewMatrix(manipulator->getInverseMatrix());
-            viewer.renderingTraversals();
-            frameMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-            sumMs += frameMs;
-            ++frame;
-        }
-        const osgClouds::LightingEngine::Stats stats = scene.getClouds()->getLightingEngine()->getStats();
-        std::printf("{\"command\":\"osgclouds\",\"window\":true,\"frames\":%d,\"frame_ms_mean\":%.3f,"
-                    "\"relights\":%llu,\"lit\":%s}\n",
-                    frame, frame ? sumMs / frame : 0.0, (unsigned long long)stats.completed,
-                    scene.getClouds()->getUploadedGeneration() > 0 ? "true" : "false");
-        return 0;
-    });
+            const osgClouds::LightingEngine::Stats stats = scene.getClouds()->getLightingEngine()->getStats();
+            std::printf("{\"command\":\"osgclouds\",\"window\":true,\"frames\":%d,\"frame_ms_mean\":%.3f,"
+                        "\"relights\":%llu,\"lit\":%s}\n",
+                        frame, frame ? sumMs / frame : 0.0, (unsigned long long)stats.completed,
+                        scene.getClouds()->getUploadedGeneration() > 0 ? "true" : "false");
+            return 0;
+        });
 }

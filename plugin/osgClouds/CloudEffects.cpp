@@ -25,8 +25,9 @@ const PhaseNameEntry kPhaseNames[] = {{CloudEffects::PHASE_VOLUME, "volume"},
 
 bool CloudEffects::operator==(const CloudEffects& rhs) const
 {
-    return multipleScattering == rhs.multipleScattering && phase == rhs.phase && ambientSky == rhs.ambientSky &&
-           jitter == rhs.jitter && inCloud == rhs.inCloud && sceneDepth == rhs.sceneDepth;
+    return multipleScattering == rhs.multipleScattering && phase == rhs.phase &&
+           ambientSky == rhs.ambientSky && jitter == rhs.jitter && inCloud == rhs.inCloud &&
+           sceneDepth == rhs.sceneDepth;
 }
 
 std::string CloudEffects::describe() const
@@ -193,7 +194,8 @@ osg::ref_ptr<const CloudVolume> applyPhase(const CloudVolume& volume, CloudEffec
     {
         // The fields were accepted once already; only a change of lobes could fail, and the
         // conversions keep every parameter in range.
-        OSG_WARN << "[osgClouds::applyPhase] " << report.error << "; keeping the volume's own phase" << std::endl;
+        OSG_WARN << "[osgClouds::applyPhase] " << report.error << "; keeping the volume's own phase"
+                 << std::endl;
         return &volume;
     }
     out->setName(volume.getName());

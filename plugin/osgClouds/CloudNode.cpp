@@ -240,9 +240,11 @@ void CloudNode::applyShadowMap(const CloudShadowMap* map)
     std::copy(map->transmittance.begin(), map->transmittance.end(), reinterpret_cast<float*>(image->data()));
     _shadowTexture->setImage(image.get());
     _shadowArea->set(osg::Vec4(float(map->origin.x()), float(map->origin.y()),
-                               float(1.0 / (map->texel.x() * map->width)), float(1.0 / (map->texel.y() * map->height))));
+                               float(1.0 / (map->texel.x() * map->width)),
+                               float(1.0 / (map->texel.y() * map->height))));
     _shadowSun->set(osg::Vec4(float(map->sunDirection.x() / map->sunDirection.z()),
-                              float(map->sunDirection.y() / map->sunDirection.z()), float(map->planeZ), 1.0f));
+                              float(map->sunDirection.y() / map->sunDirection.z()), float(map->planeZ),
+                              1.0f));
 }
 
 LightModel CloudNode::getEffectiveLightModel() const
@@ -345,10 +347,11 @@ osg::ref_ptr<const CloudVolume> CloudNode::fitTextureLimits(const CloudVolume* v
         return volume; // the technique refuses it and says why
     }
     _coarsening = f;
-    OSG_NOTICE << LC << "the volume's " << g.nx << " x " << g.ny << " x " << g.nz << " cells exceed the 3-D texture limits ("
-               << _technique->getMaxTextureSize() << " texels a side, 2 GiB an image): drawn and lit at "
-               << coarse->getGrid().nx << " x " << coarse->getGrid().ny << " x " << coarse->getGrid().nz
-               << ", every " << f.x() << " x " << f.y() << " x " << f.z() << " cells averaged" << std::endl;
+    OSG_NOTICE << LC << "the volume's " << g.nx << " x " << g.ny << " x " << g.nz
+               << " cells exceed the 3-D texture limits (" << _technique->getMaxTextureSize()
+               << " texels a side, 2 GiB an image): drawn and lit at " << coarse->getGrid().nx << " x "
+               << coarse->getGrid().ny << " x " << coarse->getGrid().nz << ", every " << f.x() << " x "
+               << f.y() << " x " << f.z() << " cells averaged" << std::endl;
     return coarse;
 }
 
@@ -391,18 +394,21 @@ void CloudNode::update()
             if (needed > budget)
             {
                 const VolumeGrid& g = _volume->getGrid();
-                _memoryError = checkVolumeBudget("CloudNode: the volume, its textures and light", std::uint64_t(g.nx),
-                                                 std::uint64_t(g.ny), std::uint64_t(g.nz),
-                                                 double(needed) / double(std::max<std::size_t>(1, g.voxelCount())),
-                                                 budget) +
-                               "; not drawn (CloudNode::setMemoryBudget)";
+                _memoryError =
+                    checkVolumeBudget("CloudNode: the volume, its textures and light", std::uint64_t(g.nx),
+                                      std::uint64_t(g.ny), std::uint64_t(g.nz),
+                                      double(needed) / double(std::max<std::size_t>(1, g.voxelCount())),
+                                      budget) +
+                    "; not drawn (CloudNode::setMemoryBudget)";
                 OSG_WARN << LC << _memoryError << std::endl;
             }
         }
-        _drawnVolume = _volume.valid() && _memoryError.empty() ? applyPhase(*_volume, _effects.phase) : nullptr;
+        _drawnVolume =
+            _volume.valid() && _memoryError.empty() ? applyPhase(*_volume, _effects.phase) : nullptr;
         _drawnVolume = fitTextureLimits(_drawnVolume.get());
         _technique->setVolume(_drawnVolume.get());
-        _generationAtVolume = _engine->setVolume(_technique->getError().empty() ? _drawnVolume.get() : nullptr);
+        _generationAtVolume =
+            _engine->setVolume(_technique->getError().empty() ? _drawnVolume.get() : nullptr);
         {
             std::lock_guard<std::mutex> lock(_queryMutex);
             _queryVolume = _technique->getError().empty() ? _drawnVolume : nullptr;

@@ -26,8 +26,10 @@ double CloudShadowMap::lookup(const osg::Vec3d& p) const
     const int i0 = int(std::floor(fs)), j0 = int(std::floor(ft));
     const int i1 = std::min(i0 + 1, width - 1), j1 = std::min(j0 + 1, height - 1);
     const double a = fs - i0, b = ft - j0;
-    auto at = [this](int i, int j) { return double(transmittance[std::size_t(j) * std::size_t(width) + std::size_t(i)]); };
-    return (1.0 - b) * ((1.0 - a) * at(i0, j0) + a * at(i1, j0)) + b * ((1.0 - a) * at(i0, j1) + a * at(i1, j1));
+    auto at = [this](int i, int j)
+    { return double(transmittance[std::size_t(j) * std::size_t(width) + std::size_t(i)]); };
+    return (1.0 - b) * ((1.0 - a) * at(i0, j0) + a * at(i1, j0)) +
+           b * ((1.0 - a) * at(i0, j1) + a * at(i1, j1));
 }
 
 osg::ref_ptr<CloudShadowMap> computeShadowMap(const CloudVolume& volume, const osg::Vec3d& sun, int maxTexels,
@@ -37,7 +39,8 @@ osg::ref_ptr<CloudShadowMap> computeShadowMap(const CloudVolume& volume, const o
     const VolumeGrid& g = volume.getGrid();
     if (g.voxelCount() == 0 || volume.getExtinction().size() != g.voxelCount())
         error = "computeShadowMap: the volume has no cells";
-    else if (!(std::isfinite(sun.x()) && std::isfinite(sun.y()) && std::isfinite(sun.z())) || !(sun.length() > 0.0))
+    else if (!(std::isfinite(sun.x()) && std::isfinite(sun.y()) && std::isfinite(sun.z())) ||
+             !(sun.length() > 0.0))
         error = "computeShadowMap: the sun direction is not finite and non-zero";
     else if (!(sun.z() > 0.0))
         error = "computeShadowMap: the sun is not above the horizon";
@@ -94,7 +97,8 @@ osg::ref_ptr<CloudShadowMap> computeShadowMap(const CloudVolume& volume, const o
 
 osg::ref_ptr<osg::Shader> cloudsShadowShader()
 {
-    osg::ref_ptr<osg::Shader> shader = new osg::Shader(osg::Shader::FRAGMENT, shaderSource("clouds_shadow.glsl"));
+    osg::ref_ptr<osg::Shader> shader =
+        new osg::Shader(osg::Shader::FRAGMENT, shaderSource("clouds_shadow.glsl"));
     shader->setName("osgClouds::cloudsShadow");
     return shader;
 }

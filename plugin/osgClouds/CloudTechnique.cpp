@@ -72,9 +72,10 @@ bool CloudTechnique::checkProgram()
     }
     // The clouds are switched off; the rest of the scene goes on rendering.
     _programFailed = true;
-    _error = "the cloud shader (clouds_raycast.vert/.frag, embedded or overridden on OSG_FILE_PATH) failed to "
-             "compile or link; the clouds are off. " +
-             (log.empty() ? std::string("OSG gave no log.") : "Its log:\n" + log);
+    _error =
+        "the cloud shader (clouds_raycast.vert/.frag, embedded or overridden on OSG_FILE_PATH) failed to "
+        "compile or link; the clouds are off. " +
+        (log.empty() ? std::string("OSG gave no log.") : "Its log:\n" + log);
     _programError = _error;
     OSG_WARN << LC << _error << std::endl;
     _transform->setNodeMask(0u);
@@ -128,16 +129,17 @@ void CloudTechnique::buildStateSet()
     _boxMin = new osg::Uniform("u_boxMin", osg::Vec3());
     _boxMax = new osg::Uniform("u_boxMax", osg::Vec3());
     _msOctaves = new osg::Uniform("u_msOctaves", _settings.msOctaves);
-    _msParams = new osg::Uniform("u_msParams", osg::Vec3(float(_settings.msEnergy), float(_settings.msExtinction),
-                                                         float(_settings.msAnisotropy)));
+    _msParams =
+        new osg::Uniform("u_msParams", osg::Vec3(float(_settings.msEnergy), float(_settings.msExtinction),
+                                                 float(_settings.msAnisotropy)));
     _stateSet->addUniform(_msOctaves.get());
     _stateSet->addUniform(_msParams.get());
     _scatteredEvery = new osg::Uniform("u_scatteredEvery", _settings.scatteredEvery);
     _stateSet->addUniform(_scatteredEvery.get());
     _sunColor = new osg::Uniform("u_sunColor", osg::Vec3(_sunColorValue));
     _skyColor = new osg::Uniform("u_skyColor", osg::Vec3(_skyColorValue));
-    for (osg::Uniform* u : {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get(),
-                            _boxMin.get(), _boxMax.get(), _sunColor.get(), _skyColor.get()})
+    for (osg::Uniform* u : {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(),
+                            _earlyExit.get(), _boxMin.get(), _boxMax.get(), _sunColor.get(), _skyColor.get()})
         _stateSet->addUniform(u);
     setSceneDepth(_sceneDepth);
     setRenderSettings(_settings);
@@ -145,7 +147,8 @@ void CloudTechnique::buildStateSet()
 
 void CloudTechnique::setColors(const osg::Vec3d& sun, const osg::Vec3d& sky)
 {
-    auto usable = [](const osg::Vec3d& c) {
+    auto usable = [](const osg::Vec3d& c)
+    {
         for (int i = 0; i < 3; ++i)
             if (!std::isfinite(c[i]) || c[i] < 0.0 || c[i] > 1e3)
                 return false;
@@ -153,8 +156,8 @@ void CloudTechnique::setColors(const osg::Vec3d& sun, const osg::Vec3d& sky)
     };
     if (!usable(sun) || !usable(sky))
     {
-        OSG_WARN << LC << "sun colour (" << sun.x() << ", " << sun.y() << ", " << sun.z() << ") or sky colour ("
-                 << sky.x() << ", " << sky.y() << ", " << sky.z()
+        OSG_WARN << LC << "sun colour (" << sun.x() << ", " << sun.y() << ", " << sun.z()
+                 << ") or sky colour (" << sky.x() << ", " << sky.y() << ", " << sky.z()
                  << ") is not finite and in [0, 1000]; keeping the previous ones" << std::endl;
         return;
     }
@@ -186,7 +189,8 @@ void CloudTechnique::setRenderSettings(const RenderSettings& settings)
         OSG_WARN << LC << "render settings refused, keeping the previous ones: " << error << std::endl;
         return;
     }
-    const bool skipChanged = settings.skipEmpty != _settings.skipEmpty || settings.skipBlock != _settings.skipBlock;
+    const bool skipChanged =
+        settings.skipEmpty != _settings.skipEmpty || settings.skipBlock != _settings.skipBlock;
     _settings = settings;
     _steps->set(_settings.steps);
     _stepCells->set(float(_settings.stepCells));
@@ -195,7 +199,8 @@ void CloudTechnique::setRenderSettings(const RenderSettings& settings)
     _earlyExit->set(float(_settings.earlyExitTransmittance));
     _msOctaves->set(_settings.msOctaves);
     _scatteredEvery->set(_settings.scatteredEvery);
-    _msParams->set(osg::Vec3(float(_settings.msEnergy), float(_settings.msExtinction), float(_settings.msAnisotropy)));
+    _msParams->set(
+        osg::Vec3(float(_settings.msEnergy), float(_settings.msExtinction), float(_settings.msAnisotropy)));
     if (skipChanged || !_settings.skipEmpty)
         updateEmptySpace();
     updateBounds();
@@ -234,7 +239,8 @@ void CloudTechnique::updateEmptySpace()
     // Macro levels of uniform levels are uniform (all but a shorter last one, whose top is the
     // box's: the z exit is then beyond the box, where the ray ends anyway).
     const float sizeZ = e.nz > 0 ? float(e.zBounds[1] - e.zBounds[0]) : 1.0f;
-    _stateSet->addUniform(new osg::Uniform("u_skipCellSize", osg::Vec3(float(e.sizeX), float(e.sizeY), sizeZ)));
+    _stateSet->addUniform(
+        new osg::Uniform("u_skipCellSize", osg::Vec3(float(e.sizeX), float(e.sizeY), sizeZ)));
 }
 
 void CloudTechnique::updateDefines()
@@ -257,7 +263,8 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_LIGHT_BLEND", _blendFrame > 0);
     define("CLOUDS_MS_OCTAVES", _settings.msOctaves > 0);
     define("CLOUDS_SCATTERED", _scattered);
-    define("CLOUDS_TINT", _sunColorValue != osg::Vec3d(1.0, 1.0, 1.0) || _skyColorValue != osg::Vec3d(1.0, 1.0, 1.0));
+    define("CLOUDS_TINT",
+           _sunColorValue != osg::Vec3d(1.0, 1.0, 1.0) || _skyColorValue != osg::Vec3d(1.0, 1.0, 1.0));
     // The drawn volume's lobe kinds as a constant (unused lobes isotropic): each lobe's phase
     // function is compiled alone instead of every kind's at every step.
     if (_volume.valid())
@@ -462,8 +469,8 @@ bool CloudTechnique::isSoftwareRenderer(const std::string& glRenderer)
 {
     std::string r = glRenderer;
     std::transform(r.begin(), r.end(), r.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    for (const char* name : {"llvmpipe", "softpipe", "software rasterizer", "swiftshader", "apple software renderer",
-                             "gdi generic", "microsoft basic render driver"})
+    for (const char* name : {"llvmpipe", "softpipe", "software rasterizer", "swiftshader",
+                             "apple software renderer", "gdi generic", "microsoft basic render driver"})
         if (r.find(name) != std::string::npos)
             return true;
     return false;
@@ -499,7 +506,8 @@ int CloudTechnique::getMaxTextureSize() const
 bool CloudTechnique::fitsTextureLimits(int nx, int ny, int nz) const
 {
     // The largest image is the lobe weights at up to 4 floats a cell.
-    const std::uint64_t bytes = std::uint64_t(nx) * std::uint64_t(ny) * std::uint64_t(nz) * 4u * sizeof(float);
+    const std::uint64_t bytes =
+        std::uint64_t(nx) * std::uint64_t(ny) * std::uint64_t(nz) * 4u * sizeof(float);
     return std::max({nx, ny, nz}) <= getMaxTextureSize() && bytes < (std::uint64_t(1) << 31);
 }
 
@@ -579,7 +587,8 @@ void CloudTechnique::resizeGLObjectBuffers(unsigned int maxSize)
         _lightBuffers->resizeGLObjectBuffers(maxSize);
     if (_scatteredBuffers.valid())
         _scatteredBuffers->resizeGLObjectBuffers(maxSize);
-    for (osg::Texture* t : {static_cast<osg::Texture*>(_skipMax.get()), static_cast<osg::Texture*>(_skipZ.get())})
+    for (osg::Texture* t :
+         {static_cast<osg::Texture*>(_skipMax.get()), static_cast<osg::Texture*>(_skipZ.get())})
         if (t)
             t->resizeGLObjectBuffers(maxSize);
     std::lock_guard<std::mutex> lock(_viewMutex);

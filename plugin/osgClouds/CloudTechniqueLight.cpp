@@ -38,11 +38,13 @@ void CloudTechnique::setLight(const LightVolume* light)
     const bool scattered = light->hasScattered();
     const VolumeGrid& sg = light->getScattered().grid;
     const bool scatteredFits =
-        scattered ? _scatteredBuffers.valid() && _scatteredBuffers->fits(sg, ScatteredLight::kBlocks) : !_scatteredBuffers.valid();
+        scattered ? _scatteredBuffers.valid() && _scatteredBuffers->fits(sg, ScatteredLight::kBlocks)
+                  : !_scatteredBuffers.valid();
     if (!_lightBuffers.valid() || !_lightBuffers->fits(lg) || !scatteredFits)
     {
         _lightBuffers = new LightBuffers(lg.nx, lg.ny, lg.nz);
-        _scatteredBuffers = scattered ? new LightBuffers(sg.nx, sg.ny, sg.nz * ScatteredLight::kBlocks, 4) : nullptr;
+        _scatteredBuffers =
+            scattered ? new LightBuffers(sg.nx, sg.ny, sg.nz * ScatteredLight::kBlocks, 4) : nullptr;
         _scatteredZCentres = nullptr;
         _stateSet->removeTextureAttribute(UNIT_LIGHT, osg::StateAttribute::TEXTURE);
         _stateSet->removeTextureAttribute(UNIT_LIGHT_PREVIOUS, osg::StateAttribute::TEXTURE);
@@ -140,7 +142,8 @@ bool CloudTechnique::advanceLight()
     const VolumeGrid& sg = light->getScattered().grid;
     if (scattered)
     {
-        _stateSet->addUniform(new osg::Uniform("u_scatteredOrigin", osg::Vec3(gridMinCorner(sg) - gridMinCorner(g))));
+        _stateSet->addUniform(
+            new osg::Uniform("u_scatteredOrigin", osg::Vec3(gridMinCorner(sg) - gridMinCorner(g))));
         _stateSet->addUniform(new osg::Uniform("u_scatteredCells", cells(sg)));
         _stateSet->addUniform(new osg::Uniform("u_scatteredInvSpacing", invSpacing(sg)));
     }

@@ -335,9 +335,8 @@ std::string GeoReference::summary() const
     out.precision(7);
     out << projection << " (code " << projectionCode << "), frame origin " << originLatitude << ", "
         << originLongitude << " deg, x axis " << std::round(gridRotation * 1e4) / 1e4
-        << " deg from east; map factor " << minMapFactor
-        << ".." << maxMapFactor << " (" << scaleSource << "), neighbour spacing within "
-        << std::round(spacingError * 1e6) / 1e4 << " %";
+        << " deg from east; map factor " << minMapFactor << ".." << maxMapFactor << " (" << scaleSource
+        << "), neighbour spacing within " << std::round(spacingError * 1e6) / 1e4 << " %";
     return out.str();
 }
 
@@ -348,8 +347,8 @@ CloudVolume::CloudVolume() {}
 
 CloudVolume::CloudVolume(const CloudVolume& rhs, const osg::CopyOp& copyop)
     : osg::Object(rhs, copyop), _grid(rhs._grid), _lobes(rhs._lobes), _extinction(rhs._extinction),
-      _albedo(rhs._albedo), _phaseWeights(rhs._phaseWeights), _report(rhs._report),
-      _geo(rhs._geo), _maxExtinction(rhs._maxExtinction)
+      _albedo(rhs._albedo), _phaseWeights(rhs._phaseWeights), _report(rhs._report), _geo(rhs._geo),
+      _maxExtinction(rhs._maxExtinction)
 {
 }
 

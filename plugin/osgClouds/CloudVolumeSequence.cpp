@@ -91,8 +91,8 @@ bool CloudVolumeSequence::addStep(double seconds, const CloudVolume* volume, std
     if (!volume)
         error = "CloudVolumeSequence: step " + std::to_string(_steps.size()) + " has no volume";
     else if (!std::isfinite(seconds) || (!_times.empty() && !(seconds > _times.back())))
-        error = "CloudVolumeSequence: step " + std::to_string(_steps.size()) + " at " + std::to_string(seconds) +
-                " s does not come after the step before";
+        error = "CloudVolumeSequence: step " + std::to_string(_steps.size()) + " at " +
+                std::to_string(seconds) + " s does not come after the step before";
     else if (!_steps.empty())
     {
         const std::string m = mismatch(*_steps.front(), *volume);
@@ -132,7 +132,8 @@ double CloudVolumeSequence::stepAt(double seconds) const
         return 0.0;
     if (seconds >= _times.back())
         return double(_times.size() - 1);
-    const std::size_t b = std::size_t(std::upper_bound(_times.begin(), _times.end(), seconds) - _times.begin());
+    const std::size_t b =
+        std::size_t(std::upper_bound(_times.begin(), _times.end(), seconds) - _times.begin());
     return double(b - 1) + (seconds - _times[b - 1]) / (_times[b] - _times[b - 1]);
 }
 

@@ -43,9 +43,10 @@ osg::ref_ptr<CloudVolume> coarsenVolume(const CloudVolume& volume, int fx, int f
     f.geo = volume.getGeoReference();
     const std::size_t lobes = std::size_t(f.lobes.count);
     const std::size_t n = f.grid.voxelCount();
-    std::vector<double> mass(n, 0.0), scatter(n, 0.0), weights(n * lobes, 0.0), albedoSum(n, 0.0), cells(n, 0.0);
+    std::vector<double> mass(n, 0.0), scatter(n, 0.0), weights(n * lobes, 0.0), albedoSum(n, 0.0),
+        cells(n, 0.0);
     const std::vector<float>&sigma = volume.getExtinction(), &albedo = volume.getAlbedo(),
-                            &w = volume.getPhaseWeights();
+          &w = volume.getPhaseWeights();
     for (int k = 0; k < g.nz; ++k)
         for (int j = 0; j < g.ny; ++j)
             for (int i = 0; i < g.nx; ++i)
@@ -77,8 +78,8 @@ osg::ref_ptr<CloudVolume> coarsenVolume(const CloudVolume& volume, int fx, int f
                 f.albedo[C] = float(mass[C] > 0.0 ? std::min(1.0, scatter[C] / mass[C])
                                                   : (cells[C] > 0.0 ? albedoSum[C] / cells[C] : 1.0));
                 for (std::size_t l = 0; l < lobes; ++l)
-                    f.phaseWeights[C * lobes + l] = float(scatter[C] > 0.0 ? weights[C * lobes + l] / scatter[C]
-                                                                           : 1.0 / double(lobes));
+                    f.phaseWeights[C * lobes + l] =
+                        float(scatter[C] > 0.0 ? weights[C * lobes + l] / scatter[C] : 1.0 / double(lobes));
             }
     CloudVolume::Report report;
     osg::ref_ptr<CloudVolume> out = CloudVolume::create(std::move(f), CloudVolume::REJECT, report);

@@ -177,7 +177,8 @@ double EmptySpaceGrid::emptyShare() const
 {
     if (maxExtinction.empty())
         return 0.0;
-    return double(std::count(maxExtinction.begin(), maxExtinction.end(), 0.0f)) / double(maxExtinction.size());
+    return double(std::count(maxExtinction.begin(), maxExtinction.end(), 0.0f)) /
+           double(maxExtinction.size());
 }
 
 } // namespace osgClouds

@@ -155,8 +155,9 @@ public:
         const int levels = _drawn ? _nz - p.levels : std::min(_levelsPerApply, _nz - p.levels);
         const std::size_t slab = std::size_t(_nx) * std::size_t(_ny);
         glPixelStorei(GL_UNPACK_ALIGNMENT, 4);
-        state.get<osg::GLExtensions>()->glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, p.levels, _nx, _ny, levels, format(),
-                                                         GL_FLOAT, data() + slab * _channels * p.levels);
+        state.get<osg::GLExtensions>()->glTexSubImage3D(GL_TEXTURE_3D, 0, 0, 0, p.levels, _nx, _ny, levels,
+                                                        format(), GL_FLOAT,
+                                                        data() + slab * _channels * p.levels);
         p.levels += levels;
     }
 
@@ -214,7 +215,10 @@ public:
             _texture[i]->setSubloadCallback(_subload[i].get());
         }
     }
-    bool fits(const VolumeGrid& g, int blocks = 1) const { return g.nx == _nx && g.ny == _ny && g.nz * blocks == _nz; }
+    bool fits(const VolumeGrid& g, int blocks = 1) const
+    {
+        return g.nx == _nx && g.ny == _ny && g.nz * blocks == _nz;
+    }
     detail::LightSubload* back() { return _subload[1 - _front].get(); }
     osg::Texture3D* backTexture() { return _texture[1 - _front.load()].get(); }
     osg::Texture3D* frontTexture() { return _texture[_front].get(); }

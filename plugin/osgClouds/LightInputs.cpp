@@ -177,7 +177,8 @@ void refineInputs(const CloudVolume& volume, int r, LightInputs& in)
             for (int i = 0; i < c.nx; ++i)
             {
                 const osg::Vec3d p(c.origin.x() + (i + 0.5) * c.dx, c.origin.y() + (j + 0.5) * c.dy,
-                                   c.origin.z() + 0.5 * (c.zLevels[std::size_t(k)] + c.zLevels[std::size_t(k) + 1]));
+                                   c.origin.z() +
+                                       0.5 * (c.zLevels[std::size_t(k)] + c.zLevels[std::size_t(k) + 1]));
                 const std::size_t cell = c.index(i, j, k);
                 in.ownSigma[cell] = sampler.sample(volume.getExtinction().data(), p);
                 in.ownAlbedo[cell] = sampler.sample(volume.getAlbedo().data(), p);

@@ -15,7 +15,6 @@ namespace osgClouds
 {
 class LightPacer;
 
-
 const int kMaxLobes = 4;
 
 // The fields lighting reads, at light resolution: the volume's own arrays when downsample is 1,

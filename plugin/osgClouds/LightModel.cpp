@@ -87,9 +87,9 @@ bool LightModel::operator==(const LightModel& rhs) const
 {
     return mode == rhs.mode && sampler == rhs.sampler && directions == rhs.directions &&
            coneHalfAngleDeg == rhs.coneHalfAngleDeg && forwardSolidAngle == rhs.forwardSolidAngle &&
-           downsample == rhs.downsample && seed == rhs.seed && threads == rhs.threads && photons == rhs.photons &&
-           photonDownsample == rhs.photonDownsample && photonSeed == rhs.photonSeed &&
-           photonSmoothing == rhs.photonSmoothing;
+           downsample == rhs.downsample && seed == rhs.seed && threads == rhs.threads &&
+           photons == rhs.photons && photonDownsample == rhs.photonDownsample &&
+           photonSeed == rhs.photonSeed && photonSmoothing == rhs.photonSmoothing;
 }
 
 int LightModel::photonFactor(const VolumeGrid& grid) const
@@ -104,7 +104,8 @@ int LightModel::photonFactor(const VolumeGrid& grid) const
 
 int LightModel::photonRefinement(const VolumeGrid& grid) const
 {
-    return photonDownsample == 0 && grid.voxelCount() > 0 && grid.voxelCount() * 8 <= kAutoPhotonCells ? 2 : 1;
+    return photonDownsample == 0 && grid.voxelCount() > 0 && grid.voxelCount() * 8 <= kAutoPhotonCells ? 2
+                                                                                                       : 1;
 }
 
 LightModel LightModel::converged(Mode m, int n)
@@ -405,8 +406,9 @@ glm::dvec4 meanScatteringWeights(const LightInputs& in, const CloudVolume* sourc
     if (source)
     {
         std::lock_guard<std::mutex> lock(cacheMutex);
-        cache.erase(std::remove_if(cache.begin(), cache.end(), [](const Entry& e) { return !e.volume.valid(); }),
-                    cache.end());
+        cache.erase(
+            std::remove_if(cache.begin(), cache.end(), [](const Entry& e) { return !e.volume.valid(); }),
+            cache.end());
         for (const Entry& e : cache)
             if (e.key == source)
                 return e.mean;
@@ -525,7 +527,8 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     }
     else if (model.mode == LightModel::CONE)
     {
-        const glm::dvec4 meanBeta = meanScatteringWeights(in, model.downsample == 1 ? &volume : nullptr, pacer);
+        const glm::dvec4 meanBeta =
+            meanScatteringWeights(in, model.downsample == 1 ? &volume : nullptr, pacer);
         if (pacer)
             pacer->beforeSlab();
         cone = makeCone(in, d, model, meanBeta);
@@ -554,7 +557,8 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     // at the second relight (its threads joined beside the render's frames) made a frame of the
     // bench's sun run 1.5-1.7x the median, where keeping one thread count throughout gave 1.35x.
     thread_local std::map<std::pair<long, int>, std::unique_ptr<WorkerPool>> cachedPools;
-    std::unique_ptr<WorkerPool>& cached = cachedPools[{callerScheduling(), resolveThreadCount(model.threads)}];
+    std::unique_ptr<WorkerPool>& cached =
+        cachedPools[{callerScheduling(), resolveThreadCount(model.threads)}];
     if (!cached)
         cached.reset(new WorkerPool(model.threads));
     WorkerPool& pool = *cached;

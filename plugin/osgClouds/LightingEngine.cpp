@@ -60,7 +60,7 @@ struct LightingEngine::State
     std::atomic<int> _workerPriority{PRIORITY_IDLE};
     std::atomic<int> _shadowTexels{0};
     std::atomic<int> _scatteredAveraging{kScatteredAverageLights};
-    std::uint64_t _volumeSerial = 0; // counts setVolume's changes
+    std::uint64_t _volumeSerial = 0;                // counts setVolume's changes
     std::uint64_t _lightSerial = ~std::uint64_t(0); // _volumeSerial of the volume _light was computed for
     // Pacing (frame budget): guarded by _paceMutex.
     mutable std::mutex _paceMutex;
@@ -165,7 +165,8 @@ std::uint64_t LightingEngine::setVolume(const CloudVolume* volume)
         startLocked();
     // Weather moving on faster than a relight: the relight after a cancelled one finishes for
     // its step (its light fits, and is newer than the one drawn), as after a sun jump.
-    const bool keep = _s->_runningProtected && volume && _s->_runningVolume.valid() && volume->sameLayout(*_s->_runningVolume);
+    const bool keep = _s->_runningProtected && volume && _s->_runningVolume.valid() &&
+                      volume->sameLayout(*_s->_runningVolume);
     if (_s->_running && !keep)
     {
         _s->_cancel.store(true);
@@ -246,7 +247,7 @@ bool LightingEngine::waitIdle(double timeoutMs) const
 {
     std::unique_lock<std::mutex> lock(_s->_mutex);
     return _s->_idle.wait_for(lock, std::chrono::duration<double, std::milli>(timeoutMs),
-                          [this] { return !_s->_running && !(_s->_hasPending && _s->_volume.valid()); });
+                              [this] { return !_s->_running && !(_s->_hasPending && _s->_volume.valid()); });
 }
 
 LightingEngine::Stats LightingEngine::getStats() const
@@ -288,7 +289,8 @@ public:
             // when they were that slow already.
             const double stall = std::max(kPaceStallMs, 4.0 * e._s->_frameIntervalMs);
             const double since =
-                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - e._s->_lastFrame).count();
+                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - e._s->_lastFrame)
+                    .count();
             if (since >= stall)
                 break;
             e._s->_paceWake.wait_for(lock, std::chrono::duration<double, std::milli>(stall - since));
@@ -375,7 +377,7 @@ void LightingEngine::frame()
     _s->_sliceOpen = true;
     _s->_paceWake.notify_all();
     _s->_sliceDone.wait_for(lock, std::chrono::duration<double, std::milli>(3.0 * budget),
-                        [this] { return !_s->_sliceOpen || !_s->_pacing; });
+                            [this] { return !_s->_sliceOpen || !_s->_pacing; });
 }
 
 namespace
@@ -409,7 +411,8 @@ void applyWorkerPriority(int priority, int& applied)
     if (error != 0)
     {
         // Raising priority again may need privileges; lowering it never does.
-        OSG_INFO << LC << "relight priority " << priority << " not applied: " << std::strerror(error) << std::endl;
+        OSG_INFO << LC << "relight priority " << priority << " not applied: " << std::strerror(error)
+                 << std::endl;
         return;
     }
 #endif
@@ -474,7 +477,8 @@ void LightingEngine::run()
             _s->_stats.lastPriority = appliedPriority;
         }
         Pacer pacer(*this);
-        LightResult result = computeLight(*volume, sun, relightModel(model, paced, sliced), &_s->_cancel, &pacer);
+        LightResult result =
+            computeLight(*volume, sun, relightModel(model, paced, sliced), &_s->_cancel, &pacer);
         {
             // The relight's sweep is over (the shadow table is not paced): a frame waiting on
             // its slice goes on.
@@ -487,8 +491,8 @@ void LightingEngine::run()
         {
             ScatteredLight scattered = result.light->takeScattered();
             averageScattered(scattered, sun, result.light->getModel(), previous->getScattered(),
-                             previous->getSunDirection(), previous->getModel(), _s->_scatteredAveraging.load(),
-                             kScatteredAverageDeg);
+                             previous->getSunDirection(), previous->getModel(),
+                             _s->_scatteredAveraging.load(), kScatteredAverageDeg);
             result.light->setScattered(std::move(scattered));
         }
         // The shadow table of the same sun, published with the light; a cancel drops both.

@@ -115,9 +115,9 @@ struct SlabTally
 
 /** Image: next-event estimation toward the sun at every collision, the transmittance the
  *  medium's (Medium::sunTransmittance). A medium with Medium::kShadowRayRoulette plays Russian
- *  roulette before the shadow ray of every event but a path's first: an event worth f = weight * albedo * phase at most (the
- *  transmittance is at most 1) traces its shadow ray with probability q = min(1, f / kShadowWorth)
- *  and counts it 1 / q times. A strongly forward phase is far below its isotropic value 1 / 4 pi
+ *  roulette before the shadow ray of every event but a path's first: an event worth f = weight * albedo *
+ * phase at most (the transmittance is at most 1) traces its shadow ray with probability q = min(1, f /
+ * kShadowWorth) and counts it 1 / q times. A strongly forward phase is far below its isotropic value 1 / 4 pi
  *  in most directions, so most shadow rays are skipped, while the variance it adds, at most
  *  kShadowWorth f per event, is small beside that of the forward peak itself (Schlick k = 0.98:
  *  the mean of phase^2 over the sphere is 30 times its squared mean). */
@@ -433,7 +433,8 @@ std::string validateVolume(const CloudVolume& volume)
         return "volume: " + g;
     if (grid.voxelCount() == 0)
         return "volume: the grid has no cells";
-    if (volume.getExtinction().size() != grid.voxelCount() || volume.getAlbedo().size() != grid.voxelCount() ||
+    if (volume.getExtinction().size() != grid.voxelCount() ||
+        volume.getAlbedo().size() != grid.voxelCount() ||
         volume.getPhaseWeights().size() != grid.voxelCount() * std::size_t(volume.getLobes().count))
         return "volume: fields do not match the grid (was it made by CloudVolume::create?)";
     return std::string();

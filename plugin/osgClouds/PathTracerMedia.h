@@ -45,7 +45,6 @@ const double kShadowWorth = 1.0 / M_PI;
 /** 1 / sqrt(3): the two-point Gauss-Legendre nodes on [-1, 1]. */
 const double kGaussNode = 0.57735026918962576451;
 
-
 // SplitMix64 finaliser (Steele, Lea, Flood 2014): spreads a user seed such as 1, 2, 3 over the
 // whole 64-bit state space, so neighbouring seeds do not start neighbouring sequences.
 inline std::uint64_t mixSeed(std::uint64_t x)
@@ -257,7 +256,8 @@ public:
         if (g.isUniformZ())
         {
             const double dz = (g.zLevels.back() - g.zLevels.front()) / double(g.nz);
-            _dual.axis[2] = cellwalk::GridAxis{g.nz + 1, g.origin.z() + g.zLevels.front() - 0.5 * dz, dz, nullptr};
+            _dual.axis[2] =
+                cellwalk::GridAxis{g.nz + 1, g.origin.z() + g.zLevels.front() - 0.5 * dz, dz, nullptr};
         }
         else
         {
@@ -411,7 +411,8 @@ private:
         c.phase.param = _lobes.param;
         c.phase.beta = glm::dvec4(0.0);
         for (int l = 0; l < _lobes.count; ++l)
-            c.phase.beta[l] = double(_uniform[2 + l] ? _weights[l] : _sampler.sample(_weights, xo, _lobes.count, l));
+            c.phase.beta[l] =
+                double(_uniform[2 + l] ? _weights[l] : _sampler.sample(_weights, xo, _lobes.count, l));
     }
 
     /** Calls add(tau) with the optical depth of each dual cell with extinction that p + t d, t in

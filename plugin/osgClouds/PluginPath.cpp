@@ -34,7 +34,8 @@ struct AddInstalledPluginDirectory
         if (std::find(paths.begin(), paths.end(), libDir) == paths.end())
         {
             paths.push_back(libDir);
-            OSG_INFO << "[osgClouds] plugin directory " << libDir << " added to osgDB's library path" << std::endl;
+            OSG_INFO << "[osgClouds] plugin directory " << libDir << " added to osgDB's library path"
+                     << std::endl;
         }
     }
     static void anchor() {}

@@ -49,7 +49,6 @@ std::string text(double v)
 // ---------------------------------------------------------------------------------------------
 // Hash and noise.
 
-
 // Hash of a lattice point. The coordinates enter through their low 32 bits, so the noise
 // repeats every 2^32 lattice cells, far beyond any grid.
 inline std::uint32_t hashLattice(std::uint32_t seed, std::int64_t x, std::int64_t y, std::int64_t z)

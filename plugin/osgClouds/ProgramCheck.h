@@ -32,7 +32,10 @@ namespace render
 class ProgramCheck : public osg::Drawable::DrawCallback
 {
 public:
-    ProgramCheck(osg::Program* program, CloudTechnique::ProgramStatus* status) : _program(program), _status(status) {}
+    ProgramCheck(osg::Program* program, CloudTechnique::ProgramStatus* status)
+        : _program(program), _status(status)
+    {
+    }
 
     void drawImplementation(osg::RenderInfo& renderInfo, const osg::Drawable* drawable) const override
     {
@@ -52,8 +55,8 @@ public:
                     osg::Shader::PerContextShader* pcs = shader->getPCS(state);
                     std::string log;
                     if (pcs && pcs->getInfoLog(log) && !log.empty())
-                        _status->log += std::string(shader->getTypename()) + " shader " +
-                                        shader->getName() + ":\n" + log + "\n";
+                        _status->log += std::string(shader->getTypename()) + " shader " + shader->getName() +
+                                        ":\n" + log + "\n";
                 }
                 std::string link;
                 osg::Program::PerContextProgram* pcp = _program->getPCP(state);

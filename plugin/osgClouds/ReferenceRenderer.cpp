@@ -28,12 +28,10 @@ namespace osgClouds
 namespace
 {
 
-
 bool finite(const osg::Vec3d& v)
 {
     return std::isfinite(v.x()) && std::isfinite(v.y()) && std::isfinite(v.z());
 }
-
 
 // The light grid must cover exactly the density grid's box: the light volume is sampled by world
 // position, and a mismatch would mean it was computed for another volume. A coarse light grid
@@ -122,8 +120,8 @@ ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolum
             error = "scattered light: " + g;
         else if (sc.moments.size() != sc.grid.voxelCount() * 4 * ScatteredLight::kBlocks)
             error = "scattered light: " + std::to_string(sc.moments.size()) + " values for " +
-                    std::to_string(sc.grid.voxelCount()) + " cells (" + std::to_string(4 * ScatteredLight::kBlocks) +
-                    " a cell)";
+                    std::to_string(sc.grid.voxelCount()) + " cells (" +
+                    std::to_string(4 * ScatteredLight::kBlocks) + " a cell)";
         else if (grid.voxelCount() > 0)
         {
             const std::string m = boundsMismatch(grid.bounds(), sc.grid.bounds());
@@ -151,8 +149,9 @@ ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolum
     {
         // 1. The occupied box; none (no cell with extinction) leaves an invalid box: every ray misses.
         const osg::BoundingBoxd occupied = occupiedBox(volume);
-        _box = occupied.valid() ? osg::BoundingBoxd(occupied._min + _localOrigin, occupied._max + _localOrigin)
-                                : osg::BoundingBoxd();
+        _box = occupied.valid()
+                   ? osg::BoundingBoxd(occupied._min + _localOrigin, occupied._max + _localOrigin)
+                   : osg::BoundingBoxd();
     }
     if (settings.skipEmpty)
         _emptySpace = EmptySpaceGrid::build(volume, settings.skipBlock);
@@ -173,8 +172,8 @@ int viewStepCount(const RenderSettings& settings, double length, double cellsPer
 
 ReferenceRenderer::~ReferenceRenderer() {}
 
-ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::Vec3d& dir,
-                                          double offset, double tScene) const
+ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::Vec3d& dir, double offset,
+                                          double tScene) const
 {
     ViewRayResult r;
     if (!_error.empty() || !_box.valid())
@@ -224,9 +223,10 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     const double exitBelow = _settings.earlyExitTransmittance;
 
     // 2. n steps, each sampled at t0 + (i + offset) dt.
-    const int n = viewStepCount(_settings, t1 - t0,
-                                std::max({std::abs(dir.x()) * _invSpacing.x(), std::abs(dir.y()) * _invSpacing.y(),
-                                          std::abs(dir.z()) * _invSpacing.z()}));
+    const int n =
+        viewStepCount(_settings, t1 - t0,
+                      std::max({std::abs(dir.x()) * _invSpacing.x(), std::abs(dir.y()) * _invSpacing.y(),
+                                std::abs(dir.z()) * _invSpacing.z()}));
     const double dt = (t1 - t0) / double(n);
     const bool skip = !_emptySpace.maxExtinction.empty();
     const osg::Vec3d originLocal = origin - _localOrigin;
@@ -285,8 +285,8 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
                     m[q] = double(_scatteredSampler.sample(scatteredField, p, 4, q));
                     fl[q] = double(_scatteredSampler.sample(scatteredFlights, p, 4, q));
                 }
-                heldValues = optics::cloudsScatteredLobes(m, fl, beam, glm::dvec3(dir.x(), dir.y(), dir.z()), lobes.kind,
-                                                          lobes.param, _lobeSpreadG);
+                heldValues = optics::cloudsScatteredLobes(m, fl, beam, glm::dvec3(dir.x(), dir.y(), dir.z()),
+                                                          lobes.kind, lobes.param, _lobeSpreadG);
                 scatteredNext = stepIndex + _settings.scatteredEvery;
             }
             sun += optics::phaseMixtureOfValues(mixture.beta, heldValues);

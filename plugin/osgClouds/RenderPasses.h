@@ -153,7 +153,8 @@ class DepthCopy : public PassDrawable
 {
 public:
     explicit DepthCopy(osg::Texture2D* texture) : PassDrawable("osgClouds::DepthCopy"), _texture(texture) {}
-    DepthCopy(const DepthCopy& rhs, const osg::CopyOp& copyop) : PassDrawable(rhs, copyop), _texture(rhs._texture)
+    DepthCopy(const DepthCopy& rhs, const osg::CopyOp& copyop)
+        : PassDrawable(rhs, copyop), _texture(rhs._texture)
     {
     }
     META_Object(osgClouds, DepthCopy);
@@ -175,9 +176,10 @@ public:
             {
                 // Nothing to copy: the texture becomes one texel at the far plane, which the
                 // shader's clamped fetch reads for every pixel, so no ray is cut.
-                OSG_NOTICE << "[osgClouds::CloudTechnique] this view's framebuffer has no depth buffer: the clouds "
-                              "are not depth-tested against the scene"
-                           << std::endl;
+                OSG_NOTICE
+                    << "[osgClouds::CloudTechnique] this view's framebuffer has no depth buffer: the clouds "
+                       "are not depth-tested against the scene"
+                    << std::endl;
                 osg::ref_ptr<osg::Image> far = new osg::Image;
                 far->allocateImage(1, 1, 1, GL_DEPTH_COMPONENT, GL_FLOAT);
                 *reinterpret_cast<float*>(far->data()) = 1.0f;
@@ -200,14 +202,19 @@ private:
     mutable int _depthBits = -1;
 };
 
-
 // Reads its context's GL_MAX_3D_TEXTURE_SIZE (queried by OSG when the context was first made
 // current) in the draw thread, where the context is current and its extensions are built.
 class LimitProbe : public PassDrawable
 {
 public:
-    explicit LimitProbe(CloudTechnique::ContextLimits* limits) : PassDrawable("osgClouds::LimitProbe"), _limits(limits) {}
-    LimitProbe(const LimitProbe& rhs, const osg::CopyOp& copyop) : PassDrawable(rhs, copyop), _limits(rhs._limits) {}
+    explicit LimitProbe(CloudTechnique::ContextLimits* limits)
+        : PassDrawable("osgClouds::LimitProbe"), _limits(limits)
+    {
+    }
+    LimitProbe(const LimitProbe& rhs, const osg::CopyOp& copyop)
+        : PassDrawable(rhs, copyop), _limits(rhs._limits)
+    {
+    }
     LimitProbe() {}
     META_Object(osgClouds, LimitProbe);
 
@@ -219,14 +226,14 @@ public:
         {
             const GLubyte* renderer = glGetString(GL_RENDERER);
             _limits->note(state.getContextID(), ext->maxTexture3DSize,
-                          renderer && CloudTechnique::isSoftwareRenderer(reinterpret_cast<const char*>(renderer)));
+                          renderer &&
+                              CloudTechnique::isSoftwareRenderer(reinterpret_cast<const char*>(renderer)));
         }
     }
 
 private:
     osg::ref_ptr<CloudTechnique::ContextLimits> _limits;
 };
-
 
 // The local frame's origin: the grid's lowest corner, origin + (0, 0, zLevels[0]) (the first
 // level need not be at origin.z: heights above sea level). The shader's box is [0, u_boxSize] and
@@ -248,7 +255,6 @@ inline osg::Vec3 invSpacing(const VolumeGrid& g)
     return osg::Vec3(float(1.0 / g.dx), float(1.0 / g.dy),
                      float(g.nz / (g.zLevels.back() - g.zLevels.front())));
 }
-
 
 } // namespace render
 } // namespace osgClouds

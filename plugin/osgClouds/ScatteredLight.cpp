@@ -78,8 +78,8 @@ glm::dvec3 fluxOfHalves(const glm::dvec3& even, const glm::dvec3& odd, double ph
 /** The scaled medium the photons travel through, per cell of the photon grid. */
 struct PhotonMedium
 {
-    std::vector<float> sigma;  // sigma_t (1 - a m)
-    std::vector<float> albedo; // a (1 - m) / (1 - a m)
+    std::vector<float> sigma;   // sigma_t (1 - a m)
+    std::vector<float> albedo;  // a (1 - m) / (1 - a m)
     std::vector<float> lobeCdf; // per cell kMaxLobes: cumulative lobe choice w_l (1 - m_l), normalised
 };
 
@@ -89,8 +89,8 @@ double cellVolume(const VolumeGrid& g, int k)
 }
 
 /** The cell's mixture outside the cone, drawn around the propagation direction dir. */
-glm::dvec3 sampleOutsideCone(const LightInputs& in, const float* lobeCdf, const double* fc, const glm::dvec3& dir,
-                             Pcg32& rng)
+glm::dvec3 sampleOutsideCone(const LightInputs& in, const float* lobeCdf, const double* fc,
+                             const glm::dvec3& dir, Pcg32& rng)
 {
     const double ul = rng.nextDouble();
     int lobe = in.lobes - 1;
@@ -136,24 +136,29 @@ void smoothMoments(float* m, const VolumeGrid& g, WorkerPool& pool)
             continue;
         const int b = a == 0 ? 1 : 0, c = a == 2 ? 1 : 2;
         const std::size_t lines = std::size_t(dims[b]) * std::size_t(dims[c]);
-        pool.run(lines, [&](std::size_t begin, std::size_t end) {
-            std::vector<float> line(std::size_t(n) * 4);
-            for (std::size_t l = begin; l < end; ++l)
-            {
-                const std::size_t first = (l % std::size_t(dims[b])) * stride[b] + (l / std::size_t(dims[b])) * stride[c];
-                for (int i = 0; i < n; ++i)
-                    for (int q = 0; q < 4; ++q)
-                        line[std::size_t(i) * 4 + q] = m[(first + std::size_t(i) * stride[a]) * 4 + q];
-                for (int i = 0; i < n; ++i)
-                {
-                    const std::size_t lo = std::size_t(std::max(i - 1, 0)) * 4, mid = std::size_t(i) * 4,
-                                      hi = std::size_t(std::min(i + 1, n - 1)) * 4;
-                    for (int q = 0; q < 4; ++q)
-                        m[(first + std::size_t(i) * stride[a]) * 4 + q] =
-                            0.25f * line[lo + q] + 0.5f * line[mid + q] + 0.25f * line[hi + q];
-                }
-            }
-        });
+        pool.run(lines,
+                 [&](std::size_t begin, std::size_t end)
+                 {
+                     std::vector<float> line(std::size_t(n) * 4);
+                     for (std::size_t l = begin; l < end; ++l)
+                     {
+                         const std::size_t first =
+                             (l % std::size_t(dims[b])) * stride[b] + (l / std::size_t(dims[b])) * stride[c];
+                         for (int i = 0; i < n; ++i)
+                             for (int q = 0; q < 4; ++q)
+                                 line[std::size_t(i) * 4 + q] =
+                                     m[(first + std::size_t(i) * stride[a]) * 4 + q];
+                         for (int i = 0; i < n; ++i)
+                         {
+                             const std::size_t lo = std::size_t(std::max(i - 1, 0)) * 4,
+                                               mid = std::size_t(i) * 4,
+                                               hi = std::size_t(std::min(i + 1, n - 1)) * 4;
+                             for (int q = 0; q < 4; ++q)
+                                 m[(first + std::size_t(i) * stride[a]) * 4 + q] =
+                                     0.25f * line[lo + q] + 0.5f * line[mid + q] + 0.25f * line[hi + q];
+                         }
+                     }
+                 });
     }
 }
 } // namespace
@@ -162,13 +167,15 @@ ScatteredLight darkScatteredLight(const CloudVolume& volume, const LightModel& m
 {
     ScatteredLight out;
     const int r = model.photonRefinement(volume.getGrid());
-    out.grid = r > 1 ? refinedGrid(volume.getGrid(), r) : photonGrid(volume.getGrid(), model.photonFactor(volume.getGrid()));
+    out.grid = r > 1 ? refinedGrid(volume.getGrid(), r)
+                     : photonGrid(volume.getGrid(), model.photonFactor(volume.getGrid()));
     out.moments.assign(out.grid.voxelCount() * 4 * ScatteredLight::kBlocks, 0.0f);
     return out;
 }
 
-bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const LightModel& model, const ForwardCone& cone, WorkerPool& pool,
-                         const std::atomic<bool>* cancel, LightPacer* pacer, ScatteredLight& out)
+bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const LightModel& model,
+                         const ForwardCone& cone, WorkerPool& pool, const std::atomic<bool>* cancel,
+                         LightPacer* pacer, ScatteredLight& out)
 {
     const osg::Timer_t start = osg::Timer::instance()->tick();
     out = ScatteredLight();
@@ -230,7 +237,8 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
     const double kGolden = 0.61803398874989484820;
     const double inf = std::numeric_limits<double>::infinity();
     std::vector<double> emitted(kMaxChunks, 0.0);
-    const int kChunks = int(std::clamp<std::size_t>(kTallyBytes / (n * kTally * sizeof(float)), 1, kMaxChunks));
+    const int kChunks =
+        int(std::clamp<std::size_t>(kTallyBytes / (n * kTally * sizeof(float)), 1, kMaxChunks));
     std::vector<std::vector<float>> tallies(kChunks);
     for (std::vector<float>& tally : tallies)
         growInSlabs(tally, n * kTally, 0.0f, pacer);
@@ -250,118 +258,127 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
             pacer->beforeSlab();
         if (cancel && cancel->load(std::memory_order_relaxed))
             return false;
-        pool.run(std::size_t(kChunks), [&](std::size_t cBegin, std::size_t cEnd) {
-            for (std::size_t chunk = cBegin; chunk < cEnd; ++chunk)
-            {
-                float* tally = tallies[chunk].data();
-                const std::uint64_t first = chunk * perChunk;
-                const std::uint64_t last = std::min(N, first + perChunk);
-                const std::uint64_t span = last > first ? last - first : 0;
-                const std::uint64_t b = first + span * std::uint64_t(round) / std::uint64_t(rounds);
-                const std::uint64_t e = first + span * std::uint64_t(round + 1) / std::uint64_t(rounds);
-                for (std::uint64_t photon = b; photon < e; ++photon)
-                {
-                    Pcg32 rng(model.photonSeed, photon + 1);
-                    const bool odd = (photon & 1) != 0;
-                    // A point of the stratified lattice on the plane across the beam, upstream of
-                    // the box, and its first collision (until then it is the direct light, the
-                    // sweep's).
-                    const double u = std::fmod((double(photon) + shift) / double(N), 1.0);
-                    const double v = std::fmod(double(photon) * kGolden + shift2, 1.0);
-                    const glm::dvec3 origin = centre + (u - 0.5) * spanU * e1 + (v - 0.5) * spanV * e2 - beam * reach;
-                    double p[3] = {origin.x, origin.y, origin.z};
-                    const double d0[3] = {beam.x, beam.y, beam.z};
-                    double tau0 = -std::log(1.0 - rng.nextDouble());
-                    bool entered = false;
-                    std::size_t pc = 0;
-                    double tFirst = 0.0;
-                    axes.walk(p, d0, inf, [&](const cellwalk::CellSpan& s) {
-                        const double sig = med.sigma[s.index];
-                        const double need = sig * (s.t1 - s.t0);
-                        if (need >= tau0)
-                        {
-                            tFirst = s.t0 + tau0 / sig;
-                            pc = s.index;
-                            entered = true;
-                            return false;
-                        }
-                        tau0 -= need;
-                        return true;
-                    });
-                    if (!entered)
-                        continue;
-                    for (int a = 0; a < 3; ++a)
-                        p[a] += d0[a] * tFirst;
-                    // The first scattering, out of the cone: what the beam loses there to the
-                    // photons.
-                    double w = w0 * med.albedo[pc];
-                    emitted[chunk] += w;
-                    if (!(w > 0.0))
-                        continue;
-                    glm::dvec3 dir = sampleOutsideCone(in, &med.lobeCdf[pc * kMaxLobes], fc, beam, rng);
-                    for (int bounce = 0;; ++bounce)
-                    {
-                        if (bounce >= kMaxCollisions)
-                        {
-                            ++capped[chunk];
-                            break;
-                        }
-                        double tau = -std::log(1.0 - rng.nextDouble());
-                        bool hit = false;
-                        double tHit = 0.0;
-                        const double d[3] = {dir.x, dir.y, dir.z};
-                        const double along = glm::dot(dir, beam);
-                        const float wf = float(w);
-                        axes.walk(p, d, inf, [&](const cellwalk::CellSpan& s) {
-                            const double sig = med.sigma[s.index];
-                            const double len = s.t1 - s.t0;
-                            double l = len;
-                            const double need = sig * len;
-                            if (need >= tau)
-                            {
-                                l = tau / sig;
-                                tHit = s.t0 + l;
-                                pc = s.index;
-                                hit = true;
-                            }
-                            else
-                                tau -= need;
-                            float* t = tally + s.index * kTally;
-                            const float wl = wf * float(l);
-                            t[0] += wl;
-                            t[1] += wl * float(d[0]);
-                            t[2] += wl * float(d[1]);
-                            t[3] += wl * float(d[2]);
-                            if (bounce < 2)
-                            {
-                                t[7 + 2 * bounce] += wl;
-                                t[8 + 2 * bounce] += wl * float(along);
-                            }
-                            if (odd)
-                            {
-                                t[4] += wl * float(d[0]);
-                                t[5] += wl * float(d[1]);
-                                t[6] += wl * float(d[2]);
-                            }
-                            return !hit;
-                        });
-                        if (!hit)
-                            break;
-                        ++collisions[chunk];
-                        for (int a = 0; a < 3; ++a)
-                            p[a] += d[a] * tHit;
-                        w *= med.albedo[pc];
-                        if (w < 0.1 * w0)
-                        {
-                            if (rng.nextDouble() >= 0.5)
-                                break;
-                            w *= 2.0;
-                        }
-                        dir = sampleOutsideCone(in, &med.lobeCdf[pc * kMaxLobes], fc, dir, rng);
-                    }
-                }
-            }
-        });
+        pool.run(std::size_t(kChunks),
+                 [&](std::size_t cBegin, std::size_t cEnd)
+                 {
+                     for (std::size_t chunk = cBegin; chunk < cEnd; ++chunk)
+                     {
+                         float* tally = tallies[chunk].data();
+                         const std::uint64_t first = chunk * perChunk;
+                         const std::uint64_t last = std::min(N, first + perChunk);
+                         const std::uint64_t span = last > first ? last - first : 0;
+                         const std::uint64_t b = first + span * std::uint64_t(round) / std::uint64_t(rounds);
+                         const std::uint64_t e =
+                             first + span * std::uint64_t(round + 1) / std::uint64_t(rounds);
+                         for (std::uint64_t photon = b; photon < e; ++photon)
+                         {
+                             Pcg32 rng(model.photonSeed, photon + 1);
+                             const bool odd = (photon & 1) != 0;
+                             // A point of the stratified lattice on the plane across the beam, upstream of
+                             // the box, and its first collision (until then it is the direct light, the
+                             // sweep's).
+                             const double u = std::fmod((double(photon) + shift) / double(N), 1.0);
+                             const double v = std::fmod(double(photon) * kGolden + shift2, 1.0);
+                             const glm::dvec3 origin =
+                                 centre + (u - 0.5) * spanU * e1 + (v - 0.5) * spanV * e2 - beam * reach;
+                             double p[3] = {origin.x, origin.y, origin.z};
+                             const double d0[3] = {beam.x, beam.y, beam.z};
+                             double tau0 = -std::log(1.0 - rng.nextDouble());
+                             bool entered = false;
+                             std::size_t pc = 0;
+                             double tFirst = 0.0;
+                             axes.walk(p, d0, inf,
+                                       [&](const cellwalk::CellSpan& s)
+                                       {
+                                           const double sig = med.sigma[s.index];
+                                           const double need = sig * (s.t1 - s.t0);
+                                           if (need >= tau0)
+                                           {
+                                               tFirst = s.t0 + tau0 / sig;
+                                               pc = s.index;
+                                               entered = true;
+                                               return false;
+                                           }
+                                           tau0 -= need;
+                                           return true;
+                                       });
+                             if (!entered)
+                                 continue;
+                             for (int a = 0; a < 3; ++a)
+                                 p[a] += d0[a] * tFirst;
+                             // The first scattering, out of the cone: what the beam loses there to the
+                             // photons.
+                             double w = w0 * med.albedo[pc];
+                             emitted[chunk] += w;
+                             if (!(w > 0.0))
+                                 continue;
+                             glm::dvec3 dir =
+                                 sampleOutsideCone(in, &med.lobeCdf[pc * kMaxLobes], fc, beam, rng);
+                             for (int bounce = 0;; ++bounce)
+                             {
+                                 if (bounce >= kMaxCollisions)
+                                 {
+                                     ++capped[chunk];
+                                     break;
+                                 }
+                                 double tau = -std::log(1.0 - rng.nextDouble());
+                                 bool hit = false;
+                                 double tHit = 0.0;
+                                 const double d[3] = {dir.x, dir.y, dir.z};
+                                 const double along = glm::dot(dir, beam);
+                                 const float wf = float(w);
+                                 axes.walk(p, d, inf,
+                                           [&](const cellwalk::CellSpan& s)
+                                           {
+                                               const double sig = med.sigma[s.index];
+                                               const double len = s.t1 - s.t0;
+                                               double l = len;
+                                               const double need = sig * len;
+                                               if (need >= tau)
+                                               {
+                                                   l = tau / sig;
+                                                   tHit = s.t0 + l;
+                                                   pc = s.index;
+                                                   hit = true;
+                                               }
+                                               else
+                                                   tau -= need;
+                                               float* t = tally + s.index * kTally;
+                                               const float wl = wf * float(l);
+                                               t[0] += wl;
+                                               t[1] += wl * float(d[0]);
+                                               t[2] += wl * float(d[1]);
+                                               t[3] += wl * float(d[2]);
+                                               if (bounce < 2)
+                                               {
+                                                   t[7 + 2 * bounce] += wl;
+                                                   t[8 + 2 * bounce] += wl * float(along);
+                                               }
+                                               if (odd)
+                                               {
+                                                   t[4] += wl * float(d[0]);
+                                                   t[5] += wl * float(d[1]);
+                                                   t[6] += wl * float(d[2]);
+                                               }
+                                               return !hit;
+                                           });
+                                 if (!hit)
+                                     break;
+                                 ++collisions[chunk];
+                                 for (int a = 0; a < 3; ++a)
+                                     p[a] += d[a] * tHit;
+                                 w *= med.albedo[pc];
+                                 if (w < 0.1 * w0)
+                                 {
+                                     if (rng.nextDouble() >= 0.5)
+                                         break;
+                                     w *= 2.0;
+                                 }
+                                 dir = sampleOutsideCone(in, &med.lobeCdf[pc * kMaxLobes], fc, dir, rng);
+                             }
+                         }
+                     }
+                 });
     }
 
     // Sum the chunks in order; per unit volume.
@@ -382,24 +399,26 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
         const int k1 = std::min(g.nz, k0 + levelsPerSlab);
         // Over the cells, not the levels: a slab may be a single level.
         const std::size_t first = std::size_t(k0) * layer;
-        pool.run(std::size_t(k1 - k0) * layer, [&](std::size_t cBegin, std::size_t cEnd) {
-            for (std::size_t cell = first + cBegin; cell < first + cEnd; ++cell)
-            {
-                const double inv = 1.0 / cellVolume(g, int(cell / layer));
-                double s[kTally] = {0.0};
-                for (int c = 0; c < kChunks; ++c)
-                    for (int q = 0; q < kTally; ++q)
-                        s[q] += tallies[c][cell * kTally + q];
-                out.moments[cell * 4] = float(s[0] * inv);
-                for (int q = 0; q < 4; ++q)
-                    out.moments[(n + cell) * 4 + q] = float(s[7 + q] * inv);
-                const glm::dvec3 f = glm::dvec3(s[1], s[2], s[3]) * inv;
-                const glm::dvec3 odd = glm::dvec3(s[4], s[5], s[6]) * inv;
-                const glm::dvec3 f2 = fluxOfHalves(f - odd, odd, s[0] * inv);
-                for (int a = 0; a < 3; ++a)
-                    out.moments[cell * 4 + 1 + a] = float(f2[a]);
-            }
-        });
+        pool.run(std::size_t(k1 - k0) * layer,
+                 [&](std::size_t cBegin, std::size_t cEnd)
+                 {
+                     for (std::size_t cell = first + cBegin; cell < first + cEnd; ++cell)
+                     {
+                         const double inv = 1.0 / cellVolume(g, int(cell / layer));
+                         double s[kTally] = {0.0};
+                         for (int c = 0; c < kChunks; ++c)
+                             for (int q = 0; q < kTally; ++q)
+                                 s[q] += tallies[c][cell * kTally + q];
+                         out.moments[cell * 4] = float(s[0] * inv);
+                         for (int q = 0; q < 4; ++q)
+                             out.moments[(n + cell) * 4 + q] = float(s[7 + q] * inv);
+                         const glm::dvec3 f = glm::dvec3(s[1], s[2], s[3]) * inv;
+                         const glm::dvec3 odd = glm::dvec3(s[4], s[5], s[6]) * inv;
+                         const glm::dvec3 f2 = fluxOfHalves(f - odd, odd, s[0] * inv);
+                         for (int a = 0; a < 3; ++a)
+                             out.moments[cell * 4 + 1 + a] = float(f2[a]);
+                     }
+                 });
     }
     for (int pass = 0; pass < model.photonSmoothing; ++pass)
         for (int block = 0; block < ScatteredLight::kBlocks; ++block)
@@ -409,11 +428,12 @@ bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const
 }
 
 bool averageScattered(ScatteredLight& fresh, const osg::Vec3d& freshSun, const LightModel& freshModel,
-                      const ScatteredLight& previous, const osg::Vec3d& previousSun, const LightModel& previousModel,
-                      int maxLights, double maxDegrees)
+                      const ScatteredLight& previous, const osg::Vec3d& previousSun,
+                      const LightModel& previousModel, int maxLights, double maxDegrees)
 {
-    if (maxLights < 2 || fresh.empty() || previous.empty() || fresh.moments.size() != previous.moments.size() ||
-        fresh.grid.nx != previous.grid.nx || fresh.grid.ny != previous.grid.ny || fresh.grid.nz != previous.grid.nz)
+    if (maxLights < 2 || fresh.empty() || previous.empty() ||
+        fresh.moments.size() != previous.moments.size() || fresh.grid.nx != previous.grid.nx ||
+        fresh.grid.ny != previous.grid.ny || fresh.grid.nz != previous.grid.nz)
         return false;
     LightModel a = freshModel, b = previousModel;
     a.threads = b.threads = 0;

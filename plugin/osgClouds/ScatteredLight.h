@@ -28,8 +28,8 @@ struct ForwardCone
  *  every axis). Between rounds of photons it checks *cancel and calls
  *  pacer. Returns false when cancelled. */
 bool traceScatteredLight(const CloudVolume& volume, const osg::Vec3d& sun, const LightModel& model,
-                         const ForwardCone& cone, WorkerPool& pool, const std::atomic<bool>* cancel, LightPacer* pacer,
-                         ScatteredLight& out);
+                         const ForwardCone& cone, WorkerPool& pool, const std::atomic<bool>* cancel,
+                         LightPacer* pacer, ScatteredLight& out);
 
 /** The scattered light of no light (a sun below the horizon): zeros on the photon grid. */
 ScatteredLight darkScatteredLight(const CloudVolume& volume, const LightModel& model);

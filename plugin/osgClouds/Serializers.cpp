@@ -89,8 +89,9 @@ template <class T> bool readValues(osgDB::InputStream& is, std::vector<T>& v, un
     is >> n >> is.BEGIN_BRACKET;
     if (n > limit)
     {
-        is.throwException("osgClouds::CloudVolume: an array of " + std::to_string(n) + " values where at most " +
-                          std::to_string(limit) + " fit the grid (a damaged file)");
+        is.throwException("osgClouds::CloudVolume: an array of " + std::to_string(n) +
+                          " values where at most " + std::to_string(limit) +
+                          " fit the grid (a damaged file)");
         return false;
     }
     v.resize(n);
@@ -153,7 +154,8 @@ bool readFields(osgDB::InputStream& is, CloudVolume& v)
     is >> f.lobes.count >> f.lobes.kind[0] >> f.lobes.kind[1] >> f.lobes.kind[2] >> f.lobes.kind[3];
     for (int i = 0; i < 4; ++i)
         readReal(is, f.lobes.param[i]);
-    if (!readValues(is, f.extinction, limit) || !readValues(is, f.albedo, limit) || !readValues(is, f.phaseWeights, limit))
+    if (!readValues(is, f.extinction, limit) || !readValues(is, f.albedo, limit) ||
+        !readValues(is, f.phaseWeights, limit))
         return false;
     CloudVolume::Report report;
     if (!v.assignFields(std::move(f), CloudVolume::REJECT, report))
@@ -191,7 +193,8 @@ bool readVolume(osgDB::InputStream& is, CloudNode& node)
     // CloudVolume at all fails it here. A node written without a volume (NULL) reads as one.
     if (object.valid() && (!volume || volume->getGrid().voxelCount() == 0))
     {
-        is.throwException("osgClouds::CloudNode " + node.getName() + ": its volume could not be read (a damaged file)");
+        is.throwException("osgClouds::CloudNode " + node.getName() +
+                          ": its volume could not be read (a damaged file)");
         return false;
     }
     node.setVolume(volume);
@@ -260,8 +263,8 @@ bool checkScatteredLight(const CloudNode&)
 bool writeScatteredLight(osgDB::OutputStream& os, const CloudNode& node)
 {
     const LightModel& m = node.getLightModel();
-    os << m.photons << m.photonDownsample << m.photonSeed << m.photonSmoothing << node.getRenderSettings().scatteredEvery
-       << std::endl;
+    os << m.photons << m.photonDownsample << m.photonSeed << m.photonSmoothing
+       << node.getRenderSettings().scatteredEvery << std::endl;
     return true;
 }
 
@@ -320,7 +323,8 @@ bool checkEffects(const CloudNode&)
 bool writeEffects(osgDB::OutputStream& os, const CloudNode& node)
 {
     const CloudEffects& e = node.getEffects();
-    os << e.multipleScattering << int(e.phase) << e.ambientSky << e.jitter << e.inCloud << e.sceneDepth << std::endl;
+    os << e.multipleScattering << int(e.phase) << e.ambientSky << e.jitter << e.inCloud << e.sceneDepth
+       << std::endl;
     return true;
 }
 
@@ -420,9 +424,10 @@ namespace
 {
 // OSG's older formats (.osg through its dotosg wrappers, .ive through its own node list) know no
 // osgClouds class: a CloudNode became an empty .osg file or a plain Group in .ive, and the write
-// "succeeded"; .osgx (XML) is written but its reader loses the node's values. Registry::writeNode/writeObject (what osgconv and osgDB::writeNodeFile call) go
-// through this callback first: a graph holding clouds is refused in those formats with the
-// reason; everything else goes on to the callback that was set before, or to the Registry.
+// "succeeded"; .osgx (XML) is written but its reader loses the node's values. Registry::writeNode/writeObject
+// (what osgconv and osgDB::writeNodeFile call) go through this callback first: a graph holding clouds is
+// refused in those formats with the reason; everything else goes on to the callback that was set before, or
+// to the Registry.
 class FindClouds : public osg::NodeVisitor
 {
 public:
@@ -466,7 +471,8 @@ public:
                 return std::string();
             what = "a CloudNode";
         }
-        else if (dynamic_cast<const CloudVolume*>(&object) || dynamic_cast<const CloudVolumeSequence*>(&object))
+        else if (dynamic_cast<const CloudVolume*>(&object) ||
+                 dynamic_cast<const CloudVolumeSequence*>(&object))
             what = std::string("an ") + object.libraryName() + "::" + object.className();
         else
             return std::string();
@@ -482,8 +488,9 @@ public:
         const std::string why = refusal(object, fileName);
         if (!why.empty())
             return osgDB::ReaderWriter::WriteResult(why);
-        return _next.valid() ? _next->writeObject(object, fileName, options)
-                             : osgDB::Registry::instance()->writeObjectImplementation(object, fileName, options);
+        return _next.valid()
+                   ? _next->writeObject(object, fileName, options)
+                   : osgDB::Registry::instance()->writeObjectImplementation(object, fileName, options);
     }
 
     osgDB::ReaderWriter::WriteResult writeNode(const osg::Node& node, const std::string& fileName,

@@ -70,8 +70,8 @@ SolarPosition solarPosition(const SolarTime& t)
     const double tst = utcHours * 60.0 + eqtime + 4.0 * t.longitudeDeg;
     const double ha = (tst / 4.0 - 180.0) * kDeg;
     const double lat = t.latitudeDeg * kDeg;
-    const double cosZenith =
-        std::max(-1.0, std::min(1.0, std::sin(lat) * std::sin(decl) + std::cos(lat) * std::cos(decl) * std::cos(ha)));
+    const double cosZenith = std::max(
+        -1.0, std::min(1.0, std::sin(lat) * std::sin(decl) + std::cos(lat) * std::cos(decl) * std::cos(ha)));
     const double elevation = M_PI / 2.0 - std::acos(cosZenith);
     // Direction in east-north-up from the hour angle and declination directly (no quadrant rules):
     // east = -cos(decl) sin(ha), north = sin(decl) cos(lat) - cos(decl) cos(ha) sin(lat).

@@ -12,7 +12,8 @@ namespace osgClouds
 
 struct ChildResult
 {
-    /** Empty when the program ran, otherwise why it could not be started. */
+    /** Empty when the program ran and was reaped, otherwise why it could not be run (or its end
+     *  is unknown). */
     std::string startError;
     /** Its exit status when it exited, or the signal that ended it (0 when none). */
     int exitCode = -1;
@@ -25,7 +26,10 @@ struct ChildResult
     std::string err;
 
     /** Exited with status 0, not stopped. */
-    bool succeeded() const { return startError.empty() && !timedOut && !outputCapped && signal == 0 && exitCode == 0; }
+    bool succeeded() const
+    {
+        return startError.empty() && !timedOut && !outputCapped && signal == 0 && exitCode == 0;
+    }
     /** How it ended, for an error message ("exited with status 1", "was killed by signal 11
      *  (Segmentation fault)", "was stopped after 600 s"...). */
     std::string describe(double timeoutSeconds) const;

@@ -25,7 +25,10 @@ class ClassicHeader
 {
 public:
     /** bytes: the start of a file of fileSize bytes. */
-    ClassicHeader(std::vector<unsigned char> bytes, std::uint64_t fileSize) : _b(std::move(bytes)), _size(fileSize) {}
+    ClassicHeader(std::vector<unsigned char> bytes, std::uint64_t fileSize)
+        : _b(std::move(bytes)), _size(fileSize)
+    {
+    }
 
     /** True when check() ran out of the bytes given before the header's end. */
     bool stopped() const { return _stopped; }
@@ -42,22 +45,27 @@ public:
         std::uint64_t value = 0;
         if (!count(value)) // numrecs
             return _error;
-        if (!list(0x0A, [this] {
-                std::uint64_t length = 0;
-                return name() && count(length);
-            }))
+        if (!list(0x0A,
+                  [this]
+                  {
+                      std::uint64_t length = 0;
+                      return name() && count(length);
+                  }))
             return _error;
         if (!attributes())
             return _error;
-        if (!list(0x0B, [this, version] {
-                std::uint64_t dims = 0, dim = 0, size = 0, type = 0, begin = 0;
-                if (!name() || !count(dims) || !fits(dims, _wide ? 8u : 4u, "a variable's dimensions"))
-                    return false;
-                for (std::uint64_t d = 0; d < dims; ++d)
-                    if (!count(dim))
-                        return false;
-                return attributes() && word(type) && count(size) && (version == 1 ? word(begin) : quad(begin));
-            }))
+        if (!list(0x0B,
+                  [this, version]
+                  {
+                      std::uint64_t dims = 0, dim = 0, size = 0, type = 0, begin = 0;
+                      if (!name() || !count(dims) || !fits(dims, _wide ? 8u : 4u, "a variable's dimensions"))
+                          return false;
+                      for (std::uint64_t d = 0; d < dims; ++d)
+                          if (!count(dim))
+                              return false;
+                      return attributes() && word(type) && count(size) &&
+                             (version == 1 ? word(begin) : quad(begin));
+                  }))
             return _error;
         return std::string();
     }
@@ -106,8 +114,8 @@ private:
     {
         const std::uint64_t padded = (bytes + 3u) / 4u * 4u;
         if (bytes > _size - _pos || padded > _size - _pos)
-            return fail(std::string(what) + " of " + std::to_string(bytes) + " bytes runs past the end of the file (" +
-                        std::to_string(_size) + " bytes)");
+            return fail(std::string(what) + " of " + std::to_string(bytes) +
+                        " bytes runs past the end of the file (" + std::to_string(_size) + " bytes)");
         if (padded > _b.size() - _pos)
             return stop();
         _pos += std::size_t(padded);
@@ -137,17 +145,19 @@ private:
     }
     bool attributes()
     {
-        return list(0x0C, [this] {
-            std::uint64_t type = 0, n = 0;
-            if (!name() || !word(type) || !count(n))
-                return false;
-            static const std::uint64_t sizes[12] = {0, 1, 1, 2, 4, 4, 8, 1, 2, 4, 8, 8};
-            if (type < 1 || type > (_wide ? 11u : 6u))
-                return fail("an attribute of unknown type " + std::to_string(type));
-            if (!fits(n, sizes[type], "an attribute's values"))
-                return false;
-            return skipPadded(n * sizes[type], "an attribute");
-        });
+        return list(0x0C,
+                    [this]
+                    {
+                        std::uint64_t type = 0, n = 0;
+                        if (!name() || !word(type) || !count(n))
+                            return false;
+                        static const std::uint64_t sizes[12] = {0, 1, 1, 2, 4, 4, 8, 1, 2, 4, 8, 8};
+                        if (type < 1 || type > (_wide ? 11u : 6u))
+                            return fail("an attribute of unknown type " + std::to_string(type));
+                        if (!fits(n, sizes[type], "an attribute's values"))
+                            return false;
+                        return skipPadded(n * sizes[type], "an attribute");
+                    });
     }
 
     std::vector<unsigned char> _b;
@@ -229,18 +239,20 @@ std::string checkHdf5Length(const std::string& path)
         }
         if ((offsets != 2 && offsets != 4 && offsets != 8) || first + 3 * offsets > got)
             break; // not a superblock the check knows: the library says what it can
-        auto address = [&b, offsets](std::size_t from) {
+        auto address = [&b, offsets](std::size_t from)
+        {
             std::uint64_t v = 0;
             for (std::size_t k = 0; k < offsets; ++k)
                 v |= std::uint64_t(b[from + k]) << (8 * k);
             return v;
         };
-        const std::uint64_t undefined = offsets == 8 ? ~std::uint64_t(0) : (std::uint64_t(1) << (8 * offsets)) - 1;
+        const std::uint64_t undefined =
+            offsets == 8 ? ~std::uint64_t(0) : (std::uint64_t(1) << (8 * offsets)) - 1;
         const std::uint64_t base = address(first), end = address(first + 2 * offsets);
         if (base != undefined && end != undefined && end <= ~std::uint64_t(0) - base && base + end > size)
-            result = "truncated: the file has " + std::to_string(size) + " bytes, its HDF5 (netCDF-4) superblock says " +
-                     std::to_string(base + end) + " (" + std::to_string(base + end - size) +
-                     " missing: cut short in a copy or a download?)";
+            result = "truncated: the file has " + std::to_string(size) +
+                     " bytes, its HDF5 (netCDF-4) superblock says " + std::to_string(base + end) + " (" +
+                     std::to_string(base + end - size) + " missing: cut short in a copy or a download?)";
         break;
     }
     std::fclose(f);

@@ -14,12 +14,14 @@ std::string checkVdbGridBudget(const std::string& what, std::uint64_t fx, std::u
 {
     const std::uint64_t n = std::uint64_t(downsample);
     auto cells = [](std::uint64_t f, std::uint64_t d) { return (f + d - 1) / d; };
-    std::string error = checkVolumeBudget(what, cells(fx, n), cells(fy, n), cells(fz, n), kVdbBytesPerCell, budget);
+    std::string error =
+        checkVolumeBudget(what, cells(fx, n), cells(fy, n), cells(fz, n), kVdbBytesPerCell, budget);
     if (!error.empty())
     {
         // The smallest downsample that would fit.
         for (std::uint64_t d = n + 1; d <= 64; ++d)
-            if (checkVolumeBudget("", cells(fx, d), cells(fy, d), cells(fz, d), kVdbBytesPerCell, budget).empty())
+            if (checkVolumeBudget("", cells(fx, d), cells(fy, d), cells(fz, d), kVdbBytesPerCell, budget)
+                    .empty())
             {
                 error += "; downsample=" + std::to_string(d) + " would fit";
                 break;
@@ -42,8 +44,7 @@ namespace
 const char kMagic[8] = {'O', 'S', 'G', 'C', 'V', 'D', 'B', 1};
 const std::uint32_t kMaxText = 65536;
 
-template <typename T>
-void put(std::string& out, const T& v)
+template <typename T> void put(std::string& out, const T& v)
 {
     out.append(reinterpret_cast<const char*>(&v), sizeof v);
 }
@@ -59,8 +60,7 @@ struct Reader
     const std::string& bytes;
     std::size_t at = 0;
     bool ok = true;
-    template <typename T>
-    T get()
+    template <typename T> T get()
     {
         T v{};
         if (!ok || bytes.size() - at < sizeof v)
@@ -168,8 +168,9 @@ bool decodeVdbAnswer(const std::string& bytes, std::uint64_t budget, VdbGrid& gr
         error = "its grid has no cells";
         return false;
     }
-    const std::string budgetError = checkVolumeBudget("its grid", std::uint64_t(grid.nx), std::uint64_t(grid.ny),
-                                                      std::uint64_t(grid.nz), kVdbBytesPerCell, budget);
+    const std::string budgetError =
+        checkVolumeBudget("its grid", std::uint64_t(grid.nx), std::uint64_t(grid.ny), std::uint64_t(grid.nz),
+                          kVdbBytesPerCell, budget);
     if (!budgetError.empty())
     {
         error = budgetError;
@@ -182,7 +183,8 @@ bool decodeVdbAnswer(const std::string& bytes, std::uint64_t budget, VdbGrid& gr
                 std::to_string(cells) + " cells";
         return false;
     }
-    if (!(std::isfinite(r.voxelSize) && r.voxelSize > 0.0) || !(std::isfinite(r.maxDensity) && r.maxDensity >= 0.0))
+    if (!(std::isfinite(r.voxelSize) && r.voxelSize > 0.0) ||
+        !(std::isfinite(r.maxDensity) && r.maxDensity >= 0.0))
     {
         error = "its voxel size or largest density is not a positive number";
         return false;
@@ -202,8 +204,13 @@ std::vector<std::string> vdbReaderArguments(const VdbGridRequest& request)
 {
     // Positional, after a protocol tag: a file or grid name may start with '-', which a parser of
     // options would take for one.
-    return {"osgclouds_vdb_reader", kVdbReaderProtocol, request.path, request.grid, std::string(1, request.up),
-            std::to_string(request.downsample), std::to_string(request.budget)};
+    return {"osgclouds_vdb_reader",
+            kVdbReaderProtocol,
+            request.path,
+            request.grid,
+            std::string(1, request.up),
+            std::to_string(request.downsample),
+            std::to_string(request.budget)};
 }
 
 } // namespace osgClouds

@@ -59,8 +59,8 @@ std::string readGrid(const VdbGridRequest& request, VdbGrid& out, const std::str
         else if (floatGrids.size() == 1)
             name = floatGrids.front();
         else
-            return where +
-                   (floatGrids.empty() ? "no float grid in the file" : "several float grids and none named density; name one");
+            return where + (floatGrids.empty() ? "no float grid in the file"
+                                               : "several float grids and none named density; name one");
     }
     openvdb::FloatGrid::Ptr grid;
     bool named = false;
@@ -106,7 +106,8 @@ std::string readGrid(const VdbGridRequest& request, VdbGrid& out, const std::str
     out.nz = int((fz + n - 1) / n);
     out.density.assign(std::size_t(out.nx) * std::size_t(out.ny) * std::size_t(out.nz), 0.0f);
     // Adds density v over the file's index box [lo, hi] (a voxel, or an active tile).
-    auto add = [&](const openvdb::Coord& lo, const openvdb::Coord& hi, float v) {
+    auto add = [&](const openvdb::Coord& lo, const openvdb::Coord& hi, float v)
+    {
         if (!std::isfinite(v))
         {
             ++report.nonFiniteValues;
@@ -118,14 +119,18 @@ std::string readGrid(const VdbGridRequest& request, VdbGrid& out, const std::str
             return;
         }
         report.maxDensity = std::max(report.maxDensity, double(v));
-        for (int k = lo.z(); k <= hi.z(); ++k)
-            for (int j = lo.y(); j <= hi.y(); ++j)
-                for (int i = lo.x(); i <= hi.x(); ++i)
+        // In 64 bits: a voxel at the ends of the 32-bit index range neither wraps nor loops.
+        for (std::int64_t k = lo.z(); k <= std::int64_t(hi.z()); ++k)
+            for (std::int64_t j = lo.y(); j <= std::int64_t(hi.y()); ++j)
+                for (std::int64_t i = lo.x(); i <= std::int64_t(hi.x()); ++i)
                 {
-                    const std::int64_t ix = i - box.min().x();
-                    const std::int64_t iy = yUp ? box.max().z() - k : j - box.min().y();
-                    const std::int64_t iz = yUp ? j - box.min().y() : k - box.min().z();
-                    out.density[(std::size_t(iz / n) * std::size_t(out.ny) + std::size_t(iy / n)) * std::size_t(out.nx) +
+                    const std::int64_t ix = i - std::int64_t(box.min().x());
+                    const std::int64_t iy =
+                        yUp ? std::int64_t(box.max().z()) - k : j - std::int64_t(box.min().y());
+                    const std::int64_t iz =
+                        yUp ? j - std::int64_t(box.min().y()) : k - std::int64_t(box.min().z());
+                    out.density[(std::size_t(iz / n) * std::size_t(out.ny) + std::size_t(iy / n)) *
+                                    std::size_t(out.nx) +
                                 std::size_t(ix / n)] += v;
                 }
     };
@@ -141,6 +146,11 @@ std::string readGrid(const VdbGridRequest& request, VdbGrid& out, const std::str
             add(tile.min(), tile.max(), *it);
         }
     }
+    // Finite densities can still sum beyond a float over a block.
+    for (float v : out.density)
+        if (!std::isfinite(v))
+            return where + "grid " + name +
+                   "'s densities sum beyond a float in a block of downsample^3 voxels";
     return std::string();
 }
 } // namespace

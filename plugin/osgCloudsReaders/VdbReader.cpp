@@ -15,6 +15,8 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <exception>
+#include <limits>
 #include <sstream>
 
 #define LC "[osgClouds::VdbReader] "
@@ -53,9 +55,9 @@ std::string VdbReport::summary() const
 {
     std::ostringstream s;
     s << file << ": grid " << gridName << ", " << activeVoxels << " active voxels in [" << indexMin[0] << ", "
-      << indexMin[1] << ", " << indexMin[2] << "]-[" << indexMax[0] << ", " << indexMax[1] << ", " << indexMax[2]
-      << "], voxel " << voxelSize << " units, max density " << maxDensity << "; " << negativeValues
-      << " negative and " << nonFiniteValues << " non-finite densities taken as 0";
+      << indexMin[1] << ", " << indexMin[2] << "]-[" << indexMax[0] << ", " << indexMax[1] << ", "
+      << indexMax[2] << "], voxel " << voxelSize << " units, max density " << maxDensity << "; "
+      << negativeValues << " negative and " << nonFiniteValues << " non-finite densities taken as 0";
     return s.str();
 }
 
@@ -68,11 +70,18 @@ std::string readerProgram(std::string& error)
         if (*env)
         {
             if (::access(env, X_OK) != 0)
-                error = std::string("the OpenVDB reader program OSGCLOUDS_VDB_READER=") + env + " is not executable";
+                error = std::string("the OpenVDB reader program OSGCLOUDS_VDB_READER=") + env +
+                        " is not executable";
             return env;
         }
-    const std::string program =
-        directoryOfThisLibrary() + "/" + OSGCLOUDS_VDB_READER_FROM_LIB + "/osgclouds_vdb_reader";
+    const std::string libraryDir = directoryOfThisLibrary();
+    if (libraryDir.empty())
+    {
+        error = "the directory of libosgCloudsReaders is unknown, so is the OpenVDB reader program's (set "
+                "OSGCLOUDS_VDB_READER to where it is)";
+        return std::string();
+    }
+    const std::string program = libraryDir + "/" + OSGCLOUDS_VDB_READER_FROM_LIB + "/osgclouds_vdb_reader";
     if (::access(program.c_str(), X_OK) != 0)
         error = "the OpenVDB reader program is not installed at " + program +
                 " (set OSGCLOUDS_VDB_READER to where it is)";
@@ -89,7 +98,8 @@ std::string tellingLine(const std::string& err)
         if (line.find_first_not_of(" \t\r") == std::string::npos)
             continue;
         last = line;
-        if (telling.empty() && (line.find("ERROR") != std::string::npos || line.find("error") != std::string::npos))
+        if (telling.empty() &&
+            (line.find("ERROR") != std::string::npos || line.find("error") != std::string::npos))
             telling = line;
     }
     const std::string pick = telling.empty() ? last : telling;
@@ -97,8 +107,10 @@ std::string tellingLine(const std::string& err)
 }
 } // namespace
 
-osg::ref_ptr<CloudVolume> readVdb(const std::string& path, const VdbOptions& options, VdbReport& report,
-                                  std::string& error)
+namespace
+{
+osg::ref_ptr<CloudVolume> readVdbChecked(const std::string& path, const VdbOptions& options,
+                                         VdbReport& report, std::string& error)
 {
     report = VdbReport();
     report.file = path;
@@ -124,7 +136,8 @@ osg::ref_ptr<CloudVolume> readVdb(const std::string& path, const VdbOptions& opt
     request.downsample = options.downsample;
     request.budget = options.memoryBudget ? options.memoryBudget : defaultVolumeBudget();
     // At most the cells the budget allows (4 of kVdbBytesPerCell bytes each) and a header.
-    const std::size_t maxAnswer = std::size_t(double(request.budget) * 4.0 / kVdbBytesPerCell) + kVdbAnswerHeaderMax;
+    const std::size_t maxAnswer =
+        std::size_t(double(request.budget) * 4.0 / kVdbBytesPerCell) + kVdbAnswerHeaderMax;
     ChildResult run = runChild(program, vdbReaderArguments(request), maxAnswer, options.timeoutSeconds);
     if (!run.succeeded())
     {
@@ -141,6 +154,7 @@ osg::ref_ptr<CloudVolume> readVdb(const std::string& path, const VdbOptions& opt
         error = where + "the OpenVDB reader process's answer is unusable: " + decodeError;
         return nullptr;
     }
+    std::string().swap(run.out); // the answer's bytes, no longer needed beside the volume's
     if (!message.empty())
     {
         error = message;
@@ -152,15 +166,23 @@ osg::ref_ptr<CloudVolume> readVdb(const std::string& path, const VdbOptions& opt
     const int n = options.downsample;
     const double cell = report.voxelSize * options.metresPerUnit * double(n);
     CloudVolume::Fields f;
-    f.grid = VolumeGrid::uniform(grid.nx, grid.ny, grid.nz,
-                                 osg::Vec3d(-0.5 * cell * double(grid.nx), -0.5 * cell * double(grid.ny),
-                                            options.baseAltitude),
-                                 osg::Vec3d(cell, cell, cell));
+    f.grid = VolumeGrid::uniform(
+        grid.nx, grid.ny, grid.nz,
+        osg::Vec3d(-0.5 * cell * double(grid.nx), -0.5 * cell * double(grid.ny), options.baseAltitude),
+        osg::Vec3d(cell, cell, cell));
     // The mean over each block, so the optical depth through it is kept.
     const double scale = options.extinctionScale / (double(n) * double(n) * double(n));
     f.extinction = std::move(grid.density);
     for (float& v : f.extinction)
-        v = float(scale * double(v));
+    {
+        const double sigma = scale * double(v);
+        if (!(sigma <= double(std::numeric_limits<float>::max())))
+        {
+            error = where + "a cell's extinction " + std::to_string(sigma) + " 1/m is beyond a float";
+            return nullptr;
+        }
+        v = float(sigma);
+    }
     f.albedo.assign(1, float(options.albedo));
     f.lobes = PhaseLobes::rayleighSchlick(optics::schlickKFromG(options.g));
     f.phaseWeights.resize(2 * f.extinction.size());
@@ -179,6 +201,21 @@ osg::ref_ptr<CloudVolume> readVdb(const std::string& path, const VdbOptions& opt
     volume->setName(path);
     OSG_NOTICE << LC << report.summary() << std::endl;
     return volume;
+}
+} // namespace
+
+osg::ref_ptr<CloudVolume> readVdb(const std::string& path, const VdbOptions& options, VdbReport& report,
+                                  std::string& error)
+{
+    try
+    {
+        return readVdbChecked(path, options, report, error);
+    }
+    catch (const std::exception& e)
+    {
+        error = "OpenVDB file " + path + ": cannot read: " + e.what();
+    }
+    return nullptr;
 }
 
 } // namespace osgClouds

@@ -130,7 +130,6 @@ struct Reader
     }
 };
 
-
 } // namespace wrf
 } // namespace osgClouds
 

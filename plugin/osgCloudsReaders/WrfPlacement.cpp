@@ -165,8 +165,9 @@ bool hasTimeDimension(int nc, const char* name)
 {
     int var = -1, ndims = 0, ids[NC_MAX_VAR_DIMS];
     char dimName[NC_MAX_NAME + 1];
-    if (nc_inq_varid(nc, name, &var) != NC_NOERR || nc_inq_varndims(nc, var, &ndims) != NC_NOERR || ndims < 1 ||
-        nc_inq_vardimid(nc, var, ids) != NC_NOERR || nc_inq_dimname(nc, ids[0], dimName) != NC_NOERR)
+    if (nc_inq_varid(nc, name, &var) != NC_NOERR || nc_inq_varndims(nc, var, &ndims) != NC_NOERR ||
+        ndims < 1 || nc_inq_vardimid(nc, var, ids) != NC_NOERR ||
+        nc_inq_dimname(nc, ids[0], dimName) != NC_NOERR)
         return false;
     return std::string(dimName) == "Time";
 }
@@ -190,16 +191,16 @@ bool readLatLon(Reader& r, std::size_t t, std::size_t ny, std::size_t nx, std::v
         return true;
     for (std::size_t c = 0; c < ny * nx; ++c)
         if (!(std::fabs(lat[c]) <= 90.0f) || !(std::fabs(lon[c]) <= 360.0f))
-            return r.fail("XLAT, XLONG = " + formatValue(lat[c]) + ", " + formatValue(lon[c]) + " at column " +
-                          std::to_string(c % nx) + ", row " + std::to_string(c / nx) +
+            return r.fail("XLAT, XLONG = " + formatValue(lat[c]) + ", " + formatValue(lon[c]) +
+                          " at column " + std::to_string(c % nx) + ", row " + std::to_string(c / nx) +
                           " is not a latitude and longitude");
     return true;
 }
 } // namespace
 
 // Places the grid of step t (the definitions are at the top of <osgClouds/WrfReader>).
-bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, std::size_t nx, double DX, double DY,
-               Placement& out, WrfReport& report, std::string& error)
+bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, std::size_t nx, double DX,
+               double DY, Placement& out, WrfReport& report, std::string& error)
 {
     Reader r{path, nc, std::string()};
     GeoReference& geo = out.geo;
@@ -209,7 +210,8 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
     geo.earthRadius = kEarthRadius;
     out.dx = DX;
     out.dy = DY;
-    auto use = [&report](const std::string& v) {
+    auto use = [&report](const std::string& v)
+    {
         if (std::find(report.used.begin(), report.used.end(), v) == report.used.end())
             report.used.push_back(v);
     };
@@ -238,12 +240,14 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
         return false;
     }
     const bool needTrue1 = p.code != 6, needTrue2 = p.code == 1, needStand = p.code != 6;
-    const bool hasTrue1 = globalDouble(nc, "TRUELAT1", p.truelat1), hasTrue2 = globalDouble(nc, "TRUELAT2", p.truelat2),
+    const bool hasTrue1 = globalDouble(nc, "TRUELAT1", p.truelat1),
+               hasTrue2 = globalDouble(nc, "TRUELAT2", p.truelat2),
                hasStand = globalDouble(nc, "STAND_LON", p.standLon);
     if ((needTrue1 && !hasTrue1) || (needTrue2 && !hasTrue2) || (needStand && !hasStand))
     {
-        error = "WRF file " + path + ": MAP_PROJ " + std::to_string(p.code) + " (" + geo.projection + ") needs " +
-                (needTrue2 ? "TRUELAT1, TRUELAT2" : "TRUELAT1") + " and STAND_LON (global attributes), missing";
+        error = "WRF file " + path + ": MAP_PROJ " + std::to_string(p.code) + " (" + geo.projection +
+                ") needs " + (needTrue2 ? "TRUELAT1, TRUELAT2" : "TRUELAT1") +
+                " and STAND_LON (global attributes), missing";
         return false;
     }
     globalDouble(nc, "POLE_LAT", p.poleLat);
@@ -258,7 +262,8 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
     geo.trueLatitude2 = p.truelat2;
     geo.standardLongitude = p.standLon;
     const bool hasCentre = globalDouble(nc, "CEN_LAT", geo.centreLatitude) &&
-                           globalDouble(nc, "CEN_LON", geo.centreLongitude) && std::fabs(geo.centreLatitude) <= 90.0;
+                           globalDouble(nc, "CEN_LON", geo.centreLongitude) &&
+                           std::fabs(geo.centreLatitude) <= 90.0;
     globalDouble(nc, "MOAD_CEN_LAT", geo.moadCentreLatitude);
 
     bool hasLatLon = false;
@@ -277,9 +282,8 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
     // The frame's origin: the grid's horizontal centre, from the (up to four) central mass points
     // averaged as unit vectors (the great-circle midpoint; sound at the pole and the date line).
     const std::size_t i0 = (nx - 1) / 2, i1 = nx / 2, j0 = (ny - 1) / 2, j1 = ny / 2;
-    auto point = [&out, nx](std::size_t i, std::size_t j) {
-        return unitVector(out.lat[j * nx + i], out.lon[j * nx + i]);
-    };
+    auto point = [&out, nx](std::size_t i, std::size_t j)
+    { return unitVector(out.lat[j * nx + i], out.lon[j * nx + i]); };
     if (hasLatLon)
     {
         osg::Vec3d c = point(i0, j0) + point(i1, j0) + point(i0, j1) + point(i1, j1);
@@ -291,7 +295,8 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
     {
         geo.originLatitude = geo.centreLatitude;
         geo.originLongitude = geo.centreLongitude;
-        OSG_NOTICE << LC << path << ": no XLAT/XLONG: the grid's centre taken as CEN_LAT, CEN_LON" << std::endl;
+        OSG_NOTICE << LC << path << ": no XLAT/XLONG: the grid's centre taken as CEN_LAT, CEN_LON"
+                   << std::endl;
     }
     else
     {
@@ -308,13 +313,15 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
     std::vector<double> sx, sy;
     double mMin = std::numeric_limits<double>::infinity(), mMax = -std::numeric_limits<double>::infinity();
     std::vector<std::string> sources;
-    auto addSource = [&sources](const std::string& what) {
+    auto addSource = [&sources](const std::string& what)
+    {
         if (std::find(sources.begin(), sources.end(), what) == sources.end())
             sources.push_back(what);
     };
     // A map-factor variable: its values checked, present = false when absent (or the wrong size).
     auto factors = [&](const char* name, const std::vector<std::string>& dims, std::size_t count,
-                       std::vector<float>& values, bool& present) {
+                       std::vector<float>& values, bool& present)
+    {
         present = false;
         int var;
         if (nc_inq_varid(nc, name, &var) != NC_NOERR)
@@ -326,29 +333,32 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
                           std::to_string(count));
         for (std::size_t c = 0; c < count; ++c)
             if (!(values[c] >= kMinMapFactor && values[c] <= kMaxMapFactor))
-                return r.fail(std::string(name) + " = " + formatValue(values[c]) + " at point " + std::to_string(c) +
-                              " is not a map factor (expected " + formatValue(kMinMapFactor) + ".." +
-                              formatValue(kMaxMapFactor) + ")");
+                return r.fail(std::string(name) + " = " + formatValue(values[c]) + " at point " +
+                              std::to_string(c) + " is not a map factor (expected " +
+                              formatValue(kMinMapFactor) + ".." + formatValue(kMaxMapFactor) + ")");
         present = true;
         use(name);
         addSource(name);
         return true;
     };
-    auto sample = [&](std::vector<double>& s, double D, double m) {
+    auto sample = [&](std::vector<double>& s, double D, double m)
+    {
         s.push_back(D / m);
         mMin = std::min(mMin, m);
         mMax = std::max(mMax, m);
     };
     // One axis: the staggered factors between mass points, else the mass points' own (averaged
     // over neighbours), else the formulas at XLAT (the rotated pole: great circles of XLAT/XLONG).
-    auto axis = [&](bool yAxis, std::vector<double>& s) {
+    auto axis = [&](bool yAxis, std::vector<double>& s)
+    {
         const double D = yAxis ? DY : DX;
         const std::size_t n = yAxis ? ny : nx;
         std::vector<float> f;
         bool present = false;
         const char* staggered[2] = {yAxis ? "MAPFAC_VY" : "MAPFAC_UX", yAxis ? "MAPFAC_V" : "MAPFAC_U"};
         for (int k = 0; k < (conformal ? 2 : 1) && !present; ++k)
-            if (!factors(staggered[k], yAxis ? vPoints : uPoints, yAxis ? (ny + 1) * nx : ny * (nx + 1), f, present))
+            if (!factors(staggered[k], yAxis ? vPoints : uPoints, yAxis ? (ny + 1) * nx : ny * (nx + 1), f,
+                         present))
                 return false;
         if (present && n >= 2)
         {
@@ -441,7 +451,8 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
     geo.gridRotation = p.rotation(geo.originLongitude);
     if (hasLatLon && nx >= 2)
     {
-        const std::size_t a = i0 < i1 ? i0 : (i0 > 0 ? i0 - 1 : i0), b = i0 < i1 ? i1 : std::min(nx - 1, i0 + 1);
+        const std::size_t a = i0 < i1 ? i0 : (i0 > 0 ? i0 - 1 : i0),
+                          b = i0 < i1 ? i1 : std::min(nx - 1, i0 + 1);
         const osg::Vec3d d = point(b, j0) - point(a, j0) + point(b, j1) - point(a, j1);
         const double phi = geo.originLatitude * kRadPerDeg, lambda = geo.originLongitude * kRadPerDeg;
         const osg::Vec3d east(-std::sin(lambda), std::cos(lambda), 0.0),
@@ -473,18 +484,20 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
         const double ex = kx ? std::fabs(gx / double(kx) / out.dx - 1.0) : 0.0,
                      ey = ky ? std::fabs(gy / double(ky) / out.dy - 1.0) : 0.0;
         if (std::max(ex, ey) > 0.01)
-            warn(report, "XLAT/XLONG put neighbouring mass points " +
-                             formatValue(std::round(kx ? gx / double(kx) : out.dx)) + " m (x) and " +
-                             formatValue(std::round(ky ? gy / double(ky) : out.dy)) +
-                             " m (y) apart on average, DX and DY with " + geo.scaleSource + " " +
-                             formatValue(std::round(out.dx)) + " and " + formatValue(std::round(out.dy)) +
-                             " m: the file's projection and its coordinates disagree (placed with the latter)");
+            warn(report,
+                 "XLAT/XLONG put neighbouring mass points " +
+                     formatValue(std::round(kx ? gx / double(kx) : out.dx)) + " m (x) and " +
+                     formatValue(std::round(ky ? gy / double(ky) : out.dy)) +
+                     " m (y) apart on average, DX and DY with " + geo.scaleSource + " " +
+                     formatValue(std::round(out.dx)) + " and " + formatValue(std::round(out.dy)) +
+                     " m: the file's projection and its coordinates disagree (placed with the latter)");
     }
     if (geo.spacingError > 0.005)
-        warn(report, "the map factor goes from " + formatValue(mMin) + " to " + formatValue(mMax) +
-                         " over the domain: on the volume's regular grid, distances between neighbouring cells "
-                         "are off by up to " +
-                         formatValue(100.0 * geo.spacingError) + " % (a regular grid can hold no better)");
+        warn(report,
+             "the map factor goes from " + formatValue(mMin) + " to " + formatValue(mMax) +
+                 " over the domain: on the volume's regular grid, distances between neighbouring cells "
+                 "are off by up to " +
+                 formatValue(100.0 * geo.spacingError) + " % (a regular grid can hold no better)");
     return true;
 }
 
@@ -515,8 +528,9 @@ std::string checkNotMoving(const std::string& path, int nc, std::size_t t, std::
     if (!(worst > kMovingNestCells * cell))
         return std::string();
     return "the domain moves between time steps (a moving nest): at step " + std::to_string(t) +
-           " its mass point at column " + std::to_string(at % nx) + ", row " + std::to_string(at / nx) + " is " +
-           formatValue(std::round(worst)) + " m from where step 0 has it (" + formatValue(worst / cell) +
+           " its mass point at column " + std::to_string(at % nx) + ", row " + std::to_string(at / nx) +
+           " is " + formatValue(std::round(worst)) + " m from where step 0 has it (" +
+           formatValue(worst / cell) +
            " cells; XLAT/XLONG change with Time). One grid would put the later steps' clouds off their "
            "ground: read the steps one by one with readWrf, each placed where it is";
 }

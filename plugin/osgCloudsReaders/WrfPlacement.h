@@ -24,8 +24,8 @@ struct Placement
 
 /** Places the grid of step t of the open file nc (ny x nx mass points, DX and DY as given):
  *  false with error set when the file's placement is unusable; warnings go to report. */
-bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, std::size_t nx, double DX, double DY,
-               Placement& out, WrfReport& report, std::string& error);
+bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, std::size_t nx, double DX,
+               double DY, Placement& out, WrfReport& report, std::string& error);
 /** Empty when step t's grid lies where placed says (not a moving nest); otherwise the error. */
 std::string checkNotMoving(const std::string& path, int nc, std::size_t t, std::size_t ny, std::size_t nx,
                            const Placement& placed, std::string& error);

@@ -68,7 +68,8 @@ std::string WrfReport::summary() const
       << " non-finite mixing ratios taken as 0";
     if (implausibleValues > 0)
         s << "; " << implausibleValues
-          << " implausible values (mixing ratio > 0.1 kg/kg, or air density from P, PB, T outside (0, 3] kg/m^3) "
+          << " implausible values (mixing ratio > 0.1 kg/kg, or air density from P, PB, T outside (0, 3] "
+             "kg/m^3) "
              "taken as no cloud";
     return s.str();
 }
@@ -95,7 +96,8 @@ struct WrfFile
     Placement placement;
 };
 
-bool openWrf(const std::string& path, const WrfOptions& options, WrfFile& w, WrfReport& report, std::string& error)
+bool openWrf(const std::string& path, const WrfOptions& options, WrfFile& w, WrfReport& report,
+             std::string& error)
 {
     NcFile& file = w.file;
     std::size_t &nt = w.nt, &nz = w.nz, &nzs = w.nzs, &ny = w.ny, &nx = w.nx;
@@ -200,11 +202,13 @@ bool readStep(const std::string& path, WrfFile& w, std::size_t t, const WrfOptio
         error = r.error;
         return false;
     }
-    auto use = [&report](const std::string& v) {
+    auto use = [&report](const std::string& v)
+    {
         if (std::find(report.used.begin(), report.used.end(), v) == report.used.end())
             report.used.push_back(v);
     };
-    auto lack = [&report](const std::string& v) {
+    auto lack = [&report](const std::string& v)
+    {
         if (std::find(report.missing.begin(), report.missing.end(), v) == report.missing.end())
             report.missing.push_back(v);
     };
@@ -224,7 +228,7 @@ bool readStep(const std::string& path, WrfFile& w, std::size_t t, const WrfOptio
     // Per model cell: extinction, scattering-weighted albedo, and the two lobes' weights.
     const std::size_t cells = nz * ny * nx;
     std::vector<double>&beta = step.beta, &scatter = step.scatter, &wRayleigh = step.wRayleigh,
-                        &wSchlick = step.wSchlick;
+    &wSchlick = step.wSchlick;
     beta.assign(cells, 0.0);
     scatter.assign(cells, 0.0);
     wRayleigh.assign(cells, 0.0);
@@ -329,13 +333,14 @@ bool readStep(const std::string& path, WrfFile& w, std::size_t t, const WrfOptio
 }
 
 // Conservative remapping of one step onto levels uniform levels from zBottom to zTop.
-osg::ref_ptr<CloudVolume> remapStep(const std::string& path, const WrfFile& w, const ModelStep& step, int levels,
-                                    double zBottom, double zTop, WrfReport& report, std::string& error)
+osg::ref_ptr<CloudVolume> remapStep(const std::string& path, const WrfFile& w, const ModelStep& step,
+                                    int levels, double zBottom, double zTop, WrfReport& report,
+                                    std::string& error)
 {
     const std::size_t nz = w.nz, ny = w.ny, nx = w.nx;
     const double dx = w.placement.dx, dy = w.placement.dy;
     const std::vector<double>&beta = step.beta, &scatter = step.scatter, &wRayleigh = step.wRayleigh,
-                              &wSchlick = step.wSchlick, &zw = step.zw;
+          &wSchlick = step.wSchlick, &zw = step.zw;
     const double dz = (zTop - zBottom) / levels;
 
     // Conservative remapping column by column: target cell m takes sum_k beta_k overlap(k, m) / dz.
@@ -526,6 +531,5 @@ osg::ref_ptr<CloudVolumeSequence> readWrfSequence(const std::string& path, const
     OSG_NOTICE << LC << report.summary() << std::endl;
     return sequence;
 }
-
 
 } // namespace osgClouds

@@ -5,6 +5,8 @@
 // in OpenVDB ends this process alone, and readVdb() reports how it ended.
 #include "VdbGrid.h"
 
+#include <unistd.h>
+
 #include <cerrno>
 #include <cstdio>
 #include <cstdlib>
@@ -24,21 +26,38 @@ bool parseNumber(const char* text, unsigned long long max, unsigned long long& v
     return errno == 0 && *end == '\0' && value <= max;
 }
 
+// The answer's own descriptor: stdout as it was given, before anything else could write to it.
+int answerFd = -1;
+
 int answer(const std::string& bytes)
 {
-    const bool written = std::fwrite(bytes.data(), 1, bytes.size(), stdout) == bytes.size() && std::fflush(stdout) == 0;
-    return written ? 0 : 1;
+    std::size_t done = 0;
+    while (done < bytes.size())
+    {
+        const ssize_t n = ::write(answerFd, bytes.data() + done, bytes.size() - done);
+        if (n < 0 && errno == EINTR)
+            continue;
+        if (n <= 0)
+            return 1;
+        done += std::size_t(n);
+    }
+    return 0;
 }
 } // namespace
 
 int main(int argc, char** argv)
 {
     using namespace osgClouds;
+    // stdout is the answer's alone: what OpenVDB or anything under it prints goes to stderr.
+    answerFd = ::dup(1);
+    if (answerFd < 0 || ::dup2(2, 1) < 0)
+        return 3;
     if (argc != 7 || std::strcmp(argv[1], kVdbReaderProtocol) != 0)
     {
-        std::cerr << "osgclouds_vdb_reader reads a .vdb file for osgClouds::readVdb(), which runs it; it is not a "
-                     "command to run by hand (use osgclouds_bench info FILE.vdb)"
-                  << std::endl;
+        std::cerr
+            << "osgclouds_vdb_reader reads a .vdb file for osgClouds::readVdb(), which runs it; it is not a "
+               "command to run by hand (use osgclouds_bench info FILE.vdb)"
+            << std::endl;
         return 2;
     }
     VdbGridRequest request;
@@ -46,7 +65,8 @@ int main(int argc, char** argv)
     request.grid = argv[3];
     unsigned long long downsample = 0, budget = 0;
     const bool upOk = (argv[4][0] == 'y' || argv[4][0] == 'z') && argv[4][1] == '\0';
-    if (!upOk || !parseNumber(argv[5], 64, downsample) || downsample < 1 || !parseNumber(argv[6], ~0ull, budget))
+    if (!upOk || !parseNumber(argv[5], 64, downsample) || downsample < 1 ||
+        !parseNumber(argv[6], ~0ull, budget))
         return answer(encodeVdbError("osgclouds_vdb_reader: a bad request (up axis, downsample or budget)"));
     request.up = argv[4][0];
     request.downsample = int(downsample);

@@ -49,26 +49,30 @@ struct OptionTable
 
     void real(const std::string& key, double& value, double lo, double hi)
     {
-        entries.emplace_back(key, [&value, lo, hi](const std::string& text) {
-            double v = 0.0;
-            if (!parseDouble(text, v) || v < lo || v > hi)
-                return false;
-            value = v;
-            return true;
-        });
+        entries.emplace_back(key,
+                             [&value, lo, hi](const std::string& text)
+                             {
+                                 double v = 0.0;
+                                 if (!parseDouble(text, v) || v < lo || v > hi)
+                                     return false;
+                                 value = v;
+                                 return true;
+                             });
         std::ostringstream e;
         e << "a number in [" << lo << ", " << hi << "]";
         expected.push_back(e.str());
     }
     void integer(const std::string& key, int& value, int lo, int hi)
     {
-        entries.emplace_back(key, [&value, lo, hi](const std::string& text) {
-            long long v = 0;
-            if (!parseInt(text, lo, hi, v))
-                return false;
-            value = int(v);
-            return true;
-        });
+        entries.emplace_back(key,
+                             [&value, lo, hi](const std::string& text)
+                             {
+                                 long long v = 0;
+                                 if (!parseInt(text, lo, hi, v))
+                                     return false;
+                                 value = int(v);
+                                 return true;
+                             });
         expected.push_back("an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
     }
     void finite(const std::string& key, double& value)
@@ -85,15 +89,17 @@ struct OptionTable
     /** The node's keys, which every source takes. */
     void node(NodeRequest& request)
     {
-        text("mode",
-             [&request](const std::string& name) {
-                 osgClouds::CloudMode mode;
-                 if (!osgClouds::CloudMode::preset(name, mode))
-                     return false;
-                 request.mode = name;
-                 return true;
-             },
-             "a mode: " + modeNames());
+        text(
+            "mode",
+            [&request](const std::string& name)
+            {
+                osgClouds::CloudMode mode;
+                if (!osgClouds::CloudMode::preset(name, mode))
+                    return false;
+                request.mode = name;
+                return true;
+            },
+            "a mode: " + modeNames());
         words.emplace_back("volume", &request.volume);
     }
 
@@ -133,16 +139,16 @@ struct OptionTable
             std::size_t e = 0;
             while (e < entries.size() && entries[e].first != key)
                 ++e;
-            if (e == entries.size() &&
-                std::find(request.foreignKeys.begin(), request.foreignKeys.end(), key) != request.foreignKeys.end())
+            if (e == entries.size() && std::find(request.foreignKeys.begin(), request.foreignKeys.end(),
+                                                 key) != request.foreignKeys.end())
             {
                 request.ignored.push_back(token);
                 continue;
             }
             if (e == entries.size())
             {
-                error = "option " + token + ": " + source + " has no option '" + key + "' (its options: " +
-                        knownKeys() + ")";
+                error = "option " + token + ": " + source + " has no option '" + key +
+                        "' (its options: " + knownKeys() + ")";
                 return false;
             }
             if (std::find(seen.begin(), seen.end(), key) != seen.end())
@@ -180,84 +186,94 @@ OptionTable proceduralTable(osgClouds::ProceduralCumulusParams& p)
     t.finite("albedo", p.albedo);
     t.finite("g", p.g);
     t.finite("smallParticleShare", p.smallParticleShare);
-    t.text("seed",
-           [&p](const std::string& text) {
-               long long v = 0;
-               if (!parseInt(text, 0, 0xffffffffll, v))
-                   return false;
-               p.seed = std::uint32_t(v);
-               return true;
-           },
-           "an integer in [0, 4294967295]");
+    t.text(
+        "seed",
+        [&p](const std::string& text)
+        {
+            long long v = 0;
+            if (!parseInt(text, 0, 0xffffffffll, v))
+                return false;
+            p.seed = std::uint32_t(v);
+            return true;
+        },
+        "an integer in [0, 4294967295]");
     return t;
 }
 
 OptionTable wrfTable(WrfRequest& r)
 {
     OptionTable t;
-    t.text("time",
-           [&r](const std::string& text) {
-               if (text == "all")
-               {
-                   r.all = true;
-                   return true;
-               }
-               double v = 0.0;
-               if (!parseDouble(text, v) || v < 0.0 || v > double(1 << 20))
-                   return false;
-               r.time = v;
-               return true;
-           },
-           "a time step index >= 0 (fractional between two steps) or all");
+    t.text(
+        "time",
+        [&r](const std::string& text)
+        {
+            if (text == "all")
+            {
+                r.all = true;
+                return true;
+            }
+            double v = 0.0;
+            if (!parseDouble(text, v) || v < 0.0 || v > double(1 << 20))
+                return false;
+            r.time = v;
+            return true;
+        },
+        "a time step index >= 0 (fractional between two steps) or all");
     t.integer("levels", r.options.levels, 0, 2048);
     t.real("weatherSpeed", r.speed, 0.0, 1e6);
-    t.text("species",
-           [&r](const std::string& text) {
-               // A comma-separated subset of the default species, e.g. QCLOUD,QICE.
-               std::vector<osgClouds::WrfSpecies> chosen;
-               std::istringstream in(text);
-               std::string name;
-               while (std::getline(in, name, ','))
-               {
-                   bool found = false;
-                   for (const osgClouds::WrfSpecies& s : osgClouds::WrfSpecies::defaults())
-                       if (s.variable == name)
-                       {
-                           chosen.push_back(s);
-                           found = true;
-                       }
-                   if (!found)
-                       return false;
-               }
-               if (chosen.empty())
-                   return false;
-               r.options.species = chosen;
-               return true;
-           },
-           "a comma-separated list of QCLOUD, QICE, QSNOW, QRAIN, QGRAUP");
+    t.text(
+        "species",
+        [&r](const std::string& text)
+        {
+            // A comma-separated subset of the default species, e.g. QCLOUD,QICE.
+            std::vector<osgClouds::WrfSpecies> chosen;
+            std::istringstream in(text);
+            std::string name;
+            while (std::getline(in, name, ','))
+            {
+                bool found = false;
+                for (const osgClouds::WrfSpecies& s : osgClouds::WrfSpecies::defaults())
+                    if (s.variable == name)
+                    {
+                        chosen.push_back(s);
+                        found = true;
+                    }
+                if (!found)
+                    return false;
+            }
+            if (chosen.empty())
+                return false;
+            r.options.species = chosen;
+            return true;
+        },
+        "a comma-separated list of QCLOUD, QICE, QSNOW, QRAIN, QGRAUP");
     return t;
 }
 
 OptionTable vdbTable(osgClouds::VdbOptions& o)
 {
     OptionTable t;
-    t.text("grid",
-           [&o](const std::string& text) {
-               o.grid = text;
-               return !text.empty();
-           },
-           "a grid name");
+    t.text(
+        "grid",
+        [&o](const std::string& text)
+        {
+            o.grid = text;
+            return !text.empty();
+        },
+        "a grid name");
     t.real("extinctionScale", o.extinctionScale, 0.0, 1e3);
     t.real("metresPerUnit", o.metresPerUnit, 1e-6, 1e6);
     t.real("baseAltitude", o.baseAltitude, -1e6, 1e6);
-    t.text("up",
-           [&o](const std::string& text) {
-               if (text != "y" && text != "z")
-                   return false;
-               o.up = text[0];
-               return true;
-           },
-           "y or z");
+    t.text(
+        "up",
+        [&o](const std::string& text)
+        {
+            if (text != "y" && text != "z")
+                return false;
+            o.up = text[0];
+            return true;
+        },
+        "y or z");
     t.integer("downsample", o.downsample, 1, 64);
     t.real("albedo", o.albedo, 0.0, 1.0);
     t.real("g", o.g, -0.999, 0.999);

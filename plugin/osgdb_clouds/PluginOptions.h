@@ -41,9 +41,9 @@ std::vector<std::string> pluginKeys();
 
 /** Each applies the "key=value" tokens of its source's keys and of NodeRequest's, and returns
  *  false with error naming the first bad token: a bad value, a key nobody knows (neither the
- *  source nor NodeRequest::foreignKeys; the error lists the source's keys) or a key given twice. Bare words other than "volume" are left
- *  to other plugins (OSG's own option flags are words). The values' ranges beyond what a token
- *  can say are the readers' validate() to check. */
+ *  source nor NodeRequest::foreignKeys; the error lists the source's keys) or a key given twice. Bare words
+ * other than "volume" are left to other plugins (OSG's own option flags are words). The values' ranges beyond
+ * what a token can say are the readers' validate() to check. */
 bool parseProceduralOptions(const std::string& options, osgClouds::ProceduralCumulusParams& params,
                             NodeRequest& node, std::string& error);
 bool parseWrfOptions(const std::string& options, WrfRequest& request, NodeRequest& node, std::string& error);

@@ -45,8 +45,9 @@ bool runningInOsgconv()
 /** The "key=" options of OSG's own formats (the osg/osgt/osgb and ive plugins): osgconv passes its
  *  -O string to the writer as well as to the reader. A fixed list: the Registry's list of loaded
  *  reader-writers is not safe to walk while another thread (the database pager) loads one. */
-const char* const kOsgFormatKeys[] = {"Compressor", "WriteImageHint", "SchemaFile", "TargetFileVersion",
-                                      "TerrainMaximumErrorToSizeRatio", "precision"};
+const char* const kOsgFormatKeys[] = {
+    "Compressor", "WriteImageHint", "SchemaFile", "TargetFileVersion", "TerrainMaximumErrorToSizeRatio",
+    "precision"};
 
 /** The keys an option string may hold for others than this source: the plugin's other sources'
  *  and OSG's formats'. */
@@ -63,7 +64,8 @@ class ReaderWriterClouds : public osgDB::ReaderWriter
 public:
     ReaderWriterClouds()
     {
-        supportsExtension("clouds", "osgClouds pseudo-loader: <source>.clouds (procedural, .nc WRF, .vdb OpenVDB)");
+        supportsExtension("clouds",
+                          "osgClouds pseudo-loader: <source>.clouds (procedural, .nc WRF, .vdb OpenVDB)");
         supportsOption("mode=<name>", "the CloudNode's mode, a CloudMode preset: naive, default, octaves, "
                                       "rtrc, cvvr, paper (default: default)");
         supportsOption("volume", "readObject gives the bare CloudVolume instead of a CloudNode holding it");
@@ -77,9 +79,12 @@ public:
         supportsOption("time=<step>|all",
                        "WRF (.nc.clouds): time step index, fractional to interpolate between two "
                        "steps, or all (the node animates through them; default 0)");
-        supportsOption("levels=<n>", "WRF (.nc.clouds): uniform levels of the volume (default twice the model's)");
-        supportsOption("species=<Q,...>", "WRF: the hydrometeors read (default QCLOUD,QICE,QSNOW,QRAIN,QGRAUP)");
-        supportsOption("weatherSpeed=<x>", "WRF with time=all: weather seconds per simulation second (default 1)");
+        supportsOption("levels=<n>",
+                       "WRF (.nc.clouds): uniform levels of the volume (default twice the model's)");
+        supportsOption("species=<Q,...>",
+                       "WRF: the hydrometeors read (default QCLOUD,QICE,QSNOW,QRAIN,QGRAUP)");
+        supportsOption("weatherSpeed=<x>",
+                       "WRF with time=all: weather seconds per simulation second (default 1)");
         supportsOption("grid=<name>", "OpenVDB (.vdb.clouds): the float grid (default density)");
         supportsOption("extinctionScale=<1/m>", "OpenVDB: extinction at density 1 (default 0.05)");
         supportsOption("metresPerUnit=<m>", "OpenVDB: metres per world unit (default 10)");
@@ -115,7 +120,8 @@ private:
         if (!r.getObject())
             return r;
         for (const std::string& token : request.ignored)
-            OSG_NOTICE << LC << fileName << ": option " << token << " is not this source's; left to others" << std::endl;
+            OSG_NOTICE << LC << fileName << ": option " << token << " is not this source's; left to others"
+                       << std::endl;
         if (!asNode && request.volume)
         {
             // osgconv 3.6 writes only nodes and images: given any other object it dereferences its

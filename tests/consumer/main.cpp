@@ -33,9 +33,19 @@ const int kWidth = 240, kHeight = 160;
 std::vector<double> render(osgClouds::CloudNode* node, const std::string& png)
 {
     std::vector<unsigned char> buffer(std::size_t(kWidth) * kHeight * 4);
-    const int attribs[] = {OSMESA_FORMAT, OSMESA_RGBA, OSMESA_DEPTH_BITS, 24, OSMESA_STENCIL_BITS, 8,
-                           OSMESA_PROFILE, OSMESA_COMPAT_PROFILE, OSMESA_CONTEXT_MAJOR_VERSION, 3,
-                           OSMESA_CONTEXT_MINOR_VERSION, 3, 0};
+    const int attribs[] = {OSMESA_FORMAT,
+                           OSMESA_RGBA,
+                           OSMESA_DEPTH_BITS,
+                           24,
+                           OSMESA_STENCIL_BITS,
+                           8,
+                           OSMESA_PROFILE,
+                           OSMESA_COMPAT_PROFILE,
+                           OSMESA_CONTEXT_MAJOR_VERSION,
+                           3,
+                           OSMESA_CONTEXT_MINOR_VERSION,
+                           3,
+                           0};
     OSMesaContext context = OSMesaCreateContextAttribs(attribs, nullptr);
     if (!context || !OSMesaMakeCurrent(context, buffer.data(), GL_UNSIGNED_BYTE, kWidth, kHeight))
     {
@@ -54,7 +64,8 @@ std::vector<double> render(osgClouds::CloudNode* node, const std::string& png)
         camera->setProjectionMatrixAsPerspective(45.0, double(kWidth) / kHeight, 500.0, 1e6);
         camera->setComputeNearFarMode(osg::CullSettings::DO_NOT_COMPUTE_NEAR_FAR);
         // From above the deck, looking across it.
-        camera->setViewMatrixAsLookAt(osg::Vec3d(0.0, -60e3, 25e3), osg::Vec3d(0.0, 0.0, 3e3), osg::Vec3d(0, 0, 1));
+        camera->setViewMatrixAsLookAt(osg::Vec3d(0.0, -60e3, 25e3), osg::Vec3d(0.0, 0.0, 3e3),
+                                      osg::Vec3d(0, 0, 1));
         viewer.setSceneData(node);
         viewer.realize();
         const auto start = std::chrono::steady_clock::now();
@@ -117,9 +128,10 @@ int main()
 
     // The README's example: the node as the plugin gives it, only the sun set.
     const osg::Vec3d sun(0.3, 0.4, 0.87);
-    osg::ref_ptr<osgDB::Options> fieldOptions = new osgDB::Options("nx=80 ny=80 nz=20 sizeX=80000 sizeY=80000");
-    osg::ref_ptr<osgClouds::CloudNode> plugin =
-        dynamic_cast<osgClouds::CloudNode*>(osgDB::readRefNodeFile("procedural.clouds", fieldOptions.get()).get());
+    osg::ref_ptr<osgDB::Options> fieldOptions =
+        new osgDB::Options("nx=80 ny=80 nz=20 sizeX=80000 sizeY=80000");
+    osg::ref_ptr<osgClouds::CloudNode> plugin = dynamic_cast<osgClouds::CloudNode*>(
+        osgDB::readRefNodeFile("procedural.clouds", fieldOptions.get()).get());
     if (!plugin || !plugin->getVolume())
     {
         std::cerr << "procedural.clouds as a node failed" << std::endl;
@@ -137,7 +149,8 @@ int main()
     bare->setVolume(plugin->getVolume());
     bare->setSunDirection(sun);
 
-    const std::vector<double> a = render(plugin.get(), "consumer_plugin.png"), b = render(preset.get(), "consumer_preset.png"),
+    const std::vector<double> a = render(plugin.get(), "consumer_plugin.png"),
+                              b = render(preset.get(), "consumer_preset.png"),
                               c = render(bare.get(), "consumer_bare.png");
     if (a.empty() || b.empty() || c.empty())
     {
@@ -161,17 +174,20 @@ int main()
         return 1;
     }
     const double la = sa / double(n), lb = sb / double(n), lc = sc / double(n);
-    std::printf("consumer luminance: plugin %.4f, default preset %.4f, bare node %.4f, over %zu cloud pixels\n",
-                la, lb, lc, n);
+    std::printf(
+        "consumer luminance: plugin %.4f, default preset %.4f, bare node %.4f, over %zu cloud pixels\n", la,
+        lb, lc, n);
     if (std::fabs(la - lb) > 0.05 * lb)
     {
-        std::cerr << "the plugin's node is not lit as the default preset: " << la << " against " << lb << std::endl;
+        std::cerr << "the plugin's node is not lit as the default preset: " << la << " against " << lb
+                  << std::endl;
         return 1;
     }
     // The check tells the two apart: a bare node's settings draw far darker clouds.
     if (!(lc < 0.5 * lb))
     {
-        std::cerr << "a bare node's clouds (" << lc << ") are not told from the preset's (" << lb << ")" << std::endl;
+        std::cerr << "a bare node's clouds (" << lc << ") are not told from the preset's (" << lb << ")"
+                  << std::endl;
         return 1;
     }
     std::cout << "consumer lit ok" << std::endl;

@@ -84,7 +84,8 @@ void checkVolume(const osgClouds::CloudVolume& volume, const std::string& what)
 
 void quietOsg()
 {
-    static const bool once = [] {
+    static const bool once = []
+    {
         osg::setNotifyLevel(osg::FATAL);
         return true;
     }();

@@ -27,7 +27,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
             fuzz::check(std::string(e.what()).size() > 0, "an empty usage error");
             continue;
         }
-        fuzz::check(options.width >= 16 && options.width <= 8192 && options.height >= 16 && options.height <= 8192,
+        fuzz::check(options.width >= 16 && options.width <= 8192 && options.height >= 16 &&
+                        options.height <= 8192,
                     "size out of range");
         fuzz::check(options.frames >= 1, "frames < 1");
         fuzz::check(std::isfinite(options.sunSpeed) && options.sunSpeed >= 0.0, "sun speed");

@@ -20,7 +20,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         if (cloudsplugin::parseProceduralOptions(text, p, node, error))
         {
             osgClouds::CloudMode mode;
-            fuzz::check(osgClouds::CloudMode::preset(node.mode, mode), "procedural: mode '" + node.mode + "'");
+            fuzz::check(osgClouds::CloudMode::preset(node.mode, mode),
+                        "procedural: mode '" + node.mode + "'");
             (void)p.validate();
         }
         else
@@ -75,8 +76,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         }
         const std::string e = osgClouds::checkVolumeBudget("fuzz", n[0], n[1], n[2], 52.0, 1u << 30);
         const long double bytes = (long double)n[0] * n[1] * n[2] * 52.0L;
-        fuzz::check(e.empty() == (bytes <= (long double)(1u << 30)), "checkVolumeBudget disagrees for " +
-                    std::to_string(n[0]) + " x " + std::to_string(n[1]) + " x " + std::to_string(n[2]));
+        fuzz::check(e.empty() == (bytes <= (long double)(1u << 30)),
+                    "checkVolumeBudget disagrees for " + std::to_string(n[0]) + " x " + std::to_string(n[1]) +
+                        " x " + std::to_string(n[2]));
     }
     return 0;
 }

@@ -35,7 +35,8 @@ bool cropWrf(const std::string& in, const std::string& out, std::string& error)
         return (error = "cannot open " + in), false;
     if (nc_create(out.c_str(), NC_CLOBBER, &dst) != NC_NOERR)
         return nc_close(src), (error = "cannot create " + out), false;
-    auto cropped = [](const std::string& dim, std::size_t len) -> std::size_t {
+    auto cropped = [](const std::string& dim, std::size_t len) -> std::size_t
+    {
         if (dim == "Time")
             return std::min<std::size_t>(len, 2);
         if (dim == "west_east" || dim == "south_north")
@@ -54,7 +55,8 @@ bool cropWrf(const std::string& in, const std::string& out, std::string& error)
         std::size_t len = 0;
         nc_inq_dim(src, d, name, &len);
         dimLen[std::size_t(d)] = cropped(name, len);
-        nc_def_dim(dst, name, d == unlimited ? NC_UNLIMITED : dimLen[std::size_t(d)], &dimMap[std::size_t(d)]);
+        nc_def_dim(dst, name, d == unlimited ? NC_UNLIMITED : dimLen[std::size_t(d)],
+                   &dimMap[std::size_t(d)]);
     }
     for (int a = 0; a < ngatts; ++a)
     {
@@ -62,8 +64,9 @@ bool cropWrf(const std::string& in, const std::string& out, std::string& error)
         nc_inq_attname(src, NC_GLOBAL, a, name);
         nc_copy_att(src, NC_GLOBAL, name, dst, NC_GLOBAL);
     }
-    const std::vector<std::string> keep = {"Times", "P", "PB", "T", "PH", "PHB", "QVAPOR", "QCLOUD", "QICE",
-                                           "QSNOW", "QRAIN", "QGRAUP", "XLAT", "XLONG", "HGT"};
+    const std::vector<std::string> keep = {"Times", "P",      "PB",     "T",     "PH",
+                                           "PHB",   "QVAPOR", "QCLOUD", "QICE",  "QSNOW",
+                                           "QRAIN", "QGRAUP", "XLAT",   "XLONG", "HGT"};
     struct Var
     {
         int src, dst;
@@ -194,17 +197,21 @@ int main(int argc, char** argv)
     if (!cropVdb(argv[3], (out / "fuzz_vdb" / "cropped.vdb").string(), error))
         return fail(error);
     writeVdb((out / "fuzz_vdb" / "ball.vdb").string());
-    writeText(out / "fuzz_plugin_options" / "procedural", "seed=7 coverage=0.5 nx=20 ny=20 nz=8 peakExtinction=0.05");
+    writeText(out / "fuzz_plugin_options" / "procedural",
+              "seed=7 coverage=0.5 nx=20 ny=20 nz=8 peakExtinction=0.05");
     writeText(out / "fuzz_plugin_options" / "wrf", "time=1.5 levels=40 weatherSpeed=60 species=QCLOUD,QICE");
-    writeText(out / "fuzz_plugin_options" / "vdb", "grid=density extinctionScale=0.05 up=z downsample=2 g=0.8");
+    writeText(out / "fuzz_plugin_options" / "vdb",
+              "grid=density extinctionScale=0.05 up=z downsample=2 g=0.8");
     writeText(out / "fuzz_plugin_options" / "budget", "512 time=all");
-    writeText(out / "fuzz_demo_args" / "flight",
-              "--headless --frames 8 --size 96x54 --date 2026-03-20 --time 06:30 --place toulouse --mode rtrc");
-    writeText(out / "fuzz_demo_args" / "coordinates",
-              "--lat 45.5 --lon -73.6 --utc-offset -5 --sun-speed 2 --visibility 0 --no-shadows --light-priority normal");
+    writeText(
+        out / "fuzz_demo_args" / "flight",
+        "--headless --frames 8 --size 96x54 --date 2026-03-20 --time 06:30 --place toulouse --mode rtrc");
+    writeText(out / "fuzz_demo_args" / "coordinates", "--lat 45.5 --lon -73.6 --utc-offset -5 --sun-speed 2 "
+                                                      "--visibility 0 --no-shadows --light-priority normal");
     writeText(out / "fuzz_bench_args" / "numbers",
               "--number -3e2 --ranged 0.25 --integer 7 --list 1,2,4,8 --size 64x48 --numbers 0.1,2,3e-3");
-    writeText(out / "fuzz_bench_args" / "phase", "--phase mix --g 0.85 --beta-rayleigh 0.05 --beta-schlick 0.95 --sampler mixture");
+    writeText(out / "fuzz_bench_args" / "phase",
+              "--phase mix --g 0.85 --beta-rayleigh 0.05 --beta-schlick 0.95 --sampler mixture");
     std::printf("seeds written to %s\n", argv[1]);
     return 0;
 }

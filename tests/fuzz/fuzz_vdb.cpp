@@ -30,9 +30,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
             fuzz::check(std::isfinite(v) && v >= 0.0f, what + " gave a negative or non-finite density");
         osgClouds::VdbGrid back;
         std::string message, decodeError;
-        fuzz::check(osgClouds::decodeVdbAnswer(osgClouds::encodeVdbGrid(grid), budget, back, message, decodeError) &&
-                        back.density == grid.density && message.empty(),
-                    what + "'s answer does not decode to itself: " + decodeError);
+        fuzz::check(
+            osgClouds::decodeVdbAnswer(osgClouds::encodeVdbGrid(grid), budget, back, message, decodeError) &&
+                back.density == grid.density && message.empty(),
+            what + "'s answer does not decode to itself: " + decodeError);
     }
     osgClouds::VdbGrid grid;
     std::string message, decodeError;

@@ -30,7 +30,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     {
         osgClouds::WrfReport report;
         std::string error;
-        osg::ref_ptr<osgClouds::CloudVolumeSequence> s = osgClouds::readWrfSequence(path, options, report, error);
+        osg::ref_ptr<osgClouds::CloudVolumeSequence> s =
+            osgClouds::readWrfSequence(path, options, report, error);
         if (s)
         {
             fuzz::check(s->getNumSteps() >= 1, "readWrfSequence: no steps");

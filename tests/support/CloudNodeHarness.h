@@ -58,7 +58,6 @@ using namespace osgClouds;
 using testscenes::compare;
 using testscenes::Difference;
 
-
 namespace cloudnodetest
 {
 const int kWidth = 64;
@@ -108,7 +107,7 @@ inline RenderSettings viewSettings()
 }
 
 inline osg::ref_ptr<CloudNode> makeNode(const CloudVolume* volume, const osg::Vec3d& sun,
-                                 const LightModel& model = LightModel())
+                                        const LightModel& model = LightModel())
 {
     osg::ref_ptr<CloudNode> node = new CloudNode;
     node->setLightModel(model);
@@ -145,7 +144,7 @@ inline osg::ref_ptr<HeadlessViewer> makeHarness(const ReferenceCamera& camera, i
 // Renders frames until the node has uploaded a light of at least generation minGeneration (the
 // frame that uploads it draws with it: update precedes cull). Bounded wait; false on timeout.
 inline bool renderUntilLit(HeadlessViewer& harness, const CloudNode& node, std::uint64_t minGeneration,
-                    double timeoutSeconds = 30.0)
+                           double timeoutSeconds = 30.0)
 {
     const auto start = std::chrono::steady_clock::now();
     for (;;)
@@ -216,7 +215,7 @@ inline Frame readFrame(HeadlessViewer& harness)
 
 // The frame against ReferenceRenderer for the light the node has uploaded.
 inline Difference expectParity(HeadlessViewer& harness, const CloudNode& node, const ReferenceCamera& camera,
-                        const std::string& what, const std::vector<double>* sceneDistance = nullptr)
+                               const std::string& what, const std::vector<double>* sceneDistance = nullptr)
 {
     Difference d;
     const LightVolume* light = node.getTechnique()->getLight();
@@ -253,7 +252,8 @@ inline bool drawsSunLight(const CloudNode& node, osg::Vec3d sun)
 }
 
 // Renders until the light drawn is that of sun (and no fade is on): bounded.
-inline bool renderUntilSun(HeadlessViewer& harness, const CloudNode& node, const osg::Vec3d& sun, double timeoutSeconds)
+inline bool renderUntilSun(HeadlessViewer& harness, const CloudNode& node, const osg::Vec3d& sun,
+                           double timeoutSeconds)
 {
     const auto start = std::chrono::steady_clock::now();
     while (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() < timeoutSeconds)

@@ -1,4 +1,5 @@
-// Helpers of the CloudVolume tests (tests/test_cloudvolume.cpp and tests/test_cloudvolume_repair.cpp, one executable).
+// Helpers of the CloudVolume tests (tests/test_cloudvolume.cpp and tests/test_cloudvolume_repair.cpp, one
+// executable).
 #ifndef OSGCLOUDS_TESTS_CLOUDVOLUMETESTUTIL_H
 #define OSGCLOUDS_TESTS_CLOUDVOLUMETESTUTIL_H
 

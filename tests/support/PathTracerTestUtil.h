@@ -1,4 +1,5 @@
-// Helpers of the path tracer's tests (tests/test_pathtracer.cpp and tests/test_pathtracer_trilinear.cpp, one executable).
+// Helpers of the path tracer's tests (tests/test_pathtracer.cpp and tests/test_pathtracer_trilinear.cpp, one
+// executable).
 #ifndef OSGCLOUDS_TESTS_PATHTRACERTESTUTIL_H
 #define OSGCLOUDS_TESTS_PATHTRACERTESTUTIL_H
 
@@ -81,7 +82,7 @@ inline void expectMatches(const Case& c, std::uint64_t paths)
 
 /** A homogeneous cube [0, L]^3 of n^3 cells, extinction sigma (1/m), albedo a, one phase lobe. */
 inline osg::ref_ptr<CloudVolume> cube(int n, double L, float sigma, float albedo,
-                               int kind = optics::CLOUDS_PHASE_ISOTROPIC, double param = 0.0)
+                                      int kind = optics::CLOUDS_PHASE_ISOTROPIC, double param = 0.0)
 {
     CloudVolume::Fields f;
     f.grid = VolumeGrid::uniform(n, n, n, osg::Vec3d(0, 0, 0), osg::Vec3d(L / n, L / n, L / n));

@@ -1,4 +1,5 @@
-// Helpers of the CPU view pass's tests (tests/test_reference_renderer.cpp and tests/test_reference_renderer_work.cpp, one executable).
+// Helpers of the CPU view pass's tests (tests/test_reference_renderer.cpp and
+// tests/test_reference_renderer_work.cpp, one executable).
 #ifndef OSGCLOUDS_TESTS_REFERENCERENDERERTESTUTIL_H
 #define OSGCLOUDS_TESTS_REFERENCERENDERERTESTUTIL_H
 
@@ -31,8 +32,8 @@ const float kW1 = 0.8f; // Schlick weight
 
 /** A volume on grid with per-cell extinction, albedo and two lobe weights (Rayleigh, Schlick k). */
 inline osg::ref_ptr<CloudVolume> makeVolume(const VolumeGrid& grid, const std::vector<float>& sigma,
-                                     const std::vector<float>& albedo, const std::vector<float>& w0,
-                                     const std::vector<float>& w1, double k = kSchlickK)
+                                            const std::vector<float>& albedo, const std::vector<float>& w0,
+                                            const std::vector<float>& w1, double k = kSchlickK)
 {
     CloudVolume::Fields f;
     f.grid = grid;
@@ -54,7 +55,7 @@ inline osg::ref_ptr<CloudVolume> makeVolume(const VolumeGrid& grid, const std::v
 
 /** A homogeneous box of nx * ny * nz cells of size h (levels, when given, replace the z spacing). */
 inline osg::ref_ptr<CloudVolume> homogeneous(int nx, int ny, int nz, double h, float sigma, float albedo,
-                                      const std::vector<double>& levels = {})
+                                             const std::vector<double>& levels = {})
 {
     VolumeGrid g = VolumeGrid::uniform(nx, ny, nz, osg::Vec3d(0, 0, 0), osg::Vec3d(h, h, h));
     if (!levels.empty())

@@ -59,7 +59,8 @@ inline std::vector<float> readDirect(const std::string& name, std::size_t t, std
 }
 
 // A small netCDF file with the given dimensions and no variables.
-inline std::string makeNetcdf(const std::string& name, const std::vector<std::pair<std::string, std::size_t>>& dims)
+inline std::string makeNetcdf(const std::string& name,
+                              const std::vector<std::pair<std::string, std::size_t>>& dims)
 {
     const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/" + name;
     int id = -1;
@@ -100,8 +101,8 @@ inline std::string makeSyntheticWrf(const std::string& name)
     nc_def_var(id, "QCLOUD", NC_FLOAT, 4, mass, &vQC);
     nc_def_var(id, "XLAT", NC_FLOAT, 2, plane, &vLat);
     nc_enddef(id);
-    std::vector<float> P(2 * 4 * 6, 0.0f), PB(2 * 4 * 6), T(2 * 4 * 6, 0.0f), PH(2 * 5 * 6, 0.0f), PHB(2 * 5 * 6),
-        QC(2 * 4 * 6, 0.0f), lat(6, 45.0f);
+    std::vector<float> P(2 * 4 * 6, 0.0f), PB(2 * 4 * 6), T(2 * 4 * 6, 0.0f), PH(2 * 5 * 6, 0.0f),
+        PHB(2 * 5 * 6), QC(2 * 4 * 6, 0.0f), lat(6, 45.0f);
     for (int s = 0; s < 2; ++s)
         for (int k = 0; k < 5; ++k)
             for (int c = 0; c < 6; ++c)
@@ -110,11 +111,11 @@ inline std::string makeSyntheticWrf(const std::string& name)
                 if (k < 4)
                     PB[(s * 4 + k) * 6 + c] = float(90000.0 - 5000.0 * k);
             }
-    QC[(0 * 4 + 1) * 6 + 0] = 1e-3f;                                  // cloud, time 0, layer 1, column 0
+    QC[(0 * 4 + 1) * 6 + 0] = 1e-3f;                                   // cloud, time 0, layer 1, column 0
     QC[(0 * 4 + 2) * 6 + 1] = std::numeric_limits<float>::quiet_NaN(); // a NaN
-    QC[(0 * 4 + 2) * 6 + 2] = -1e-9f;                                 // slightly negative
-    QC[(0 * 4 + 3) * 6 + 3] = 2e30f;                                  // corrupt (found by fuzz_wrf)
-    T[(0 * 4 + 3) * 6 + 4] = -299.999f;                               // 0.001 K: an absurd air density
+    QC[(0 * 4 + 2) * 6 + 2] = -1e-9f;                                  // slightly negative
+    QC[(0 * 4 + 3) * 6 + 3] = 2e30f;                                   // corrupt (found by fuzz_wrf)
+    T[(0 * 4 + 3) * 6 + 4] = -299.999f;                                // 0.001 K: an absurd air density
     nc_put_var_float(id, vP, P.data());
     nc_put_var_float(id, vPB, PB.data());
     nc_put_var_float(id, vT, T.data());
