@@ -33,15 +33,19 @@ target_include_directories(osgClouds::OpenSceneGraph INTERFACE ${OPENSCENEGRAPH_
 # Installed programs and the plugin find libosgClouds relative to themselves (the prefix can be
 # moved): bin/ -> lib/, lib/osgPlugins-<version>/ -> lib/. osgclouds_install_rpath(<var> <dir>)
 # gives the RPATH of a binary installed in <dir> (relative to the prefix, or absolute).
+# osgclouds_install_path(<var> <from> <to>) gives install directory <to> relative to <from>, each
+# given relative to the prefix or absolute.
+function(osgclouds_install_path var from to)
+    foreach(dir from to)
+        if(NOT IS_ABSOLUTE "${${dir}}")
+            set(${dir} "${CMAKE_INSTALL_PREFIX}/${${dir}}")
+        endif()
+    endforeach()
+    file(RELATIVE_PATH rel "${from}" "${to}")
+    set(${var} "${rel}" PARENT_SCOPE)
+endfunction()
 function(osgclouds_install_rpath var dir)
-    set(lib "${CMAKE_INSTALL_LIBDIR}")
-    if(NOT IS_ABSOLUTE "${lib}")
-        set(lib "${CMAKE_INSTALL_PREFIX}/${lib}")
-    endif()
-    if(NOT IS_ABSOLUTE "${dir}")
-        set(dir "${CMAKE_INSTALL_PREFIX}/${dir}")
-    endif()
-    file(RELATIVE_PATH rel "${dir}" "${lib}")
+    osgclouds_install_path(rel "${dir}" "${CMAKE_INSTALL_LIBDIR}")
     set(${var} "$ORIGIN/${rel}" PARENT_SCOPE)
 endfunction()
 osgclouds_install_rpath(CMAKE_INSTALL_RPATH "${CMAKE_INSTALL_BINDIR}")

@@ -46,16 +46,8 @@ include("${PROJECT_SOURCE_DIR}/cmake/EmbedShaders.cmake")
 osgclouds_embed_shaders(osgClouds "${PROJECT_SOURCE_DIR}/shaders" "${CMAKE_CURRENT_BINARY_DIR}/EmbeddedShaders.cpp")
 # The generated file includes the private EmbeddedShaders.h from this directory.
 target_include_directories(osgClouds PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
-# The plugin's directory seen from the library's (PluginPath.cpp), either given relative to the
-# prefix or absolute.
-set(_lib "${CMAKE_INSTALL_LIBDIR}")
-set(_plugins "${OSGCLOUDS_PLUGIN_DIR}")
-foreach(_dir _lib _plugins)
-    if(NOT IS_ABSOLUTE "${${_dir}}")
-        set(${_dir} "${CMAKE_INSTALL_PREFIX}/${${_dir}}")
-    endif()
-endforeach()
-file(RELATIVE_PATH OSGCLOUDS_PLUGIN_DIR_FROM_LIB "${_lib}" "${_plugins}")
+# The plugin's directory seen from the library's (PluginPath.cpp).
+osgclouds_install_path(OSGCLOUDS_PLUGIN_DIR_FROM_LIB "${CMAKE_INSTALL_LIBDIR}" "${OSGCLOUDS_PLUGIN_DIR}")
 target_compile_definitions(osgClouds PRIVATE OSGCLOUDS_LIBRARY
     OSGCLOUDS_PLUGIN_DIR_FROM_LIB="${OSGCLOUDS_PLUGIN_DIR_FROM_LIB}")
 target_include_directories(osgClouds PUBLIC

@@ -6,14 +6,7 @@
 # tree mirrors it: build/lib/<that>).
 set(OSGCLOUDS_LIBEXEC_DIR "${CMAKE_INSTALL_LIBEXECDIR}/osgClouds"
     CACHE STRING "Install directory of osgclouds_vdb_reader, relative to the prefix")
-set(_lib "${CMAKE_INSTALL_LIBDIR}")
-set(_libexec "${OSGCLOUDS_LIBEXEC_DIR}")
-foreach(_dir _lib _libexec)
-    if(NOT IS_ABSOLUTE "${${_dir}}")
-        set(${_dir} "${CMAKE_INSTALL_PREFIX}/${${_dir}}")
-    endif()
-endforeach()
-file(RELATIVE_PATH OSGCLOUDS_VDB_READER_FROM_LIB "${_lib}" "${_libexec}")
+osgclouds_install_path(OSGCLOUDS_VDB_READER_FROM_LIB "${CMAKE_INSTALL_LIBDIR}" "${OSGCLOUDS_LIBEXEC_DIR}")
 
 # netCDF (Debian: libnetcdf-dev) for the WRF reader; a private dependency of the library.
 find_library(OSGCLOUDS_NETCDF_LIBRARY NAMES netcdf REQUIRED)
