@@ -71,6 +71,8 @@ double cloudFraction(const FloatFrame& f)
     return f.alpha.empty() ? 0.0 : double(n) / double(f.alpha.size());
 }
 
+namespace
+{
 // The procedural field's view direction: north and atan(1.4 / 1.5) = 43.0 degrees down (14 km up
 // over the deck, the centre line reaching the ground 15 km ahead).
 const osg::Vec3d kViewDirection(0.0, 1.5, -1.4);
@@ -171,6 +173,8 @@ View framePoints(const std::vector<osg::Vec3d>& points, const osg::Vec3d& dir, d
     v.center = v.eye + f * (box.center() * f - z);
     return v;
 }
+
+} // namespace
 
 // The view of the volume drawn. The procedural field keeps the bench's fixed view (14 km up over
 // the deck, 43 degrees down) so that its figures stay comparable from run to run; a file is seen

@@ -42,7 +42,6 @@ std::string checkVdbGridBudget(const std::string& what, std::uint64_t fx, std::u
 namespace
 {
 const char kMagic[8] = {'O', 'S', 'G', 'C', 'V', 'D', 'B', 1};
-const std::uint32_t kMaxText = 65536;
 
 template <typename T> void put(std::string& out, const T& v)
 {
@@ -50,7 +49,7 @@ template <typename T> void put(std::string& out, const T& v)
 }
 void putText(std::string& out, const std::string& s)
 {
-    const std::string t = s.substr(0, kMaxText);
+    const std::string t = s.substr(0, kVdbMaxText);
     put(out, std::uint32_t(t.size()));
     out += t;
 }
@@ -75,7 +74,7 @@ struct Reader
     std::string getText()
     {
         const std::uint32_t n = get<std::uint32_t>();
-        if (!ok || n > kMaxText || bytes.size() - at < n)
+        if (!ok || n > kVdbMaxText || bytes.size() - at < n)
         {
             ok = false;
             return std::string();

@@ -51,9 +51,11 @@ std::string readVdbGrid(const VdbGridRequest& request, VdbGrid& out);
 std::string checkVdbGridBudget(const std::string& what, std::uint64_t fx, std::uint64_t fy, std::uint64_t fz,
                                int downsample, std::uint64_t budget);
 
-/** The reader process's answer: a grid, or an error message. Its header and texts take at most
+/** The reader process's answer: a grid, or an error message. A text in it (the grid's name, the
+ *  message) holds at most kVdbMaxText bytes; its header and texts take at most
  *  kVdbAnswerHeaderMax bytes, its cells 4 bytes each. */
-const std::size_t kVdbAnswerHeaderMax = 2 * 65536 + 1024;
+const std::uint32_t kVdbMaxText = 65536;
+const std::size_t kVdbAnswerHeaderMax = 2 * std::size_t(kVdbMaxText) + 1024;
 std::string encodeVdbGrid(const VdbGrid& grid);
 std::string encodeVdbError(const std::string& message);
 /** Decodes the reader process's bytes: true with grid filled (or message set, for an answer that
