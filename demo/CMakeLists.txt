@@ -22,7 +22,7 @@ if(TARGET osgclouds_headless)
     target_compile_definitions(osgclouds_bench PRIVATE OSGCLOUDS_BENCH_RENDER)
     target_link_libraries(osgclouds_bench PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY})
 endif()
-target_link_libraries(osgclouds_bench PRIVATE osgClouds::osgCloudsReaders benchmark::benchmark osgclouds_warnings)
+target_link_libraries(osgclouds_bench PRIVATE osgClouds::osgCloudsReaders osgClouds::osgCloudsReference benchmark::benchmark osgclouds_warnings)
 install(TARGETS osgclouds_bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # The flight-trainer demo: the scene in a static library, a windowed viewer (osgclouds, libGL)

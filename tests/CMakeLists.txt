@@ -11,7 +11,7 @@ function(osgclouds_add_test name)
     # LOCK <resource>: every test of the executable holds it (a file it shares with another test).
     cmake_parse_arguments(T "" "LOCK" "" ${ARGN})
     add_executable(${name} ${T_UNPARSED_ARGUMENTS})
-    target_link_libraries(${name} PRIVATE osgClouds::osgCloudsReaders GTest::gtest GTest::gtest_main osgclouds_warnings)
+    target_link_libraries(${name} PRIVATE osgClouds::osgCloudsReaders osgClouds::osgCloudsReference GTest::gtest GTest::gtest_main osgclouds_warnings)
     # The tests' own headers (support/, SlabIntegralEquation.h) from any test source or header.
     target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
     target_compile_definitions(${name} PRIVATE
@@ -53,7 +53,7 @@ if(OSGCLOUDS_OSMESA_LIBRARY AND OSGCLOUDS_OSMESA_INCLUDE_DIR)
     # so that it is the executable's first NEEDED entry and every gl* symbol binds to it.
     add_executable(test_glsl_raycast test_glsl_raycast.cpp)
     target_include_directories(test_glsl_raycast PRIVATE ${OSGCLOUDS_OSMESA_INCLUDE_DIR})
-    target_link_libraries(test_glsl_raycast PRIVATE ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgClouds GTest::gtest
+    target_link_libraries(test_glsl_raycast PRIVATE ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgCloudsReference GTest::gtest
         GTest::gtest_main osgclouds_warnings)
     gtest_discover_tests(test_glsl_raycast DISCOVERY_TIMEOUT 60)
 else()
@@ -440,7 +440,7 @@ if(OSGCLOUDS_BUILD_DEMO AND TARGET osgclouds_headless)
     # be the first NEEDED entry (before the libGL that osgClouds' libosg brings in).
     add_executable(test_cloudnode test_cloudnode.cpp test_cloudnode_golden.cpp test_cloudnode_light.cpp
         test_cloudnode_data.cpp test_cloudnode_shadows.cpp test_cloudnode_stress.cpp support/NoGLErrors.cpp)
-    target_link_libraries(test_cloudnode PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgCloudsReaders
+    target_link_libraries(test_cloudnode PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY} osgClouds::osgCloudsReaders osgClouds::osgCloudsReference
         GTest::gtest GTest::gtest_main osgclouds_warnings)
     target_compile_definitions(test_cloudnode PRIVATE OSGCLOUDS_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}" OSGCLOUDS_TEST_DATA_DIR="${OSGCLOUDS_TEST_DATA_DIR}"
         OSGCLOUDS_TEST_OUTPUT_DIR="${CMAKE_CURRENT_BINARY_DIR}")

@@ -23,7 +23,7 @@
 #include <osgClouds/LightVolume>
 #include <osgClouds/Optics>
 #include <osgClouds/ProceduralCumulus>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/ReferenceRenderer>
 #include <osgClouds/Shaders>
 
 #include <osg/Matrixd>

@@ -1,6 +1,6 @@
 // The lighting pre-pass: analytic checks in homogeneous media, hard cases, determinism.
 #include <osgClouds/LightVolume>
-#include <osgClouds/Numerics>
+#include <osgClouds/reference/Numerics>
 #include <osgClouds/Optics>
 #include <osgClouds/ProceduralCumulus>
 

@@ -3,7 +3,7 @@
 // and the float copy (what the shader computes) against the double reference.
 #include "OpticsTestUtil.h"
 
-#include <osgClouds/Numerics>
+#include <osgClouds/reference/Numerics>
 #include <osgClouds/Optics>
 #include <osgClouds/Random>
 

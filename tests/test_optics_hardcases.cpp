@@ -3,7 +3,7 @@
 // domain, and continuity as the parameter approaches its limit.
 #include "OpticsTestUtil.h"
 
-#include <osgClouds/Numerics>
+#include <osgClouds/reference/Numerics>
 #include <osgClouds/Optics>
 
 #include <cmath>

@@ -3,8 +3,8 @@
 // results independent of the thread count, and refused settings.
 #include <osgClouds/CloudEffects>
 #include <osgClouds/LightVolume>
-#include <osgClouds/PathTracer>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/PathTracer>
+#include <osgClouds/reference/ReferenceRenderer>
 
 #include <gtest/gtest.h>
 

@@ -3,7 +3,7 @@
 // unknown names and missing includes failing plainly.
 #include <osgClouds/Shaders>
 
-#include "EmbeddedShaders.h"
+#include "render/EmbeddedShaders.h"
 
 #include <osg/Notify>
 #include <osgDB/Registry>

@@ -5,7 +5,7 @@
 #include "Commands.h"
 #include "PhaseSpec.h"
 
-#include <osgClouds/Numerics>
+#include <osgClouds/reference/Numerics>
 #include <osgClouds/Optics>
 #include <osgClouds/Random>
 

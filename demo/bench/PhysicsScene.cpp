@@ -5,8 +5,8 @@
 #include <osgClouds/CloudNode>
 #include <osgClouds/LightVolume>
 #include <osgClouds/Optics>
-#include <osgClouds/PathTracer>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/PathTracer>
+#include <osgClouds/reference/ReferenceRenderer>
 
 #include <algorithm>
 #include <chrono>

@@ -65,9 +65,9 @@
 #include <osgClouds/CloudEffects>
 #include <osgClouds/CloudVolume>
 #include <osgClouds/LightVolume>
-#include <osgClouds/PathTracer>
+#include <osgClouds/reference/PathTracer>
 #include <osgClouds/ProceduralCumulus>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/ReferenceRenderer>
 
 #include <osg/Vec3d>
 #include <osg/ref_ptr>

@@ -37,7 +37,7 @@
 #include <osgClouds/WrfReader>
 #include <osgClouds/LightVolume>
 #include <osgClouds/LightingEngine>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/ReferenceRenderer>
 #include <osgClouds/CloudTechnique>
 
 #include <osg/Image>

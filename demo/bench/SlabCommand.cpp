@@ -5,7 +5,7 @@
 #include "Commands.h"
 #include "PhaseSpec.h"
 
-#include <osgClouds/PathTracer>
+#include <osgClouds/reference/PathTracer>
 
 #include <cmath>
 #include <cstdio>

@@ -11,32 +11,39 @@ endforeach()
 configure_file("${PROJECT_SOURCE_DIR}/include/osgClouds/Version.in"
     "${OSGCLOUDS_GENERATED_INCLUDE}/osgClouds/Version" @ONLY)
 
+# Private code every in-tree library compiles in (hidden in each): the worker pool, the cell walk
+# and the error messages' number formatter (common/).
+add_library(osgclouds_common OBJECT common/WorkerPool.cpp)
+set_target_properties(osgclouds_common PROPERTIES POSITION_INDEPENDENT_CODE ON
+    CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+target_include_directories(osgclouds_common PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}")
+target_link_libraries(osgclouds_common PRIVATE Threads::Threads osgclouds_warnings)
+
+# The node kit, by area: the medium (volume/), its optics (optics/), the light (lighting/), the GL
+# view pass (render/) and the scene-graph node with its serializers (node/).
 add_library(osgClouds SHARED
-    Version.cpp
-    Optics.cpp
-    Numerics.cpp
-    CloudVolume.cpp
-    CoarsenVolume.cpp
-    ProceduralCumulus.cpp
-    LightInputs.cpp
-    LightModel.cpp
-    ScatteredLight.cpp
-    LightingEngine.cpp
-    WorkerPool.cpp
-    GridSampling.cpp
-    PathTracer.cpp
-    RenderSettings.cpp
-    ReferenceRenderer.cpp
-    Shaders.cpp
-    CloudTechnique.cpp
-    CloudTechniqueLight.cpp
-    CloudNode.cpp
-    CloudEffects.cpp
-    CloudVolumeSequence.cpp
-    CloudShadows.cpp
-    SolarPosition.cpp
-    Serializers.cpp
-    PluginPath.cpp
+    node/Version.cpp
+    optics/Optics.cpp
+    volume/CloudVolume.cpp
+    volume/CoarsenVolume.cpp
+    volume/ProceduralCumulus.cpp
+    volume/GridSampling.cpp
+    volume/CloudVolumeSequence.cpp
+    lighting/LightInputs.cpp
+    lighting/LightModel.cpp
+    lighting/ScatteredLight.cpp
+    lighting/LightingEngine.cpp
+    lighting/CloudShadows.cpp
+    lighting/SolarPosition.cpp
+    render/RenderSettings.cpp
+    render/Shaders.cpp
+    render/CloudTechnique.cpp
+    render/CloudTechniqueLight.cpp
+    node/CloudNode.cpp
+    node/CloudEffects.cpp
+    node/Serializers.cpp
+    node/PluginPath.cpp
+    $<TARGET_OBJECTS:osgclouds_common>
 )
 add_library(osgClouds::osgClouds ALIAS osgClouds)
 
@@ -44,7 +51,8 @@ add_library(osgClouds::osgClouds ALIAS osgClouds)
 # <osgClouds/Shaders> serves them, overridable from OSG_FILE_PATH.
 include("${PROJECT_SOURCE_DIR}/cmake/EmbedShaders.cmake")
 osgclouds_embed_shaders(osgClouds "${PROJECT_SOURCE_DIR}/shaders" "${CMAKE_CURRENT_BINARY_DIR}/EmbeddedShaders.cpp")
-# The generated file includes the private EmbeddedShaders.h from this directory.
+# Private headers are named by area from this directory ("render/EmbeddedShaders.h", which the
+# generated file includes too).
 target_include_directories(osgClouds PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
 # The plugin's directory seen from the library's (PluginPath.cpp).
 osgclouds_install_path(OSGCLOUDS_PLUGIN_DIR_FROM_LIB "${CMAKE_INSTALL_LIBDIR}" "${OSGCLOUDS_PLUGIN_DIR}")
@@ -78,3 +86,5 @@ install(DIRECTORY "${PROJECT_SOURCE_DIR}/include/osgClouds" DESTINATION ${CMAKE_
     PATTERN "*.in" EXCLUDE)
 install(DIRECTORY "${OSGCLOUDS_GENERATED_INCLUDE}/osgClouds" DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(DIRECTORY "${PROJECT_SOURCE_DIR}/shaders/" DESTINATION ${OSGCLOUDS_SHADER_DIR})
+
+add_subdirectory(reference)

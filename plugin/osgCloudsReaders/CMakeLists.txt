@@ -28,7 +28,7 @@ add_library(osgCloudsReaders SHARED
 add_library(osgClouds::osgCloudsReaders ALIAS osgCloudsReaders)
 target_compile_definitions(osgCloudsReaders PRIVATE OSGCLOUDS_READERS_LIBRARY
     OSGCLOUDS_VDB_READER_FROM_LIB="${OSGCLOUDS_VDB_READER_FROM_LIB}")
-# The node kit's private number formatter (Format.h).
+# The node kit's private number formatter ("common/Format.h").
 target_include_directories(osgCloudsReaders PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/../osgClouds"
     ${OSGCLOUDS_NETCDF_INCLUDE_DIR})
 target_link_libraries(osgCloudsReaders

@@ -4,7 +4,7 @@
 #include "WrfPlacement.h"
 #include "WrfNetcdf.h"
 
-#include "Format.h"
+#include "common/Format.h"
 
 #include <osg/Notify>
 

@@ -4,7 +4,7 @@
 #include <osgClouds/Optics>
 #include <osgClouds/WrfReader>
 
-#include "Format.h"
+#include "common/Format.h"
 #include "WrfNetcdf.h"
 #include "WrfPlacement.h"
 

@@ -1,5 +1,5 @@
 #version 330 compatibility
-// Edge cases of the shader flattener (cmake/EmbedShaders.cmake and plugin/osgClouds/Shaders.cpp);
+// Edge cases of the shader flattener (cmake/EmbedShaders.cmake and plugin/osgClouds/render/Shaders.cpp);
 // test_shaders holds the build-time and the run-time result of this directory to each other.
   #  pragma   include	fixture_nested.glsl 	
 #pragma include fixture_leaf.glsl

@@ -15,9 +15,9 @@
 #include <osgClouds/CloudVolumeSequence>
 #include <osgClouds/LightVolume>
 #include <osgClouds/LightingEngine>
-#include <osgClouds/PathTracer>
+#include <osgClouds/reference/PathTracer>
 #include <osgClouds/ProceduralCumulus>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/ReferenceRenderer>
 #include <osgClouds/VdbReader>
 #include <osgClouds/WrfReader>
 

@@ -9,8 +9,8 @@
 #include <osgClouds/GridSampling>
 #include <osgClouds/LightVolume>
 #include <osgClouds/Optics>
-#include <osgClouds/PathTracer>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/PathTracer>
+#include <osgClouds/reference/ReferenceRenderer>
 
 #include <gtest/gtest.h>
 

@@ -6,10 +6,10 @@
 #include <osgClouds/GridSampling>
 #include <osgClouds/LightVolume>
 #include <osgClouds/Optics>
-#include <osgClouds/PathTracer>
+#include <osgClouds/reference/PathTracer>
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/Random>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/ReferenceRenderer>
 
 #include "support/TestScenes.h"
 

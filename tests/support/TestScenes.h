@@ -9,7 +9,7 @@
 
 #include <osgClouds/CloudVolume>
 #include <osgClouds/ProceduralCumulus>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/ReferenceRenderer>
 
 #include <osg/Vec3d>
 #include <osg/ref_ptr>

@@ -1,4 +1,4 @@
-#include "WorkerPool.h"
+#include "common/WorkerPool.h"
 
 #ifdef __linux__
 #include <cerrno>

@@ -30,9 +30,9 @@
 // random number from its own stream (photonSeed, i): the same photons every relight, so a small
 // move of the sun moves each path a little instead of drawing new noise.
 // Photons are tallied in a fixed number of chunks summed in order, whatever the thread count.
-#include "ScatteredLight.h"
+#include "lighting/ScatteredLight.h"
 
-#include "CellWalk.h"
+#include "common/CellWalk.h"
 
 #include <osgClouds/LightVolume>
 #include <osgClouds/Optics>

@@ -1,4 +1,4 @@
-#include <osgClouds/Numerics>
+#include <osgClouds/reference/Numerics>
 
 #include <algorithm>
 #include <array>

@@ -2,7 +2,7 @@
 #include <osgClouds/CloudVolume>
 #include <osgClouds/Optics>
 
-#include "CellWalk.h"
+#include "common/CellWalk.h"
 
 #include <osg/Notify>
 

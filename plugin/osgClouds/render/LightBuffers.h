@@ -4,7 +4,7 @@
 #ifndef OSGCLOUDS_LIGHTBUFFERS_H
 #define OSGCLOUDS_LIGHTBUFFERS_H
 
-#include "RenderPasses.h"
+#include "render/RenderPasses.h"
 
 #include <osgClouds/CloudTechnique>
 #include <osgClouds/LightVolume>

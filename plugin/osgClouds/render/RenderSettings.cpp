@@ -2,7 +2,7 @@
 // The view pass's settings: <osgClouds/RenderSettings>.
 #include <osgClouds/RenderSettings>
 
-#include "Format.h"
+#include "common/Format.h"
 
 #include <cmath>
 #include <utility>

@@ -59,13 +59,13 @@
 // bit-identical for any thread count.
 #include <osgClouds/GridSampling>
 #include <osgClouds/Optics>
-#include <osgClouds/PathTracer>
+#include <osgClouds/reference/PathTracer>
 #include <osgClouds/Random>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/ReferenceRenderer>
 
-#include "Format.h"
-#include "PathTracerMedia.h"
-#include "WorkerPool.h"
+#include "common/Format.h"
+#include "reference/PathTracerMedia.h"
+#include "common/WorkerPool.h"
 
 #include <osg/Notify>
 

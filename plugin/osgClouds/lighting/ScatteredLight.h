@@ -3,8 +3,8 @@
 #ifndef OSGCLOUDS_SCATTEREDLIGHT_H
 #define OSGCLOUDS_SCATTEREDLIGHT_H
 
-#include "LightInputs.h"
-#include "WorkerPool.h"
+#include "lighting/LightInputs.h"
+#include "common/WorkerPool.h"
 
 #include <osgClouds/LightVolume>
 

@@ -1,5 +1,5 @@
 /* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
-#include "LightInputs.h"
+#include "lighting/LightInputs.h"
 
 #include <osgClouds/GridSampling>
 #include <osgClouds/LightVolume>

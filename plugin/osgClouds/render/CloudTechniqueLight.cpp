@@ -5,8 +5,8 @@
 #include <osgClouds/CloudTechnique>
 #include <osgClouds/LightVolume>
 
-#include "LightBuffers.h"
-#include "RenderPasses.h"
+#include "render/LightBuffers.h"
+#include "render/RenderPasses.h"
 
 #include <osg/Notify>
 #include <osgUtil/CullVisitor>

@@ -4,10 +4,10 @@
 #include <osgClouds/LightVolume>
 #include <osgClouds/Optics>
 #include <osgClouds/Random>
-#include <osgClouds/ReferenceRenderer>
+#include <osgClouds/reference/ReferenceRenderer>
 
-#include "Format.h"
-#include "WorkerPool.h"
+#include "common/Format.h"
+#include "common/WorkerPool.h"
 
 #include <osg/Notify>
 

@@ -3,7 +3,7 @@
 #include <osgClouds/LightVolume>
 #include <osgClouds/LightingEngine>
 
-#include "WorkerPool.h"
+#include "common/WorkerPool.h"
 
 #include <osg/Notify>
 

@@ -3,9 +3,9 @@
 #include <osgClouds/Optics>
 #include <osgClouds/Shaders>
 
-#include "LightBuffers.h"
-#include "ProgramCheck.h"
-#include "RenderPasses.h"
+#include "render/LightBuffers.h"
+#include "render/ProgramCheck.h"
+#include "render/RenderPasses.h"
 
 #include <osg/BlendFunc>
 #include <osg/CullFace>
@@ -42,6 +42,7 @@ using namespace render;
 CloudTechnique::CloudTechnique()
 {
     _transform = new osg::MatrixTransform;
+    _contextLimits = new ContextLimits;
     _limitProbe = new LimitProbe(_contextLimits.get());
     buildStateSet();
 }
@@ -52,6 +53,7 @@ CloudTechnique::CloudTechnique(const CloudTechnique& rhs, const osg::CopyOp& cop
     // GL objects are never shared between techniques: the copy builds its own from the same
     // (immutable) volume and light.
     _transform = new osg::MatrixTransform;
+    _contextLimits = new ContextLimits;
     _limitProbe = new LimitProbe(_contextLimits.get());
     buildStateSet();
     setVolume(rhs._volume.get());
@@ -490,6 +492,11 @@ bool CloudTechnique::ContextLimits::known(unsigned int contextID) const
 {
     std::lock_guard<std::mutex> lock(_mutex);
     return _limits.count(contextID) > 0;
+}
+
+bool CloudTechnique::drawsOnSoftwareRenderer() const
+{
+    return _contextLimits->software();
 }
 
 int CloudTechnique::getContextTextureLimit() const

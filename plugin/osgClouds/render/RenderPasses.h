@@ -17,11 +17,32 @@
 #include <osg/Texture3D>
 #include <osg/Viewport>
 
+#include <atomic>
+#include <map>
+#include <mutex>
 #include <string>
 #include <vector>
 
 namespace osgClouds
 {
+
+// The limits of the contexts seen so far (thread-safe: written in draw, read in cull).
+class CloudTechnique::ContextLimits : public osg::Referenced
+{
+public:
+    void note(unsigned int contextID, int limit, bool softwareRenderer);
+    bool known(unsigned int contextID) const;
+    int smallest() const { return _smallest.load(); }
+    /** A context that draws the clouds is a software rasterizer. */
+    bool software() const { return _software.load(); }
+
+private:
+    mutable std::mutex _mutex;
+    std::map<unsigned int, int> _limits;
+    std::atomic<int> _smallest{0};
+    std::atomic<bool> _software{false};
+};
+
 namespace render
 {
 

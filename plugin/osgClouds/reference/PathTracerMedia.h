@@ -7,10 +7,10 @@
 #include <osgClouds/CloudVolume>
 #include <osgClouds/GridSampling>
 #include <osgClouds/Optics>
-#include <osgClouds/PathTracer>
+#include <osgClouds/reference/PathTracer>
 #include <osgClouds/Random>
 
-#include "CellWalk.h"
+#include "common/CellWalk.h"
 
 #include <algorithm>
 #include <cmath>

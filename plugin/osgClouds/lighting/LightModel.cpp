@@ -30,9 +30,9 @@
 #include <osgClouds/LightVolume>
 #include <osgClouds/Optics>
 
-#include "LightInputs.h"
-#include "ScatteredLight.h"
-#include "WorkerPool.h"
+#include "lighting/LightInputs.h"
+#include "lighting/ScatteredLight.h"
+#include "common/WorkerPool.h"
 
 #include <osgClouds/Random>
 

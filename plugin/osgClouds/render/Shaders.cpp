@@ -4,7 +4,7 @@
 // writes the embedded copies; any change here must be made there too (test_shaders compares).
 #include <osgClouds/Shaders>
 
-#include "EmbeddedShaders.h"
+#include "render/EmbeddedShaders.h"
 
 #include <osg/Notify>
 #include <osgDB/FileUtils>

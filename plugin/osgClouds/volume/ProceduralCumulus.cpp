@@ -3,7 +3,7 @@
 #include <osgClouds/ProceduralCumulus>
 #include <osgClouds/Random>
 
-#include "WorkerPool.h"
+#include "common/WorkerPool.h"
 
 #include <osg/Notify>
 

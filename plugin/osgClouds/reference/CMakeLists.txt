@@ -1,0 +1,31 @@
+# The CPU references: libosgCloudsReference (<osgClouds/reference/...>): the view pass on the CPU
+# that the GLSL ray cast is tested against, the path tracer that judges the light, and the
+# numerical tests of the optics. The bench and the tests link it; a host that draws clouds does
+# not need it.
+
+add_library(osgCloudsReference SHARED
+    ReferenceRenderer.cpp
+    PathTracer.cpp
+    Numerics.cpp
+    $<TARGET_OBJECTS:osgclouds_common>
+)
+add_library(osgClouds::osgCloudsReference ALIAS osgCloudsReference)
+target_compile_definitions(osgCloudsReference PRIVATE OSGCLOUDS_REFERENCE_LIBRARY)
+# The private headers are named by area from the node kit's directory ("common/WorkerPool.h").
+target_include_directories(osgCloudsReference PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/..")
+target_link_libraries(osgCloudsReference
+    PUBLIC osgClouds::osgClouds
+    PRIVATE $<BUILD_INTERFACE:osgclouds_warnings>)
+set_target_properties(osgCloudsReference PROPERTIES
+    LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/lib"
+    INSTALL_RPATH "$ORIGIN"
+    VERSION ${PROJECT_VERSION}
+    SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
+    CXX_VISIBILITY_PRESET hidden
+    VISIBILITY_INLINES_HIDDEN ON
+    EXPORT_NAME osgCloudsReference)
+
+install(TARGETS osgCloudsReference EXPORT osgCloudsTargets
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
