@@ -1,6 +1,11 @@
 # Headless OSMesa rendering (osgclouds_headless) for the render tests, the bench and the demo.
 add_subdirectory(headless)
 
+# The command line of the bench and the demo (demo/common/): flags, values, JSON output.
+add_library(osgclouds_cli STATIC common/CommandLine.cpp)
+target_include_directories(osgclouds_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
+target_link_libraries(osgclouds_cli PUBLIC osgClouds::OpenSceneGraph PRIVATE osgclouds_warnings)
+
 # The bench (reproduces the paper's figures, measures accuracy against time).
 find_package(benchmark REQUIRED)
 
@@ -22,7 +27,7 @@ if(TARGET osgclouds_headless)
     target_compile_definitions(osgclouds_bench PRIVATE OSGCLOUDS_BENCH_RENDER)
     target_link_libraries(osgclouds_bench PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY})
 endif()
-target_link_libraries(osgclouds_bench PRIVATE osgClouds::osgCloudsReaders osgClouds::osgCloudsReference benchmark::benchmark osgclouds_warnings)
+target_link_libraries(osgclouds_bench PRIVATE osgclouds_cli osgClouds::osgCloudsReaders osgClouds::osgCloudsReference benchmark::benchmark osgclouds_warnings)
 install(TARGETS osgclouds_bench RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # The flight-trainer demo: the scene in a static library, a windowed viewer (osgclouds, libGL)
@@ -32,7 +37,7 @@ unset(OPENSCENEGRAPH_LIBRARIES)
 find_package(OpenSceneGraph 3.6 REQUIRED COMPONENTS osgViewer osgGA osgDB osgUtil osgText)
 add_library(osgclouds_demo_scene STATIC osgclouds/DemoScene.cpp osgclouds/DemoOptions.cpp)
 target_include_directories(osgclouds_demo_scene PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/osgclouds ${OPENSCENEGRAPH_INCLUDE_DIRS})
-target_link_libraries(osgclouds_demo_scene PUBLIC osgClouds::osgCloudsReaders ${OPENSCENEGRAPH_LIBRARIES} PRIVATE osgclouds_warnings)
+target_link_libraries(osgclouds_demo_scene PUBLIC osgclouds_cli osgClouds::osgCloudsReaders ${OPENSCENEGRAPH_LIBRARIES} PRIVATE osgclouds_warnings)
 if(TARGET osgclouds_headless)
     add_executable(osgclouds-headless osgclouds/headless_main.cpp)
     target_link_libraries(osgclouds-headless PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY}

@@ -492,10 +492,11 @@ if(TARGET osgclouds-headless)
         # One demo at a time: each keeps both cores busy.
         set_tests_properties(Demo.${name} PROPERTIES RESOURCE_LOCK osgclouds_demo)
     endfunction()
-    set(demo_small --size 160x90 --frames 24 --png-every 6 --flight-seconds 12 --quiet)
+    # Each option once (the demo refuses one given twice).
+    set(demo_small --size 160x90 --frames 24 --flight-seconds 12 --quiet)
     # 09:00 to 15:00 in Nanjing in June: a morning and a noon frame, the lighting different.
     osgclouds_demo_test(FlightWritesFramesAndSummary 0
-        ARGS ${demo_small} --time 09:00 --sun-speed 0.5 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_flight
+        ARGS ${demo_small} --png-every 6 --time 09:00 --sun-speed 0.5 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_flight
         JSON "frames=24|gl_errors=0|relights>0|frame_ms_median~^[0-9]|frame_ms_p95~^[0-9]|frame_ms_max~^[0-9]|relight_ms_median~^[0-9]|effects_run.shadows=ON|effects_run.shadow_receivers=1|effects_run.haze=ON|effects_run.sun_lighting=ON|pngs.4=frame_00023.png|lighting_probe.difference>0.02|lighting_probe.dawn_elevation>7.9|lighting_probe.noon_elevation>80|flight.below_layer_frames~^[1-9]|flight.above_layer_frames~^[1-9]")
     # Nothing receives shadows: the shadow pass never runs. No haze asked for: none.
     osgclouds_demo_test(NoReceiverNoShadowPass 0
@@ -546,7 +547,9 @@ if(TARGET osgclouds-headless)
         -DEXPECT_RC=0 "-DJSON_CHECKS=frames=6|gl_errors=0|clouds_error~failed to compile or link.*this_is_not_declared"
         -P ${CMAKE_CURRENT_SOURCE_DIR}/bench_cli.cmake)
     set_tests_properties(Demo.BrokenShaderOverrideLeavesTheSceneRendering PROPERTIES RESOURCE_LOCK osgclouds_demo)
-    osgclouds_demo_test(RejectsBadSize 2 ARGS --headless --size 0x10 ERR "--size: '0x10'")
+    osgclouds_demo_test(RejectsBadSize 2 ARGS --headless --size 0x10 ERR "--size: 0 is outside \\[16, 8192\\]")
+    osgclouds_demo_test(RejectsNaNLatitude 2 ARGS --headless --lat nan ERR "--lat: 'nan' is not a finite number")
+    osgclouds_demo_test(RejectsOptionTwice 2 ARGS --headless --mode default --mode octaves ERR "--mode given more than once")
     osgclouds_demo_test(RejectsUnknownMode 2 ARGS --headless --mode fast ERR "unknown mode 'fast'")
     osgclouds_demo_test(RejectsBadDate 2 ARGS --headless --date 2026-02-30 ERR "day = 30")
     osgclouds_demo_test(RejectsUnknownPlace 2 ARGS --headless --place atlantis ERR "unknown place 'atlantis'")

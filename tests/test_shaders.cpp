@@ -226,7 +226,8 @@ TEST_F(Shaders, BuildStepAndRunTimeFlattenTheEdgeCasesAlike)
     const std::string leaf = "// No newline at the end of this file.\nfloat leaf() { return 1.0; }\n";
     const std::string expected =
         "#version 330 compatibility\n"
-        "// Edge cases of the shader flattener (cmake/EmbedShaders.cmake and plugin/osgClouds/Shaders.cpp);\n"
+        "// Edge cases of the shader flattener (cmake/EmbedShaders.cmake and "
+        "plugin/osgClouds/render/Shaders.cpp);\n"
         "// test_shaders holds the build-time and the run-time result of this directory to each other.\n"
         "// osgClouds: begin fixture_nested.glsl (source string 1)\n#line 1 1\n"
         "// Includes the leaf, which the including shader then includes again.\n"

@@ -26,35 +26,6 @@ const Place kPlaces[] = {{"nanjing", 32.06, 118.80, 8.0},   {"beijing", 39.90, 1
                          {"toulouse", 43.60, 1.44, 1.0},    {"denver", 39.74, -104.99, -7.0},
                          {"seattle", 47.61, -122.33, -8.0}, {"lhasa", 29.65, 91.17, 8.0}};
 
-double readReal(osg::ArgumentParser& args, const std::string& name, double value, double lo, double hi)
-{
-    std::string text;
-    if (!args.read(name, text))
-        return value;
-    char* end = nullptr;
-    const double v = std::strtod(text.c_str(), &end);
-    if (text.empty() || *end != 0 || !std::isfinite(v) || v < lo || v > hi)
-    {
-        std::ostringstream out;
-        out << name << ": '" << text << "' is not a number in [" << lo << ", " << hi << "]";
-        throw UsageError(out.str());
-    }
-    return v;
-}
-
-int readInt(osg::ArgumentParser& args, const std::string& name, int value, int lo, int hi)
-{
-    std::string text;
-    if (!args.read(name, text))
-        return value;
-    char* end = nullptr;
-    const long v = std::strtol(text.c_str(), &end, 10);
-    if (text.empty() || *end != 0 || v < lo || v > hi)
-        throw UsageError(name + ": '" + text + "' is not an integer in [" + std::to_string(lo) + ", " +
-                         std::to_string(hi) + "]");
-    return int(v);
-}
-
 // Value noise on a lattice (hash of the corner), smoothly interpolated; fBm of 6 octaves in [0, 1].
 } // namespace
 
@@ -73,17 +44,6 @@ int runGuarded(const std::function<int()>& body)
     {
         std::fprintf(stderr, "osgclouds: %s\n", e.what());
         return 1;
-    }
-}
-
-void rejectLeftovers(osg::ArgumentParser& args)
-{
-    args.reportRemainingOptionsAsUnrecognized();
-    if (args.errors())
-    {
-        std::ostringstream msg;
-        args.writeErrorMessages(msg);
-        throw UsageError(msg.str());
     }
 }
 
@@ -165,10 +125,10 @@ bool Options::usage(osg::ArgumentParser& args, const std::string& description)
 
 void Options::read(osg::ArgumentParser& args, bool headlessBuild)
 {
-    args.read("--volume", volumeFile);
-    args.read("--terrain", terrainFile);
-    args.read("--write-terrain", terrainOut);
-    args.read("--mode", mode);
+    cli::readValue(args, "--volume", volumeFile);
+    cli::readValue(args, "--terrain", terrainFile);
+    cli::readValue(args, "--write-terrain", terrainOut);
+    cli::readValue(args, "--mode", mode);
     osgClouds::CloudMode probe;
     if (!osgClouds::CloudMode::preset(mode, probe))
         throw UsageError("--mode: unknown mode '" + mode + "' (naive, default, octaves, rtrc, cvvr, paper)");
@@ -180,7 +140,7 @@ void Options::read(osg::ArgumentParser& args, bool headlessBuild)
     start.longitudeDeg = kPlaces[0].lon;
     start.utcOffsetHours = kPlaces[0].utcOffset;
     std::string place;
-    if (args.read("--place", place))
+    if (cli::readValue(args, "--place", place))
     {
         const Place* found = nullptr;
         for (const Place& p : kPlaces)
@@ -193,41 +153,33 @@ void Options::read(osg::ArgumentParser& args, bool headlessBuild)
         start.longitudeDeg = found->lon;
         start.utcOffsetHours = found->utcOffset;
     }
-    start.latitudeDeg = readReal(args, "--lat", start.latitudeDeg, -90.0, 90.0);
-    start.longitudeDeg = readReal(args, "--lon", start.longitudeDeg, -180.0, 180.0);
-    start.utcOffsetHours = readReal(args, "--utc-offset", start.utcOffsetHours, -14.0, 14.0);
+    start.latitudeDeg = cli::readNumber(args, "--lat", start.latitudeDeg, -90.0, 90.0);
+    start.longitudeDeg = cli::readNumber(args, "--lon", start.longitudeDeg, -180.0, 180.0);
+    start.utcOffsetHours = cli::readNumber(args, "--utc-offset", start.utcOffsetHours, -14.0, 14.0);
     std::string text;
-    if (args.read("--date", text))
+    if (cli::readValue(args, "--date", text))
         parseDate("--date", text, start);
-    if (args.read("--time", text))
+    if (cli::readValue(args, "--time", text))
         start.localHours = parseClock("--time", text);
-    flightSeconds = readReal(args, "--flight-seconds", flightSeconds, 1.0, 1e5);
+    flightSeconds = cli::readNumber(args, "--flight-seconds", flightSeconds, 1.0, 1e5);
     // A recording is a time-lapse of the day over the flight; a window runs a minute of day a
     // second, slow enough for the relights to follow on a software renderer.
     headless = headlessBuild || args.find("--headless") >= 0;
-    sunSpeed = readReal(args, "--sun-speed", headless ? 16.0 / flightSeconds : 1.0 / 60.0, 0.0, 1e4);
-    visibilityKm = readReal(args, "--visibility", visibilityKm, 0.0, 1e4);
+    sunSpeed = cli::readNumber(args, "--sun-speed", headless ? 16.0 / flightSeconds : 1.0 / 60.0, 0.0, 1e4);
+    visibilityKm = cli::readNumber(args, "--visibility", visibilityKm, 0.0, 1e4);
     shadows = !args.read("--no-shadows");
     hud = !args.read("--no-hud");
     headless = args.read("--headless") || headlessBuild;
     framesGiven = args.find("--frames") >= 0;
-    frames = readInt(args, "--frames", frames, 1, 1000000);
-    if (args.read("--size", text))
-    {
-        int w = 0, h = 0;
-        char tail = 0;
-        if (std::sscanf(text.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 16 || h < 16 || w > 8192 ||
-            h > 8192)
-            throw UsageError("--size: '" + text + "' is not WxH with each side in [16, 8192]");
-        width = w;
-        height = h;
-    }
-    args.read("--out", outDir);
-    pngEvery = readInt(args, "--png-every", pngEvery, 0, 1000000);
+    frames = int(cli::readInteger(args, "--frames", frames, 1, 1000000));
+    if (cli::readValue(args, "--size", text))
+        cli::parseSize("--size", text, width, height, 16, 8192);
+    cli::readValue(args, "--out", outDir);
+    pngEvery = int(cli::readInteger(args, "--png-every", pngEvery, 0, 1000000));
     gif = args.read("--gif");
     costTable = args.read("--cost-table");
-    maxLightAgeDeg = readReal(args, "--max-light-age", maxLightAgeDeg, 0.0, 180.0);
-    if (args.read("--light-priority", text))
+    maxLightAgeDeg = cli::readNumber(args, "--max-light-age", maxLightAgeDeg, 0.0, 180.0);
+    if (cli::readValue(args, "--light-priority", text))
     {
         if (text == "idle")
             lightPriority = osgClouds::LightingEngine::PRIORITY_IDLE;

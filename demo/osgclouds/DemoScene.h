@@ -6,6 +6,8 @@
 #include <osgClouds/CloudNode>
 #include <osgClouds/SolarPosition>
 
+#include "CommandLine.h"
+
 #include <osg/ArgumentParser>
 #include <osg/Camera>
 #include <osg/Group>
@@ -32,11 +34,10 @@ public:
     void notify(osg::NotifySeverity, const char* message) override { std::fputs(message, stderr); }
 };
 
-/** A bad command line: the message names the option. */
-struct UsageError : std::runtime_error
-{
-    using std::runtime_error::runtime_error;
-};
+// The command line's helpers, shared with the bench (a bad command line is a UsageError naming
+// the option).
+using cli::rejectLeftovers;
+using cli::UsageError;
 
 struct Options
 {
@@ -182,8 +183,6 @@ private:
 /** Runs body: its exit status, or 2 after a UsageError and 1 after any other exception, each
  *  message on stderr. */
 int runGuarded(const std::function<int()>& body);
-/** Throws UsageError naming the options args still holds. */
-void rejectLeftovers(osg::ArgumentParser& args);
 
 /** "YYYY-MM-DD", "HH:MM" parsing for the command line; throw UsageError naming the option. */
 void parseDate(const std::string& option, const std::string& text, osgClouds::SolarTime& t);

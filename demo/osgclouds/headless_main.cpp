@@ -38,31 +38,16 @@ double median(const std::vector<double>& v)
     return headless::summarizeFrameTimes(v).medianMs;
 }
 
-// A JSON string (null when empty), with quotes, backslashes and control characters escaped.
+// A JSON string (null when empty) and a JSON number (null when not finite), as the bench writes
+// them.
 std::string jsonString(const std::string& text)
 {
-    if (text.empty())
-        return "null";
-    std::string out = "\"";
-    for (char c : text)
-    {
-        if (c == '"' || c == '\\')
-            out += std::string("\\") + c;
-        else if (static_cast<unsigned char>(c) < 0x20)
-            out += c == '\n' ? "\\n" : " ";
-        else
-            out += c;
-    }
-    return out + "\"";
+    return text.empty() ? "null" : cli::Json::quote(text);
 }
 
 std::string number(double v)
 {
-    if (!std::isfinite(v))
-        return "null";
-    char text[40];
-    std::snprintf(text, sizeof(text), "%.10g", v);
-    return text;
+    return cli::Json::number(v);
 }
 
 // The harness for the scene, its camera at the demo's fixed projection.

@@ -91,7 +91,7 @@ struct Projection
             if (truelat1 * truelat2 <= 0.0 || std::fabs(truelat1) >= 90.0 || std::fabs(truelat2) >= 90.0)
                 return "Lambert conformal needs TRUELAT1 and TRUELAT2 on one side of the equator, off the "
                        "equator and the poles; they are " +
-                       formatValue(truelat1) + " and " + formatValue(truelat2);
+                       formatNumber(truelat1) + " and " + formatNumber(truelat2);
             // Snyder eq. 15-3; n = sin(phi1) for one standard parallel.
             if (std::fabs(truelat1 - truelat2) < 1e-6)
                 cone = std::sin(p1);
@@ -103,12 +103,12 @@ struct Projection
         {
             if (truelat1 == 0.0 || std::fabs(truelat1) > 90.0)
                 return "polar stereographic needs TRUELAT1 in [-90, 0) or (0, 90] (its hemisphere), it is " +
-                       formatValue(truelat1);
+                       formatNumber(truelat1);
         }
         else if (code == 3)
         {
             if (!(std::fabs(truelat1) < 90.0))
-                return "Mercator needs TRUELAT1 in (-90, 90), it is " + formatValue(truelat1);
+                return "Mercator needs TRUELAT1 in (-90, 90), it is " + formatNumber(truelat1);
         }
         return std::string();
     }
@@ -191,7 +191,7 @@ bool readLatLon(Reader& r, std::size_t t, std::size_t ny, std::size_t nx, std::v
         return true;
     for (std::size_t c = 0; c < ny * nx; ++c)
         if (!(std::fabs(lat[c]) <= 90.0f) || !(std::fabs(lon[c]) <= 360.0f))
-            return r.fail("XLAT, XLONG = " + formatValue(lat[c]) + ", " + formatValue(lon[c]) +
+            return r.fail("XLAT, XLONG = " + formatNumber(lat[c]) + ", " + formatNumber(lon[c]) +
                           " at column " + std::to_string(c % nx) + ", row " + std::to_string(c / nx) +
                           " is not a latitude and longitude");
     return true;
@@ -333,9 +333,9 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
                           std::to_string(count));
         for (std::size_t c = 0; c < count; ++c)
             if (!(values[c] >= kMinMapFactor && values[c] <= kMaxMapFactor))
-                return r.fail(std::string(name) + " = " + formatValue(values[c]) + " at point " +
+                return r.fail(std::string(name) + " = " + formatNumber(values[c]) + " at point " +
                               std::to_string(c) + " is not a map factor (expected " +
-                              formatValue(kMinMapFactor) + ".." + formatValue(kMaxMapFactor) + ")");
+                              formatNumber(kMinMapFactor) + ".." + formatNumber(kMaxMapFactor) + ")");
         present = true;
         use(name);
         addSource(name);
@@ -413,7 +413,7 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
             addSource("formulas at CEN_LAT");
             return true;
         }
-        return r.fail("a rotated latitude-longitude grid (POLE_LAT " + formatValue(p.poleLat) +
+        return r.fail("a rotated latitude-longitude grid (POLE_LAT " + formatNumber(p.poleLat) +
                       ") without map factors or XLAT/XLONG cannot be placed");
     };
     if (!axis(false, sx) || !axis(true, sy))
@@ -486,18 +486,18 @@ bool placeGrid(const std::string& path, int nc, std::size_t t, std::size_t ny, s
         if (std::max(ex, ey) > 0.01)
             warn(report,
                  "XLAT/XLONG put neighbouring mass points " +
-                     formatValue(std::round(kx ? gx / double(kx) : out.dx)) + " m (x) and " +
-                     formatValue(std::round(ky ? gy / double(ky) : out.dy)) +
+                     formatNumber(std::round(kx ? gx / double(kx) : out.dx)) + " m (x) and " +
+                     formatNumber(std::round(ky ? gy / double(ky) : out.dy)) +
                      " m (y) apart on average, DX and DY with " + geo.scaleSource + " " +
-                     formatValue(std::round(out.dx)) + " and " + formatValue(std::round(out.dy)) +
+                     formatNumber(std::round(out.dx)) + " and " + formatNumber(std::round(out.dy)) +
                      " m: the file's projection and its coordinates disagree (placed with the latter)");
     }
     if (geo.spacingError > 0.005)
         warn(report,
-             "the map factor goes from " + formatValue(mMin) + " to " + formatValue(mMax) +
+             "the map factor goes from " + formatNumber(mMin) + " to " + formatNumber(mMax) +
                  " over the domain: on the volume's regular grid, distances between neighbouring cells "
                  "are off by up to " +
-                 formatValue(100.0 * geo.spacingError) + " % (a regular grid can hold no better)");
+                 formatNumber(100.0 * geo.spacingError) + " % (a regular grid can hold no better)");
     return true;
 }
 
@@ -529,8 +529,8 @@ std::string checkNotMoving(const std::string& path, int nc, std::size_t t, std::
         return std::string();
     return "the domain moves between time steps (a moving nest): at step " + std::to_string(t) +
            " its mass point at column " + std::to_string(at % nx) + ", row " + std::to_string(at / nx) +
-           " is " + formatValue(std::round(worst)) + " m from where step 0 has it (" +
-           formatValue(worst / cell) +
+           " is " + formatNumber(std::round(worst)) + " m from where step 0 has it (" +
+           formatNumber(worst / cell) +
            " cells; XLAT/XLONG change with Time). One grid would put the later steps' clouds off their "
            "ground: read the steps one by one with readWrf, each placed where it is";
 }

@@ -423,9 +423,9 @@ bool place(const std::string& path, WrfFile& w, std::size_t t, WrfReport& report
     report.geo = w.placement.geo;
     report.centreLatitude = report.geo.originLatitude;
     report.centreLongitude = report.geo.originLongitude;
-    OSG_NOTICE << LC << path << ": " << report.geo.summary() << "; cells " << formatValue(w.placement.dx)
-               << " x " << formatValue(w.placement.dy) << " m (DX, DY " << formatValue(w.dx) << ", "
-               << formatValue(w.dy) << ")" << std::endl;
+    OSG_NOTICE << LC << path << ": " << report.geo.summary() << "; cells " << formatNumber(w.placement.dx)
+               << " x " << formatNumber(w.placement.dy) << " m (DX, DY " << formatNumber(w.dx) << ", "
+               << formatNumber(w.dy) << ")" << std::endl;
     return true;
 }
 

@@ -27,6 +27,7 @@ target_include_directories(fuzz_plugin_options PRIVATE ${PROJECT_SOURCE_DIR}/plu
 osgclouds_fuzz_target(fuzz_bench_args ${PROJECT_SOURCE_DIR}/demo/bench/BenchCommon.cpp
                       ${PROJECT_SOURCE_DIR}/demo/bench/PhaseSpec.cpp)
 target_include_directories(fuzz_bench_args PRIVATE ${PROJECT_SOURCE_DIR}/demo/bench)
+target_link_libraries(fuzz_bench_args PRIVATE osgclouds_cli)
 if(TARGET osgclouds_demo_scene)
     osgclouds_fuzz_target(fuzz_demo_args)
     target_link_libraries(fuzz_demo_args PRIVATE osgclouds_demo_scene)

@@ -239,14 +239,14 @@ std::string validatePhase(const optics::PhaseMixture& m)
         const double beta = m.beta[i];
         const std::string lobe = "phase lobe " + std::to_string(i) + ": ";
         if (!std::isfinite(beta) || beta < 0.0)
-            return lobe + "weight " + formatValue(beta) + " is not a finite number >= 0";
+            return lobe + "weight " + formatNumber(beta) + " is not a finite number >= 0";
         if (beta == 0.0)
             continue;
         if (m.kind[i] < optics::CLOUDS_PHASE_ISOTROPIC || m.kind[i] > optics::CLOUDS_PHASE_HG)
             return lobe + "unknown kind " + std::to_string(m.kind[i]);
         const double param = m.param[i];
         if (!std::isfinite(param) || param < -1.0 || param > 1.0)
-            return lobe + "parameter " + formatValue(param) + " is outside [-1, 1]";
+            return lobe + "parameter " + formatNumber(param) + " is outside [-1, 1]";
     }
     return std::string();
 }
@@ -314,7 +314,7 @@ std::string ReferenceCamera::validate() const
         return "camera: size " + std::to_string(width) + " x " + std::to_string(height) +
                " is outside 1..16384 per side";
     if (!std::isfinite(fovyDeg) || !(fovyDeg > 0.0) || !(fovyDeg < 180.0))
-        return "camera: fovyDeg = " + formatValue(fovyDeg) + " is outside (0, 180)";
+        return "camera: fovyDeg = " + formatNumber(fovyDeg) + " is outside (0, 180)";
     const osg::Vec3d forward = center - eye;
     const double len = forward.length();
     if (!(len > 0.0) || !std::isfinite(len))
@@ -338,11 +338,11 @@ SlabResult traceSlab(double albedo, double tau, const optics::PhaseMixture& phas
     SlabResult result;
     std::string error;
     if (!std::isfinite(albedo) || albedo < 0.0 || albedo > 1.0)
-        error = "albedo = " + formatValue(albedo) + " is outside [0, 1]";
+        error = "albedo = " + formatNumber(albedo) + " is outside [0, 1]";
     else if (!std::isfinite(tau) || tau < 0.0 || tau > kMaxSlabTau)
-        error = "tau = " + formatValue(tau) + " is outside [0, " + formatValue(kMaxSlabTau) + "]";
+        error = "tau = " + formatNumber(tau) + " is outside [0, " + formatNumber(kMaxSlabTau) + "]";
     else if (!std::isfinite(mu0) || !(mu0 > 0.0) || mu0 > 1.0)
-        error = "mu0 = " + formatValue(mu0) + " is outside (0, 1]";
+        error = "mu0 = " + formatNumber(mu0) + " is outside (0, 1]";
     if (error.empty())
         error = validateSettings(settings);
     if (error.empty())

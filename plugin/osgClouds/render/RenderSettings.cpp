@@ -21,12 +21,12 @@ std::string RenderSettings::validate() const
         return "RenderSettings: steps = " + std::to_string(steps) + " is not in [1, " +
                std::to_string(kMaxSteps) + "]";
     if (!(earlyExitTransmittance >= 0.0 && earlyExitTransmittance <= 1.0))
-        return "RenderSettings: earlyExitTransmittance = " + formatValue(earlyExitTransmittance) +
+        return "RenderSettings: earlyExitTransmittance = " + formatNumber(earlyExitTransmittance) +
                " is not in [0, 1]";
     if (!(std::isfinite(ambient) && ambient >= 0.0))
-        return "RenderSettings: ambient = " + formatValue(ambient) + " is not finite and >= 0";
+        return "RenderSettings: ambient = " + formatNumber(ambient) + " is not finite and >= 0";
     if (!(std::isfinite(stepCells) && stepCells >= 0.0))
-        return "RenderSettings: stepCells = " + formatValue(stepCells) + " is not finite and >= 0";
+        return "RenderSettings: stepCells = " + formatNumber(stepCells) + " is not finite and >= 0";
     if (msOctaves < 0 || msOctaves > 8)
         return "RenderSettings: msOctaves = " + std::to_string(msOctaves) + " is not in [0, 8]";
     if (scatteredEvery < 1 || scatteredEvery > 64)
@@ -34,7 +34,7 @@ std::string RenderSettings::validate() const
     for (const auto& f : {std::make_pair("msEnergy", msEnergy), std::make_pair("msExtinction", msExtinction),
                           std::make_pair("msAnisotropy", msAnisotropy)})
         if (!(f.second > 0.0 && f.second <= 1.0))
-            return std::string("RenderSettings: ") + f.first + " = " + formatValue(f.second) +
+            return std::string("RenderSettings: ") + f.first + " = " + formatNumber(f.second) +
                    " is not in (0, 1]";
     if (skipBlock < 1 || skipBlock > 64)
         return "RenderSettings: skipBlock = " + std::to_string(skipBlock) + " is not in [1, 64]";

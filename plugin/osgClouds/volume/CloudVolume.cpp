@@ -3,6 +3,7 @@
 #include <osgClouds/Optics>
 
 #include "common/CellWalk.h"
+#include "common/Format.h"
 
 #include <osg/Notify>
 
@@ -26,32 +27,6 @@ namespace
 // Largest number of cells a grid may have, 2^31: a linear cell index then fits the unsigned
 // 32-bit arithmetic of shaders and of a 32-bit size_t.
 const std::uint64_t kMaxCells = std::uint64_t(1) << 31;
-
-// The shortest decimal that reads back as the same value, so that a message never shows two
-// different levels as the same number ("10 <= 10").
-template <class T> std::string formatNumber(T v)
-{
-    if (std::isnan(v))
-        return "nan";
-    if (std::isinf(v))
-        return v > 0 ? "inf" : "-inf";
-    std::string text;
-    for (int precision = 6; precision <= std::numeric_limits<T>::max_digits10; ++precision)
-    {
-        std::ostringstream out;
-        out.imbue(std::locale::classic());
-        out.precision(precision);
-        out << v;
-        text = out.str();
-        std::istringstream in(text);
-        in.imbue(std::locale::classic());
-        T back = 0;
-        in >> back;
-        if (back == v)
-            break;
-    }
-    return text;
-}
 
 std::string formatVec(const osg::Vec3d& v)
 {
