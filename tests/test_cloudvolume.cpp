@@ -69,6 +69,26 @@ TEST(CloudVolume, GridMessageNamesFieldAndValue)
 // ---------------------------------------------------------------------------------------------
 // Optical depth: the hard cases
 
+TEST(CloudVolume, UniformPhaseWeightsFillEveryCellWithTheLobesWeights)
+{
+    CloudVolume::Fields f;
+    f.grid = VolumeGrid::uniform(3, 2, 2, osg::Vec3d(), osg::Vec3d(1.0, 1.0, 1.0));
+    f.extinction.assign(f.grid.voxelCount(), 0.01f);
+    f.albedo.assign(1, 0.9f);
+    f.lobes = PhaseLobes::rayleighSchlick(0.5);
+    f.setUniformPhaseWeights({0.25f, 0.75f});
+    ASSERT_EQ(f.phaseWeights.size(), 24u);
+    for (std::size_t c = 0; c < 12; ++c)
+    {
+        EXPECT_EQ(f.phaseWeights[2 * c], 0.25f) << c;
+        EXPECT_EQ(f.phaseWeights[2 * c + 1], 0.75f) << c;
+    }
+    CloudVolume::Report report;
+    osg::ref_ptr<CloudVolume> v = CloudVolume::create(std::move(f), CloudVolume::REJECT, report);
+    ASSERT_TRUE(v.valid()) << report.error;
+    EXPECT_EQ(v->getPhaseWeights()[23], 0.75f);
+}
+
 TEST(CloudVolume, EmptyVolume)
 {
     CloudVolume::Fields fields;

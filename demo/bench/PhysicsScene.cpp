@@ -65,12 +65,7 @@ osg::ref_ptr<CloudVolume> makeSlab(const ProceduralCumulusParams& field, std::st
                         float(PhysicsScene::slabOpticalDepth / PhysicsScene::slabThickness));
     f.albedo.assign(1, float(field.albedo));
     f.lobes = PhaseLobes::rayleighSchlick(optics::schlickKFromG(field.g));
-    f.phaseWeights.resize(2 * f.grid.voxelCount());
-    for (std::size_t c = 0; c < f.grid.voxelCount(); ++c)
-    {
-        f.phaseWeights[2 * c] = float(field.smallParticleShare);
-        f.phaseWeights[2 * c + 1] = float(1.0 - field.smallParticleShare);
-    }
+    f.setUniformPhaseWeights({float(field.smallParticleShare), float(1.0 - field.smallParticleShare)});
     CloudVolume::Report report;
     osg::ref_ptr<CloudVolume> v = CloudVolume::create(std::move(f), CloudVolume::REJECT, report);
     if (!v)

@@ -1,11 +1,8 @@
 /* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
 // A program run as a child process with its output captured: ChildProcess.h.
 #include "ChildProcess.h"
+#include "common/LibraryPath.h"
 
-#include <osgDB/FileNameUtils>
-#include <osgDB/FileUtils>
-
-#include <dlfcn.h>
 #include <fcntl.h>
 #include <poll.h>
 #include <spawn.h>
@@ -248,10 +245,7 @@ void anchor() {}
 
 std::string directoryOfThisLibrary()
 {
-    Dl_info info;
-    if (::dladdr(reinterpret_cast<void*>(&anchor), &info) == 0 || !info.dli_fname)
-        return std::string();
-    return osgDB::getFilePath(osgDB::getRealPath(info.dli_fname));
+    return directoryOfCodeAt(&anchor);
 }
 
 } // namespace osgClouds

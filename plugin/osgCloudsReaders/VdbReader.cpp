@@ -185,12 +185,7 @@ osg::ref_ptr<CloudVolume> readVdbChecked(const std::string& path, const VdbOptio
     }
     f.albedo.assign(1, float(options.albedo));
     f.lobes = PhaseLobes::rayleighSchlick(optics::schlickKFromG(options.g));
-    f.phaseWeights.resize(2 * f.extinction.size());
-    for (std::size_t c = 0; c < f.extinction.size(); ++c)
-    {
-        f.phaseWeights[2 * c] = float(options.rayleighShare);
-        f.phaseWeights[2 * c + 1] = float(1.0 - options.rayleighShare);
-    }
+    f.setUniformPhaseWeights({float(options.rayleighShare), float(1.0 - options.rayleighShare)});
     CloudVolume::Report volumeReport;
     osg::ref_ptr<CloudVolume> volume = CloudVolume::create(std::move(f), CloudVolume::REJECT, volumeReport);
     if (!volume)

@@ -1,10 +1,13 @@
-// A small fixed pool of threads for data-parallel loops inside one computation (a relight):
+// Threads for data-parallel loops: parallelFor hands out indices one at a time; a WorkerPool is a
+// small fixed pool for the loops inside one computation (a relight):
 // run(n, fn) calls fn(begin, end) on contiguous chunks of [0, n) across the pool and the
 // calling thread, and returns when all are done. The threads live as long as the pool, so a
 // loop per slab costs a wake-up, not a thread start.
 #ifndef OSGCLOUDS_WORKERPOOL_H
 #define OSGCLOUDS_WORKERPOOL_H
 
+#include <algorithm>
+#include <atomic>
 #include <condition_variable>
 #include <cstddef>
 #include <functional>
@@ -26,6 +29,20 @@ long callerScheduling();
  *  have returned. worker pulls its work from shared state (an atomic counter), so a thread that
  *  cannot be started is logged and its share is done by the others. */
 void runConcurrently(int threads, const std::function<void()>& worker);
+
+/** Runs fn(index) for every index in [0, count) on up to `threads` threads (resolveThreadCount,
+ *  the calling thread included, never more than count), handing indices out one at a time from a
+ *  shared counter, so that no thread idles while expensive indices are left. */
+template <class Fn> void parallelFor(int threads, int count, const Fn& fn)
+{
+    std::atomic<int> next(0);
+    auto worker = [&]()
+    {
+        for (int index = next.fetch_add(1); index < count; index = next.fetch_add(1))
+            fn(index);
+    };
+    runConcurrently(std::min(resolveThreadCount(threads), std::max(count, 1)), worker);
+}
 
 class WorkerPool
 {

@@ -271,7 +271,8 @@ void CloudNode::applyViewEffects()
 {
     // Uniforms and defines only; the viewer's DYNAMIC state set keeps this safe during a draw
     // when called from the update phase, as every scene-graph change should be.
-    _technique->setRenderSettings(getEffectiveRenderSettings());
+    // Validated once, in setRenderSettings(): the effects only switch jitter or the ambient off.
+    _technique->applyRenderSettings(getEffectiveRenderSettings());
     _technique->setInCloud(_effects.inCloud);
     _technique->setSceneDepth(_effects.sceneDepth);
 }

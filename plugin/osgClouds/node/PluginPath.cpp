@@ -5,12 +5,12 @@
 // the library is loaded, the directory holding it is added at the end of that list (after
 // OSG_LIBRARY_PATH and OSG's own directories, which keep their precedence), if the plugin is
 // there.
+#include "common/LibraryPath.h"
+
 #include <osg/Notify>
 #include <osgDB/FileNameUtils>
 #include <osgDB/FileUtils>
 #include <osgDB/Registry>
-
-#include <dlfcn.h>
 
 #include <algorithm>
 #include <string>
@@ -21,10 +21,7 @@ struct AddInstalledPluginDirectory
 {
     AddInstalledPluginDirectory()
     {
-        Dl_info info;
-        if (dladdr(reinterpret_cast<void*>(&anchor), &info) == 0 || !info.dli_fname)
-            return;
-        const std::string libDir = osgDB::getFilePath(osgDB::getRealPath(info.dli_fname));
+        const std::string libDir = osgClouds::directoryOfCodeAt(&anchor);
         if (libDir.empty())
             return;
         const std::string plugin = libDir + "/" + OSGCLOUDS_PLUGIN_DIR_FROM_LIB + "/osgdb_clouds.so";

@@ -345,27 +345,19 @@ RenderedImage ReferenceRenderer::render(const ReferenceCamera& camera,
 
     // Rows are handed out one at a time; every pixel is a function of (x, y) alone, so the image
     // is the same for any thread count and any order.
-    std::atomic<int> nextRow(0);
-    auto worker = [&]()
-    {
-        for (;;)
-        {
-            const int y = nextRow.fetch_add(1);
-            if (y >= camera.height)
-                return;
-            for (int x = 0; x < camera.width; ++x)
-            {
-                const std::size_t k = std::size_t(y) * std::size_t(camera.width) + std::size_t(x);
-                const ViewRayResult r =
-                    marchRay(camera.eye, camera.rayDirection(x, y), pixelOffset(x, y),
-                             sceneDistance ? (*sceneDistance)[k] : std::numeric_limits<double>::infinity());
-                image.radiance[k] = float(r.radiance);
-                image.alpha[k] = float(r.alpha);
-            }
-        }
-    };
-    const int count = std::min(resolveThreadCount(_settings.threads), camera.height);
-    runConcurrently(count, worker);
+    parallelFor(_settings.threads, camera.height,
+                [&](int y)
+                {
+                    for (int x = 0; x < camera.width; ++x)
+                    {
+                        const std::size_t k = std::size_t(y) * std::size_t(camera.width) + std::size_t(x);
+                        const ViewRayResult r = marchRay(
+                            camera.eye, camera.rayDirection(x, y), pixelOffset(x, y),
+                            sceneDistance ? (*sceneDistance)[k] : std::numeric_limits<double>::infinity());
+                        image.radiance[k] = float(r.radiance);
+                        image.alpha[k] = float(r.alpha);
+                    }
+                });
     image.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     return image;
 }

@@ -191,6 +191,11 @@ void CloudTechnique::setRenderSettings(const RenderSettings& settings)
         OSG_WARN << LC << "render settings refused, keeping the previous ones: " << error << std::endl;
         return;
     }
+    applyRenderSettings(settings);
+}
+
+void CloudTechnique::applyRenderSettings(const RenderSettings& settings)
+{
     const bool skipChanged =
         settings.skipEmpty != _settings.skipEmpty || settings.skipBlock != _settings.skipBlock;
     _settings = settings;

@@ -318,6 +318,14 @@ std::string GeoReference::summary() const
 // ---------------------------------------------------------------------------------------------
 // CloudVolume
 
+void CloudVolume::Fields::setUniformPhaseWeights(const std::vector<float>& lobeWeights)
+{
+    const std::size_t cells = grid.voxelCount();
+    phaseWeights.resize(cells * lobeWeights.size());
+    for (std::size_t c = 0; c < cells; ++c)
+        std::copy(lobeWeights.begin(), lobeWeights.end(), phaseWeights.begin() + c * lobeWeights.size());
+}
+
 CloudVolume::CloudVolume() {}
 
 CloudVolume::CloudVolume(const CloudVolume& rhs, const osg::CopyOp& copyop)

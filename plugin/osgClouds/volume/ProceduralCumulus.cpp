@@ -210,20 +210,6 @@ int octaveCount(double wavelength, double shortest, int maxOctaves)
     return octaves;
 }
 
-// Runs fn(index) for index in [0, count) on up to kThreads threads. Work is handed out one index
-// at a time from a shared counter, so no thread idles while the cloudy middle levels are left.
-// When a thread cannot be started, the calling thread does its share.
-template <class Fn> void parallelFor(int count, const Fn& fn)
-{
-    std::atomic<int> next(0);
-    auto worker = [&]()
-    {
-        for (int index = next.fetch_add(1); index < count; index = next.fetch_add(1))
-            fn(index);
-    };
-    runConcurrently(std::min(int(kThreads), std::min(resolveThreadCount(0), std::max(count, 1))), worker);
-}
-
 // ---------------------------------------------------------------------------------------------
 // The cloud model.
 
@@ -362,7 +348,7 @@ osg::ref_ptr<CloudVolume> generate(const ProceduralCumulusParams& params, std::s
         for (int i = 0; i < nx; ++i)
             map[std::size_t(j) * nx + i] = coverageMap(grid.origin.x() + (double(i) + 0.5) * grid.dx, y);
     };
-    parallelFor(ny, mapRow);
+    parallelFor(int(kThreads), ny, mapRow);
 
     // Threshold at the (1 - coverage) quantile: the nCloudy columns with the largest values are
     // cloudy, the rest clear. The quantile is an order statistic, so it is the same whatever the
@@ -422,7 +408,7 @@ osg::ref_ptr<CloudVolume> generate(const ProceduralCumulusParams& params, std::s
             }
         }
     };
-    parallelFor(nz, levelSlab);
+    parallelFor(int(kThreads), nz, levelSlab);
 
     CloudVolume::Report report;
     osg::ref_ptr<CloudVolume> volume = CloudVolume::create(std::move(fields), CloudVolume::REJECT, report);
