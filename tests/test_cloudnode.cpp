@@ -520,7 +520,9 @@ TEST(CloudNode, MetaNodeAndCopy)
     ASSERT_TRUE(copy.valid());
     EXPECT_TRUE(copy->isSameKindAs(node.get()));
     EXPECT_EQ(copy->getVolume(), volume.get()) << "the immutable volume is shared";
-    EXPECT_EQ(copy->getSunDirection(), kSun);
+    EXPECT_EQ(copy->getSunDirection(), node->getSunDirection());
+    EXPECT_NEAR(copy->getSunDirection().length(), 1.0, 1e-15) << "kept as a unit vector";
+    EXPECT_LT((copy->getSunDirection() - kSun / kSun.length()).length(), 1e-15);
     EXPECT_EQ(copy->getRenderSettings().steps, 64);
     EXPECT_NE(copy->getLightingEngine(), node->getLightingEngine()) << "each copy lights on its own";
     EXPECT_NE(copy->getTechnique(), node->getTechnique());

@@ -56,10 +56,10 @@ public:
         {
             ++mismatches;
             if (firstMismatch.empty())
-                firstMismatch = "generation " + std::to_string(light->generation) + " in context " +
+                firstMismatch = "generation " + std::to_string(light->getGeneration()) + " in context " +
                                 std::to_string(contextID);
         }
-        generations.insert(light->generation);
+        generations.insert(light->getGeneration());
     }
 
     mutable unsigned int readbacks = 0;
@@ -120,7 +120,7 @@ TEST(Stress, TenThousandSunChangesWhileRenderingTearNoLightAndEndOnTheLastSun)
         lastGeneration = g;
         const LightVolume* drawn = node->getTechnique()->getLight();
         ASSERT_TRUE(drawn != nullptr);
-        ASSERT_EQ(drawn->generation, g) << "the light drawn is not the generation uploaded, frame " << i;
+        ASSERT_EQ(drawn->getGeneration(), g) << "the light drawn is not the generation uploaded, frame " << i;
         if (i == kWarmup)
             warmMB = residentMB();
         if (i >= kWarmup && i % 100 == 0)

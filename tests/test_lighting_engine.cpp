@@ -73,7 +73,7 @@ TEST(LightingEngine, PublishesTheRequestedSun)
     ASSERT_EQ(engine->getGeneration(), 1u);
     osg::ref_ptr<const LightVolume> l = engine->getLight();
     ASSERT_TRUE(l.valid());
-    EXPECT_EQ(l->generation, 1u);
+    EXPECT_EQ(l->getGeneration(), 1u);
     EXPECT_LT((l->getSunDirection() - sunAt(40, 10)).length(), 1e-12);
     // The published volume equals the pure function's result.
     LightResult direct = computeLight(*v, sunAt(40, 10), engine->getModel());
@@ -96,7 +96,7 @@ TEST(LightingEngine, ARelightAfterTheFirstLeavesTheRenderACore)
     ASSERT_TRUE(engine->waitIdle(30000));
     osg::ref_ptr<const LightVolume> second = engine->getLight();
     ASSERT_TRUE(second.valid());
-    ASSERT_GT(second->generation, first->generation);
+    ASSERT_GT(second->getGeneration(), first->getGeneration());
     const int hardware = std::max(1, int(std::thread::hardware_concurrency()));
     EXPECT_GE(second->getModel().threads, 1);
     EXPECT_LE(second->getModel().threads, std::max(1, hardware - 1));
@@ -122,7 +122,7 @@ TEST(LightingEngine, RapidRequestsEndWithTheLatestSun)
     // Most requests were dropped, far fewer relights ran than were asked for.
     EXPECT_GT(s.superseded + s.cancelled, 150u);
     EXPECT_LT(s.completed, 50u);
-    EXPECT_EQ(l->generation, engine->getGeneration());
+    EXPECT_EQ(l->getGeneration(), engine->getGeneration());
     // 200 requests took no relight's time: requestSun never waits for the worker.
     EXPECT_LT(requestMs, 1000.0);
 }
@@ -233,7 +233,7 @@ TEST(LightingEngine, SetVolumeNamesTheGenerationAfterWhichEveryLightIsTheNewVolu
         ASSERT_TRUE(engine->waitIdle(30000));
         osg::ref_ptr<const LightVolume> light = engine->getLight();
         ASSERT_TRUE(light.valid());
-        ASSERT_EQ(light->generation, before + 1) << "switch " << i;
+        ASSERT_EQ(light->getGeneration(), before + 1) << "switch " << i;
         ASSERT_EQ(light->getGrid().nx, v->getGrid().nx) << "switch " << i;
         // The same volume again: nothing new, the same first generation.
         const std::uint64_t started = engine->getStats().started;

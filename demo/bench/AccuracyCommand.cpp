@@ -246,7 +246,7 @@ int runAccuracy(osg::ArgumentParser& args)
             osgClouds::LightResult res = osgClouds::computeLight(*volume, sun, m);
             if (!res.light)
                 throw std::runtime_error(res.error);
-            times.push_back(res.light->computeMs);
+            times.push_back(res.light->getComputeMs());
             light = res.light;
         }
         ms = median(times);
@@ -265,7 +265,7 @@ int runAccuracy(osg::ArgumentParser& args)
         if (!res.light)
             throw std::runtime_error(res.error);
         reference[LightModel::modeName(mode)] = res.light->getRadiance();
-        referenceMs[LightModel::modeName(mode)] = res.light->computeMs;
+        referenceMs[LightModel::modeName(mode)] = res.light->getComputeMs();
     }
     const std::vector<float>& sigma = volume->getExtinction();
     const std::vector<float>& coneRef = reference["cone"];
@@ -400,8 +400,8 @@ int runAccuracy(osg::ArgumentParser& args)
         std::vector<double> normalMs, denseMs;
         for (int r = 0; r < repeats; ++r)
         {
-            normalMs.push_back(osgClouds::computeLight(*volume, sun, m).light->computeMs);
-            denseMs.push_back(osgClouds::computeLight(*dense, sun, m).light->computeMs);
+            normalMs.push_back(osgClouds::computeLight(*volume, sun, m).light->getComputeMs());
+            denseMs.push_back(osgClouds::computeLight(*dense, sun, m).light->getComputeMs());
         }
         denseRatio = median(denseMs) / median(normalMs);
         log("accuracy: dense field relights in " + std::to_string(denseRatio) + "x the normal field's time");

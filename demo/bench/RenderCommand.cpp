@@ -212,7 +212,7 @@ void lightMode(const RenderOptions& o, headless::HeadlessViewer& harness, osg::S
                                  });
     if (!lit)
         throw std::runtime_error(m.result.mode.name + ": no light within 600 s");
-    m.result.relightMs = node.getTechnique()->getLight()->computeMs;
+    m.result.relightMs = node.getTechnique()->getLight()->getComputeMs();
     m.result.samplesPerPixel = samplesPerPixel(*node.getDrawnVolume(), *node.getTechnique()->getLight(),
                                                node.getEffectiveRenderSettings(), camera);
     progress(o, m.result.mode.name + ": lit in " + Json::number(m.result.relightMs) + " ms");

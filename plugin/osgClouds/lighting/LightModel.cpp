@@ -31,6 +31,7 @@
 #include <osgClouds/Optics>
 
 #include "lighting/LightInputs.h"
+#include "lighting/LightVolumeWriter.h"
 #include "lighting/ScatteredLight.h"
 #include "common/WorkerPool.h"
 
@@ -144,9 +145,11 @@ bool LightModel::parseMode(const std::string& name, Mode& m)
 }
 
 LightVolume::LightVolume(const VolumeGrid& grid, std::vector<float> radiance, const osg::Vec3d& sunDirection,
-                         const LightModel& model, LightPacer* pacer)
-    : _grid(grid), _radiance(std::move(radiance)), _sunDirection(sunDirection), _model(model)
+                         const LightModel& model, ScatteredLight scattered, LightPacer* pacer)
+    : _grid(grid), _radiance(std::move(radiance)), _sunDirection(sunDirection), _model(model),
+      _scattered(std::move(scattered))
 {
+    _sunDirection.normalize();
     // Reserved, then filled: the fresh memory is first touched slab by slab (growInSlabs).
     _logRadiance.reserve(_radiance.size());
     const float darkLog = float(optics::CLOUDS_DARK_LOG), dark = std::exp(darkLog);
@@ -464,9 +467,9 @@ LightResult computeLight(const CloudVolume& volume, const osg::Vec3d& sunDirecti
     ScatteredLight scattered;
     auto finish = [&](const VolumeGrid& grid, std::vector<float>& radiance)
     {
-        result.light = new LightVolume(grid, std::move(radiance), sun, model, pacer);
-        result.light->setScattered(std::move(scattered));
-        result.light->computeMs = osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick());
+        result.light = new LightVolume(grid, std::move(radiance), sun, model, std::move(scattered), pacer);
+        LightVolumeWriter::setComputeMs(
+            *result.light, osg::Timer::instance()->delta_m(start, osg::Timer::instance()->tick()));
         return result;
     };
     // The sun below the horizon: no direct light (the ambient sky is the renderer's), zeros on

@@ -4,6 +4,7 @@
 #include <osgClouds/LightingEngine>
 
 #include "common/WorkerPool.h"
+#include "lighting/LightVolumeWriter.h"
 
 #include <osg/Notify>
 
@@ -489,11 +490,9 @@ void LightingEngine::run()
         _s->_sliceDone.notify_all();
         if (result.light && previous.valid() && result.light->hasScattered())
         {
-            ScatteredLight scattered = result.light->takeScattered();
-            averageScattered(scattered, sun, result.light->getModel(), previous->getScattered(),
-                             previous->getSunDirection(), previous->getModel(),
+            averageScattered(LightVolumeWriter::scattered(*result.light), sun, result.light->getModel(),
+                             previous->getScattered(), previous->getSunDirection(), previous->getModel(),
                              _s->_scatteredAveraging.load(), kScatteredAverageDeg);
-            result.light->setScattered(std::move(scattered));
         }
         // The shadow table of the same sun, published with the light; a cancel drops both.
         const int shadowTexels = _s->_shadowTexels.load();
@@ -501,8 +500,10 @@ void LightingEngine::run()
         if (result.light && shadowTexels > 0 && sun.z() > 0.0)
         {
             std::string shadowError;
-            result.light->shadowMap = computeShadowMap(*volume, sun, shadowTexels, &_s->_cancel, shadowError);
-            shadowed = result.light->shadowMap.valid();
+            osg::ref_ptr<const CloudShadowMap> map =
+                computeShadowMap(*volume, sun, shadowTexels, &_s->_cancel, shadowError);
+            LightVolumeWriter::setShadowMap(*result.light, map.get());
+            shadowed = map.valid();
             if (!shadowed && _s->_cancel.load())
             {
                 result.light = nullptr;
@@ -530,17 +531,17 @@ void LightingEngine::run()
             // Its own volume's, or the previous weather step's (the same layout: it fits what is
             // drawn, and is newer than it).
             _s->_volumeLit = true;
-            result.light->generation = _s->_generation.load() + 1;
+            LightVolumeWriter::setGeneration(*result.light, _s->_generation.load() + 1);
             replaced = _s->_light;
             _s->_light = result.light;
             _s->_lightSerial = volumeSerial;
-            _s->_stats.lastMs = result.light->computeMs;
+            _s->_stats.lastMs = result.light->getComputeMs();
             ++_s->_stats.completed;
             if (shadowed)
                 ++_s->_stats.shadowPasses;
             if (sun.z() < 0.0)
                 ++_s->_stats.dark;
-            _s->_generation.store(result.light->generation, std::memory_order_release);
+            _s->_generation.store(result.light->getGeneration(), std::memory_order_release);
         }
         else
             ++_s->_stats.cancelled; // finished for a volume that has been replaced

@@ -10,8 +10,8 @@
 #include <osgUtil/GLObjectsVisitor>
 
 #include <algorithm>
-#include <limits>
 #include <cmath>
+#include <limits>
 
 #define LC "[osgClouds::CloudNode] "
 
@@ -74,9 +74,16 @@ void CloudNode::setSunDirection(const osg::Vec3d& direction)
                  << ") is not usable, keeping the previous one" << std::endl;
         return;
     }
-    if (direction == _sunDirection)
+    // Normalised here, once: the engine, the lights and the shadows see this unit vector. A vector
+    // already of unit length (within rounding) is kept bit for bit, so that a node read back from
+    // a file has the sun it was written with.
+    const double length = direction.length();
+    const osg::Vec3d unit = std::abs(length - 1.0) <= 4.0 * std::numeric_limits<double>::epsilon()
+                                ? direction
+                                : direction / length;
+    if (unit == _sunDirection)
         return;
-    _sunDirection = direction;
+    _sunDirection = unit;
     _sunDirty = true;
 }
 
@@ -123,9 +130,7 @@ void CloudNode::setColors(const osg::Vec3d& sun, const osg::Vec3d& sky)
 
 bool CloudNode::isNight() const
 {
-    osg::Vec3d sun = _sunDirection;
-    sun.normalize();
-    return sun.z() < std::sin(_nightElevationDeg * M_PI / 180.0);
+    return _sunDirection.z() < std::sin(_nightElevationDeg * M_PI / 180.0);
 }
 
 double CloudNode::transmittance(const osg::Vec3d& a, const osg::Vec3d& b) const
@@ -449,24 +454,24 @@ void CloudNode::update()
         !_technique->getPendingLight() && !_technique->isBlendingLight())
     {
         osg::ref_ptr<const LightVolume> light = _engine->getLight();
-        if (light.valid() && light->generation > _generationAtVolume)
+        if (light.valid() && light->getGeneration() > _generationAtVolume)
         {
             _technique->setLight(light.get());
-            _queuedGeneration = light->generation;
+            _queuedGeneration = light->getGeneration();
             // No light of the clouds drawn yet (none seen so far): nothing for the shadows to
             // agree with, so they need not wait for the first view of the clouds.
             if (!_technique->hasLight() && !_shadowReceivers.empty())
-                applyShadowMap(light->shadowMap.get());
+                applyShadowMap(light->getShadowMap());
         }
     }
     if (!_technique->checkProgram())
         return; // the clouds are off: nothing to light or upload
     if (_technique->advanceLight())
     {
-        _uploadedGeneration = _technique->getLight()->generation;
+        _uploadedGeneration = _technique->getLight()->getGeneration();
         // The shadow table of the light now drawn: the same sun as the clouds' lighting.
         if (!_shadowReceivers.empty())
-            applyShadowMap(_technique->getLight()->shadowMap.get());
+            applyShadowMap(_technique->getLight()->getShadowMap());
     }
 }
 

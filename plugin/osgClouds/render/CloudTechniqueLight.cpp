@@ -97,9 +97,9 @@ bool CloudTechnique::advanceLight()
     const bool fade = _light.valid() && _blendFrames > 0;
     if (fade)
     {
-        osg::Vec3d previousSun = _light->getSunDirection();
-        previousSun.normalize();
-        _stateSet->addUniform(new osg::Uniform("u_sunDirectionPrevious", osg::Vec3(previousSun)));
+        // A light's sun is a unit vector (LightVolume).
+        _stateSet->addUniform(
+            new osg::Uniform("u_sunDirectionPrevious", osg::Vec3(_light->getSunDirection())));
     }
     _lightBuffers->swap();
     _stateSet->setTextureAttribute(UNIT_LIGHT, _lightBuffers->frontTexture());
@@ -123,18 +123,15 @@ bool CloudTechnique::advanceLight()
         // the others' in the bench's sun run).
         _blendFrame = _blendFrames;
         _lightBlend->set(1.0f);
-        osg::Vec3d sun = _pendingLight->getSunDirection();
-        sun.normalize();
-        _stateSet->addUniform(new osg::Uniform("u_sunDirectionPrevious", osg::Vec3(sun)));
+        _stateSet->addUniform(
+            new osg::Uniform("u_sunDirectionPrevious", osg::Vec3(_pendingLight->getSunDirection())));
         _stateSet->setTextureAttribute(UNIT_LIGHT_PREVIOUS, _lightBuffers->frontTexture());
         updateDefines();
     }
     const LightVolume* light = _pendingLight.get();
     const VolumeGrid& g = _volume->getGrid();
     const VolumeGrid& lg = light->getGrid();
-    osg::Vec3d sun = light->getSunDirection();
-    sun.normalize();
-    _stateSet->addUniform(new osg::Uniform("u_sunDirection", osg::Vec3(sun)));
+    _stateSet->addUniform(new osg::Uniform("u_sunDirection", osg::Vec3(light->getSunDirection())));
     _stateSet->addUniform(new osg::Uniform("u_lightOrigin", osg::Vec3(gridMinCorner(lg) - gridMinCorner(g))));
     _stateSet->addUniform(new osg::Uniform("u_lightCells", cells(lg)));
     _stateSet->addUniform(new osg::Uniform("u_lightInvSpacing", invSpacing(lg)));
