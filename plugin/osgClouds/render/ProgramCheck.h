@@ -9,6 +9,7 @@
 #include <osg/Geometry>
 #include <osg/Program>
 
+#include <atomic>
 #include <mutex>
 #include <string>
 
@@ -92,6 +93,13 @@ inline osg::ref_ptr<osg::Geometry> makeBox(const osg::Vec3d& size)
     osg::ref_ptr<osg::Geometry> geometry = new osg::Geometry;
     geometry->setVertexArray(v.get());
     geometry->addPrimitiveSet(new osg::DrawArrays(GL_QUADS, 0, GLsizei(v->size())));
+    // OSG's VertexArrayState skips re-pointing GL at a vertex array whose address and modified
+    // count equal those of the array it last drew: a box made after another's was freed at the
+    // same address (a node destroyed, a new one added) then drew from the freed one's buffer, and
+    // showed nothing for good (about once in 40 runs of Stress.NodesAddedRemovedAndDestroyed-
+    // WhileTheirLightingComputes). Each box's array gets a modified count no box had before.
+    static std::atomic<unsigned int> boxSerial{1u << 20};
+    v->setModifiedCount(boxSerial.fetch_add(1));
     geometry->setUseDisplayList(false);
     geometry->setUseVertexBufferObjects(true);
     return geometry;
