@@ -70,6 +70,8 @@ struct LightingEngine::State
     double _budgetMs = -1.0; // negative: automatic
     bool _softwareRenderer = false;
     std::chrono::steady_clock::time_point _lastFrame = std::chrono::steady_clock::now();
+    /** When the open slice opened (frame()): a slab already running then counts from here. */
+    std::chrono::steady_clock::time_point _sliceStart = std::chrono::steady_clock::now();
     double _frameIntervalMs = 0.0; // between the last two frames
     double _usedMs = 0.0;
     bool _pacing = false;
@@ -270,7 +272,10 @@ public:
         const auto now = std::chrono::steady_clock::now();
         if (e._s->_sliceOpen)
         {
-            e._s->_usedMs += std::chrono::duration<double, std::milli>(now - _start).count();
+            // Only the slab's time inside the slice: a slab that ran on its own (frames had
+            // stopped) when the frame opened the slice does not spend the frame's budget before it.
+            e._s->_usedMs +=
+                std::chrono::duration<double, std::milli>(now - std::max(_start, e._s->_sliceStart)).count();
             if (e._s->_usedMs >= e.budgetLocked())
             {
                 // The frame's slice is spent: hand the frame back.
@@ -375,6 +380,7 @@ void LightingEngine::frame()
     // slice's budget, or until the relight ends, or (a slab longer than the budget) at most 3x
     // the budget, after which the slab finishes alongside the frame.
     _s->_usedMs = 0.0;
+    _s->_sliceStart = now;
     _s->_sliceOpen = true;
     _s->_paceWake.notify_all();
     _s->_sliceDone.wait_for(lock, std::chrono::duration<double, std::milli>(3.0 * budget),

@@ -361,6 +361,12 @@ osg::ref_ptr<const CloudVolume> CloudNode::fitTextureLimits(const CloudVolume* v
     return coarse;
 }
 
+std::uint64_t CloudNode::getUploadedGeneration() const
+{
+    const LightVolume* drawn = _technique->getLight();
+    return drawn ? drawn->getGeneration() : 0;
+}
+
 void CloudNode::update()
 {
     // Night: nothing to light; the sky part only. Day again: relight for the sun as it is now.
@@ -419,13 +425,9 @@ void CloudNode::update()
             std::lock_guard<std::mutex> lock(_queryMutex);
             _queryVolume = _technique->getError().empty() ? _drawnVolume : nullptr;
         }
-        // Replaced in place (the same grid: weather moving on), the light drawn stays until the
-        // new volume's replaces it; otherwise nothing is drawn until then.
-        if (!_technique->isReplacedInPlace())
-        {
-            _uploadedGeneration = 0;
-            _queuedGeneration = 0;
-        }
+        // Replaced in place (the same grid: weather moving on), the technique keeps the light
+        // drawn until the new volume's replaces it; otherwise it has dropped it, and nothing is
+        // drawn until then.
         _volumeDirty = false;
         _sunDirty = true;
     }
@@ -440,24 +442,24 @@ void CloudNode::update()
     // Night over a volume with no light of it yet (the night began first): one dark light, the
     // zeros computeLight gives a sun below the horizon without a sweep, so that its sky part is
     // drawn. Nothing else is lit at night.
-    if (_night && _drawnVolume.valid() && _technique->getError().empty() && _uploadedGeneration == 0 &&
-        _queuedGeneration == 0 && _engine->getGeneration() <= _generationAtVolume)
+    if (_night && _drawnVolume.valid() && _technique->getError().empty() &&
+        _technique->getNewestLightGeneration() == 0 && _engine->getGeneration() <= _generationAtVolume)
         _engine->requestSun(osg::Vec3d(0.0, 0.0, -1.0));
 
-    // One atomic load a frame; the light is taken only when a new one is published and the
-    // technique is not still uploading (or fading in) the one before: the technique uploads it
-    // over the next frames and draws it once it is whole, and the newest light is taken then.
-    // (Replacing an upload in progress would starve the display while relights come faster
-    // than an upload takes.)
+    // One atomic load a frame; the light is taken only when the engine has published one newer
+    // than the volume and than the technique's newest, and the technique is ready for it (not
+    // still uploading or fading in the one before): the technique uploads it over the next
+    // frames and draws it once it is whole, and the newest light is taken then. The engine
+    // numbers the lights and the technique holds them: this node keeps no count of its own but
+    // the engine's generation at the volume.
     const std::uint64_t generation = _engine->getGeneration();
-    if (_volume.valid() && generation > _generationAtVolume && generation != _queuedGeneration &&
-        !_technique->getPendingLight() && !_technique->isBlendingLight())
+    if (_volume.valid() && generation > _generationAtVolume && _technique->isReadyForLight() &&
+        generation != _technique->getNewestLightGeneration())
     {
         osg::ref_ptr<const LightVolume> light = _engine->getLight();
         if (light.valid() && light->getGeneration() > _generationAtVolume)
         {
             _technique->setLight(light.get());
-            _queuedGeneration = light->getGeneration();
             // No light of the clouds drawn yet (none seen so far): nothing for the shadows to
             // agree with, so they need not wait for the first view of the clouds.
             if (!_technique->hasLight() && !_shadowReceivers.empty())
@@ -468,7 +470,6 @@ void CloudNode::update()
         return; // the clouds are off: nothing to light or upload
     if (_technique->advanceLight())
     {
-        _uploadedGeneration = _technique->getLight()->getGeneration();
         // The shadow table of the light now drawn: the same sun as the clouds' lighting.
         if (!_shadowReceivers.empty())
             applyShadowMap(_technique->getLight()->getShadowMap());

@@ -22,6 +22,12 @@ namespace osgClouds
 
 using namespace render;
 
+std::uint64_t CloudTechnique::getNewestLightGeneration() const
+{
+    const LightVolume* newest = _pendingLight.valid() ? _pendingLight.get() : _light.get();
+    return newest ? newest->getGeneration() : 0;
+}
+
 void CloudTechnique::setLight(const LightVolume* light)
 {
     if (!light || !_volume.valid() || !_transform->getNumChildren())

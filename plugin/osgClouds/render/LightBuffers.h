@@ -91,7 +91,7 @@ public:
     {
         std::lock_guard<std::mutex> lock(_mutex);
         _light = light;
-        ++_generation;
+        ++_upload;
         _drawn = false;
         _levelsPerApply = std::max(1, (_nz + slabs - 1) / std::max(1, slabs));
     }
@@ -111,7 +111,7 @@ public:
         for (unsigned int contextID : active)
         {
             const auto p = _progress.find(contextID);
-            if (p == _progress.end() || p->second.generation != _generation || p->second.levels < _nz)
+            if (p == _progress.end() || p->second.upload != _upload || p->second.levels < _nz)
                 return false;
         }
         return true;
@@ -134,7 +134,7 @@ public:
         ext->glTexImage3D(GL_TEXTURE_3D, 0, internalFormat(), _nx, _ny, _nz, 0, format(), GL_FLOAT,
                           whole ? data() : nullptr);
         Progress& p = _progress[state.getContextID()];
-        p.generation = _generation;
+        p.upload = _upload;
         p.levels = whole ? _nz : 0;
         _activity->note(state.getContextID());
     }
@@ -144,9 +144,9 @@ public:
         std::lock_guard<std::mutex> lock(_mutex);
         Progress& p = _progress[state.getContextID()];
         _activity->note(state.getContextID());
-        if (p.generation != _generation)
+        if (p.upload != _upload)
         {
-            p.generation = _generation;
+            p.upload = _upload;
             p.levels = 0;
         }
         if (!_light.valid() || p.levels >= _nz)
@@ -183,14 +183,17 @@ private:
     }
     struct Progress
     {
-        std::uint64_t generation = 0;
+        /** The upload (of _upload) the levels count for. */
+        std::uint64_t upload = 0;
         int levels = 0;
     };
     const int _nx, _ny, _nz, _channels;
     const osg::ref_ptr<ContextActivity> _activity;
     mutable std::mutex _mutex;
     osg::ref_ptr<const LightVolume> _light;
-    std::uint64_t _generation = 0;
+    /** Counts the lights given to this texture, so that a context's progress of an earlier one is
+     *  not taken for this one's (the lights' own generations are the LightingEngine's). */
+    std::uint64_t _upload = 0;
     int _levelsPerApply = 1;
     bool _drawn = false;
     mutable std::map<unsigned int, Progress> _progress;
