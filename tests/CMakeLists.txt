@@ -245,6 +245,9 @@ if(OSGCLOUDS_BUILD_DEMO)
 endif()
 osgclouds_add_test(test_lighting test_lighting.cpp)
 osgclouds_add_test(test_lighting_engine test_lighting_engine.cpp)
+# The private thread pool, built from the kit's own objects.
+osgclouds_add_test(test_workerpool test_workerpool.cpp $<TARGET_OBJECTS:osgclouds_common>)
+target_include_directories(test_workerpool PRIVATE "${PROJECT_SOURCE_DIR}/plugin/osgClouds")
 osgclouds_add_test(test_scattered_light test_scattered_light.cpp)
 if(OSGCLOUDS_BUILD_DEMO)
     # The path tracer's slab: the documented results (tests/SLAB_REFERENCES.md) and bad arguments.

@@ -8,9 +8,17 @@
 
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
+#include <string>
 #include <limits>
 #include <thread>
 #include <cmath>
+
+#ifdef __linux__
+#include <sched.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
 
 using namespace osgClouds;
 
@@ -103,6 +111,56 @@ TEST(LightingEngine, ARelightAfterTheFirstLeavesTheRenderACore)
     LightResult direct = computeLight(*v, sunAt(45, 10), engine->getModel());
     EXPECT_EQ(second->getRadiance(), direct.light->getRadiance());
 }
+
+#ifdef __linux__
+// osgViewer pins the thread that realizes a single-threaded viewer to CPU 0, and a thread
+// inherits its creator's CPUs: the engine's worker and its pool must not share that one core.
+TEST(LightingEngine, ItsThreadsRunOnEveryCpuOfTheProcessNotOnlyOnTheirCreators)
+{
+    cpu_set_t all;
+    CPU_ZERO(&all);
+    ASSERT_EQ(sched_getaffinity(0, sizeof(all), &all), 0);
+    if (CPU_COUNT(&all) < 2)
+        GTEST_SKIP() << "the process may use one CPU: there is nothing to widen";
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    for (int c = 0; c < CPU_SETSIZE; ++c)
+        if (CPU_ISSET(c, &all))
+        {
+            CPU_SET(c, &one);
+            break;
+        }
+    ASSERT_EQ(sched_setaffinity(0, sizeof(one), &one), 0) << "pinned as osgViewer pins";
+    const pid_t self = pid_t(syscall(SYS_gettid));
+    int widened = 0, pinned = 0;
+    {
+        osg::ref_ptr<CloudVolume> v = field(32, 10);
+        LightModel model;
+        model.threads = 2;
+        osg::ref_ptr<LightingEngine> engine = makeEngine(model);
+        engine->setVolume(v.get());
+        EXPECT_TRUE(engine->requestSun(sunAt(40, 10)));
+        ASSERT_TRUE(engine->waitIdle(30000));
+        ASSERT_TRUE(engine->getLight().valid());
+        // The worker and its pool's thread live on beside the idle engine.
+        for (const auto& task : std::filesystem::directory_iterator("/proc/self/task"))
+        {
+            const pid_t tid = pid_t(std::stol(task.path().filename().string()));
+            cpu_set_t mask;
+            CPU_ZERO(&mask);
+            if (tid == self || sched_getaffinity(tid, sizeof(mask), &mask) != 0)
+                continue;
+            if (CPU_EQUAL(&mask, &all))
+                ++widened;
+            else
+                ++pinned;
+        }
+    }
+    EXPECT_EQ(sched_setaffinity(0, sizeof(all), &all), 0);
+    EXPECT_GE(widened, 2) << "the worker and one pool thread on every CPU";
+    EXPECT_EQ(pinned, 0) << "threads left on the creator's single CPU";
+}
+#endif
 
 TEST(LightingEngine, RapidRequestsEndWithTheLatestSun)
 {

@@ -16,6 +16,39 @@
 namespace osgClouds
 {
 
+namespace
+{
+#ifdef __linux__
+// The CPUs of the thread that loaded the library, taken before any viewer is realized.
+struct ProcessCpus
+{
+    cpu_set_t set;
+    bool known = false;
+    ProcessCpus()
+    {
+        CPU_ZERO(&set);
+        known = sched_getaffinity(0, sizeof(set), &set) == 0;
+    }
+};
+const ProcessCpus processCpus;
+#endif
+} // namespace
+
+void useProcessCpus()
+{
+#ifdef __linux__
+    if (!processCpus.known)
+        return;
+    cpu_set_t mine;
+    CPU_ZERO(&mine);
+    if (sched_getaffinity(0, sizeof(mine), &mine) != 0 || CPU_EQUAL(&mine, &processCpus.set))
+        return;
+    if (sched_setaffinity(0, sizeof(processCpus.set), &processCpus.set) != 0)
+        OSG_INFO << "[osgClouds] a worker thread keeps its creator's " << CPU_COUNT(&mine)
+                 << " CPUs: the process's " << CPU_COUNT(&processCpus.set) << " were refused" << std::endl;
+#endif
+}
+
 int resolveThreadCount(int requested)
 {
     if (requested > 0)
@@ -42,7 +75,12 @@ void runConcurrently(int threads, const std::function<void()>& worker)
     {
         try
         {
-            pool.emplace_back(worker);
+            pool.emplace_back(
+                [&worker]()
+                {
+                    useProcessCpus();
+                    worker();
+                });
         }
         catch (const std::system_error& e)
         {
@@ -63,7 +101,7 @@ WorkerPool::WorkerPool(int threads)
     {
         try
         {
-            _workers.emplace_back(&WorkerPool::workerLoop, this, i);
+            _workers.emplace_back(&WorkerPool::workerLoop, this);
         }
         catch (const std::system_error& e)
         {
@@ -88,10 +126,10 @@ WorkerPool::~WorkerPool()
 
 namespace
 {
-void chunk(std::size_t n, int parts, int index, std::size_t& begin, std::size_t& end)
+void chunk(std::size_t n, std::size_t parts, std::size_t index, std::size_t& begin, std::size_t& end)
 {
-    begin = n * std::size_t(index) / std::size_t(parts);
-    end = n * std::size_t(index + 1) / std::size_t(parts);
+    begin = n * index / parts;
+    end = n * (index + 1) / parts;
 }
 } // namespace
 
@@ -102,29 +140,43 @@ void WorkerPool::run(std::size_t n, const std::function<void(std::size_t, std::s
         fn(0, n);
         return;
     }
+    const std::size_t pieces = std::min(n, std::size_t(size()) * kPiecesPerThread);
     {
         std::lock_guard<std::mutex> lock(_mutex);
         _job = &fn;
         _n = n;
+        _pieces = pieces;
+        _next.store(0, std::memory_order_relaxed);
         _pending = int(_workers.size());
         ++_generation;
     }
     _wake.notify_all();
-    std::size_t begin, end;
-    chunk(n, size(), 0, begin, end);
-    fn(begin, end);
+    takePieces(fn, n, pieces);
     std::unique_lock<std::mutex> lock(_mutex);
     _done.wait(lock, [this] { return _pending == 0; });
     _job = nullptr;
 }
 
-void WorkerPool::workerLoop(int index)
+void WorkerPool::takePieces(const std::function<void(std::size_t, std::size_t)>& fn, std::size_t n,
+                            std::size_t pieces)
 {
+    for (std::size_t p = _next.fetch_add(1, std::memory_order_relaxed); p < pieces;
+         p = _next.fetch_add(1, std::memory_order_relaxed))
+    {
+        std::size_t begin, end;
+        chunk(n, pieces, p, begin, end);
+        fn(begin, end);
+    }
+}
+
+void WorkerPool::workerLoop()
+{
+    useProcessCpus();
     std::size_t seen = 0;
     for (;;)
     {
         const std::function<void(std::size_t, std::size_t)>* job;
-        std::size_t n;
+        std::size_t n, pieces;
         {
             std::unique_lock<std::mutex> lock(_mutex);
             _wake.wait(lock, [&] { return _quit || _generation != seen; });
@@ -133,10 +185,9 @@ void WorkerPool::workerLoop(int index)
             seen = _generation;
             job = _job;
             n = _n;
+            pieces = _pieces;
         }
-        std::size_t begin, end;
-        chunk(n, size(), index, begin, end);
-        (*job)(begin, end);
+        takePieces(*job, n, pieces);
         {
             std::lock_guard<std::mutex> lock(_mutex);
             if (--_pending == 0)

@@ -1,6 +1,6 @@
 // Threads for data-parallel loops: parallelFor hands out indices one at a time; a WorkerPool is a
 // small fixed pool for the loops inside one computation (a relight):
-// run(n, fn) calls fn(begin, end) on contiguous chunks of [0, n) across the pool and the
+// run(n, fn) calls fn(begin, end) on contiguous pieces of [0, n) across the pool and the
 // calling thread, and returns when all are done. The threads live as long as the pool, so a
 // loop per slab costs a wake-up, not a thread start.
 #ifndef OSGCLOUDS_WORKERPOOL_H
@@ -17,6 +17,14 @@
 
 namespace osgClouds
 {
+
+/** Gives the calling thread every CPU the process had when the library was loaded (Linux; nothing
+ *  elsewhere). A thread inherits its creator's CPUs, and osgViewer pins the thread that realizes a
+ *  single-threaded viewer to CPU 0 (ViewerBase::setUpThreading, "to help single threaded apps"),
+ *  so without this the lighting worker and its pool, started after the viewer, all shared the
+ *  render's core. A taskset or cgroup limit on the whole process is kept: it was already in force
+ *  at load. Every thread the kit starts calls it first. */
+void useProcessCpus();
 
 /** Threads for a request: requested when > 0 (at most 1024), else every hardware thread. */
 int resolveThreadCount(int requested);
@@ -55,12 +63,20 @@ public:
 
     int size() const { return int(_workers.size()) + 1; }
 
-    /** Splits [0, n) into size() contiguous chunks (in a fixed way, so results that depend on
-     *  the chunking do not depend on timing) and runs fn on each. */
+    /** Splits [0, n) into min(n, 8 size()) contiguous pieces, fixed by n and size() alone (so
+     *  results that depend on the pieces do not depend on timing), and runs fn on each, the
+     *  threads taking the next piece as they come free. A thread that wakes late, or shares its
+     *  core, leaves its pieces to the others: with one fixed half a thread, the caller of the
+     *  bench's relight waited a quarter of its working time for the other half. */
     void run(std::size_t n, const std::function<void(std::size_t, std::size_t)>& fn);
 
 private:
-    void workerLoop(int index);
+    void workerLoop();
+    void takePieces(const std::function<void(std::size_t, std::size_t)>& fn, std::size_t n,
+                    std::size_t pieces);
+
+    /** Pieces a run() hands out per thread. */
+    static constexpr std::size_t kPiecesPerThread = 8;
 
     std::vector<std::thread> _workers;
     std::mutex _mutex;
@@ -68,6 +84,8 @@ private:
     std::condition_variable _done;
     const std::function<void(std::size_t, std::size_t)>* _job = nullptr;
     std::size_t _n = 0;
+    std::size_t _pieces = 0;
+    std::atomic<std::size_t> _next{0};
     std::size_t _generation = 0;
     int _pending = 0;
     bool _quit = false;
