@@ -44,6 +44,24 @@ function(osgclouds_install_path var from to)
     file(RELATIVE_PATH rel "${from}" "${to}")
     set(${var} "${rel}" PARENT_SCOPE)
 endfunction()
+# osgclouds_shared_library(<target> RPATH <rpath>): one of the kit's shared libraries, built in
+# build/lib (the installed layout: OSG_LIBRARY_PATH=build/lib is all a program there needs), named
+# osgClouds::<target>, its symbols hidden but for the export macro's, installed into the libdir.
+function(osgclouds_shared_library target)
+    cmake_parse_arguments(L "" "RPATH" "" ${ARGN})
+    set_target_properties(${target} PROPERTIES
+        LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/lib"
+        INSTALL_RPATH "${L_RPATH}"
+        VERSION ${PROJECT_VERSION}
+        SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
+        CXX_VISIBILITY_PRESET hidden
+        VISIBILITY_INLINES_HIDDEN ON
+        EXPORT_NAME ${target})
+    install(TARGETS ${target} EXPORT osgCloudsTargets
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endfunction()
 function(osgclouds_install_rpath var dir)
     osgclouds_install_path(rel "${dir}" "${CMAKE_INSTALL_LIBDIR}")
     set(${var} "$ORIGIN/${rel}" PARENT_SCOPE)

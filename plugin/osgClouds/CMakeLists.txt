@@ -65,23 +65,9 @@ target_include_directories(osgClouds PUBLIC
 target_link_libraries(osgClouds
     PUBLIC osgClouds::OpenSceneGraph glm::glm Threads::Threads
     PRIVATE $<BUILD_INTERFACE:osgclouds_warnings>)
-set_target_properties(osgClouds PROPERTIES
-    # The build tree mirrors the installed layout: the library in build/lib beside the plugin's
-    # osgPlugins-<version>/, so OSG_LIBRARY_PATH=build/lib is all a program there needs (osgDB
-    # loads libosgClouds by name for a scene file's osgClouds classes).
-    LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/lib"
-    # The library finds the plugin installed beside it (PluginPath.cpp) by this directory.
-    INSTALL_RPATH ""
-    VERSION ${PROJECT_VERSION}
-    SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
-    CXX_VISIBILITY_PRESET hidden
-    VISIBILITY_INLINES_HIDDEN ON
-    EXPORT_NAME osgClouds)
-
-install(TARGETS osgClouds EXPORT osgCloudsTargets
-    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The library finds the plugin installed beside it (PluginPath.cpp) by OSGCLOUDS_PLUGIN_DIR_FROM_LIB,
+# and osgDB loads it by name for a scene file's osgClouds classes.
+osgclouds_shared_library(osgClouds RPATH "")
 install(DIRECTORY "${PROJECT_SOURCE_DIR}/include/osgClouds" DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
     PATTERN "*.in" EXCLUDE)
 install(DIRECTORY "${OSGCLOUDS_GENERATED_INCLUDE}/osgClouds" DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -34,14 +34,7 @@ target_include_directories(osgCloudsReaders PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}
 target_link_libraries(osgCloudsReaders
     PUBLIC osgClouds::osgClouds
     PRIVATE ${OSGCLOUDS_NETCDF_LIBRARY} $<BUILD_INTERFACE:osgclouds_warnings>)
-set_target_properties(osgCloudsReaders PROPERTIES
-    LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/lib"
-    INSTALL_RPATH "$ORIGIN"
-    VERSION ${PROJECT_VERSION}
-    SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
-    CXX_VISIBILITY_PRESET hidden
-    VISIBILITY_INLINES_HIDDEN ON
-    EXPORT_NAME osgCloudsReaders)
+osgclouds_shared_library(osgCloudsReaders RPATH "$ORIGIN")
 
 # OpenVDB (Debian: libopenvdb-dev, whose headers also need libboost-dev), in the reader process
 # and the fuzz target only. Its headers use Imath's half and TBB, whose libraries must be named at
@@ -69,8 +62,4 @@ set_target_properties(osgclouds_vdb_reader PROPERTIES
     RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/lib/${OSGCLOUDS_VDB_READER_FROM_LIB}"
     INSTALL_RPATH "${vdb_reader_rpath}")
 
-install(TARGETS osgCloudsReaders EXPORT osgCloudsTargets
-    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(TARGETS osgclouds_vdb_reader RUNTIME DESTINATION ${OSGCLOUDS_LIBEXEC_DIR})

@@ -5,6 +5,8 @@
 #include <osgClouds/LightVolume>
 #include <osgClouds/LightingEngine>
 
+#include "common/Refuse.h"
+
 #include <osg/Notify>
 #include <osgUtil/CullVisitor>
 #include <osgUtil/GLObjectsVisitor>
@@ -55,12 +57,8 @@ void CloudNode::setVolume(const CloudVolume* volume)
 
 void CloudNode::setLightModel(const LightModel& model)
 {
-    const std::string error = model.validate();
-    if (!error.empty())
-    {
-        OSG_WARN << LC << "light model refused, keeping the previous one: " << error << std::endl;
+    if (!acceptedOrWarned(model, LC, "light model"))
         return;
-    }
     _lightModel = model;
     _modelDirty = true;
 }
@@ -89,12 +87,8 @@ void CloudNode::setSunDirection(const osg::Vec3d& direction)
 
 void CloudNode::setRenderSettings(const RenderSettings& settings)
 {
-    const std::string error = settings.validate();
-    if (!error.empty())
-    {
-        OSG_WARN << LC << "render settings refused, keeping the previous ones: " << error << std::endl;
+    if (!acceptedOrWarned(settings, LC, "render settings"))
         return;
-    }
     _renderSettings = settings;
     applyViewEffects();
 }

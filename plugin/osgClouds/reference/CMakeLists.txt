@@ -16,16 +16,5 @@ target_include_directories(osgCloudsReference PRIVATE "${CMAKE_CURRENT_SOURCE_DI
 target_link_libraries(osgCloudsReference
     PUBLIC osgClouds::osgClouds
     PRIVATE $<BUILD_INTERFACE:osgclouds_warnings>)
-set_target_properties(osgCloudsReference PROPERTIES
-    LIBRARY_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}/lib"
-    INSTALL_RPATH "$ORIGIN"
-    VERSION ${PROJECT_VERSION}
-    SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
-    CXX_VISIBILITY_PRESET hidden
-    VISIBILITY_INLINES_HIDDEN ON
-    EXPORT_NAME osgCloudsReference)
+osgclouds_shared_library(osgCloudsReference RPATH "$ORIGIN")
 
-install(TARGETS osgCloudsReference EXPORT osgCloudsTargets
-    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

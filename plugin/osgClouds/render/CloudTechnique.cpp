@@ -3,6 +3,7 @@
 #include <osgClouds/Optics>
 #include <osgClouds/Shaders>
 
+#include "common/Refuse.h"
 #include "render/LightBuffers.h"
 #include "render/ProgramCheck.h"
 #include "render/RenderPasses.h"
@@ -185,13 +186,8 @@ void CloudTechnique::setSceneDepth(bool on)
 
 void CloudTechnique::setRenderSettings(const RenderSettings& settings)
 {
-    const std::string error = settings.validate();
-    if (!error.empty())
-    {
-        OSG_WARN << LC << "render settings refused, keeping the previous ones: " << error << std::endl;
-        return;
-    }
-    applyRenderSettings(settings);
+    if (acceptedOrWarned(settings, LC, "render settings"))
+        applyRenderSettings(settings);
 }
 
 void CloudTechnique::applyRenderSettings(const RenderSettings& settings)

@@ -35,14 +35,35 @@ using namespace render;
 // context ever draws part of a light.
 using Clock = std::chrono::steady_clock;
 
+/** State kept per graphics context under one mutex, with what every holder of it needs: a
+ *  released context forgotten (it starts again from nothing), or all of them. */
+template <class T> class PerContext
+{
+public:
+    void forget(unsigned int contextID)
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        _perContext.erase(contextID);
+    }
+    void forgetAll()
+    {
+        std::lock_guard<std::mutex> lock(_mutex);
+        _perContext.clear();
+    }
+
+protected:
+    mutable std::mutex _mutex;
+    mutable std::map<unsigned int, T> _perContext;
+};
+
 /** When each context last applied a light texture of one pair. */
-class ContextActivity : public osg::Referenced
+class ContextActivity : public osg::Referenced, public PerContext<Clock::time_point>
 {
 public:
     void note(unsigned int contextID)
     {
         std::lock_guard<std::mutex> lock(_mutex);
-        _applied[contextID] = Clock::now();
+        _perContext[contextID] = Clock::now();
     }
     /** The contexts that applied one within the last seconds; false when none ever did. */
     bool active(double seconds, std::vector<unsigned int>& out) const
@@ -51,28 +72,22 @@ public:
         const Clock::time_point now = Clock::now();
         const auto span = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
         out.clear();
-        for (const auto& a : _applied)
+        for (const auto& a : _perContext)
             if (now - a.second <= span)
                 out.push_back(a.first);
-        return !_applied.empty();
+        return !_perContext.empty();
     }
-    void forget(unsigned int contextID)
-    {
-        std::lock_guard<std::mutex> lock(_mutex);
-        _applied.erase(contextID);
-    }
-    void forgetAll()
-    {
-        std::lock_guard<std::mutex> lock(_mutex);
-        _applied.clear();
-    }
-
-private:
-    mutable std::mutex _mutex;
-    std::map<unsigned int, Clock::time_point> _applied;
 };
 
-class LightSubload : public osg::Texture3D::SubloadCallback
+/** A context's progress through a texture's current light. */
+struct UploadProgress
+{
+    /** The upload (of LightSubload's count) the levels count for. */
+    std::uint64_t upload = 0;
+    int levels = 0;
+};
+
+class LightSubload : public osg::Texture3D::SubloadCallback, public PerContext<UploadProgress>
 {
 public:
     /** channels 1: the light's ln radiance (R32F, LightVolume::getLogRadiance); 4: its scattered
@@ -110,8 +125,8 @@ public:
             return false;
         for (unsigned int contextID : active)
         {
-            const auto p = _progress.find(contextID);
-            if (p == _progress.end() || p->second.upload != _upload || p->second.levels < _nz)
+            const auto p = _perContext.find(contextID);
+            if (p == _perContext.end() || p->second.upload != _upload || p->second.levels < _nz)
                 return false;
         }
         return true;
@@ -133,7 +148,7 @@ public:
         const bool whole = _drawn && _light.valid();
         ext->glTexImage3D(GL_TEXTURE_3D, 0, internalFormat(), _nx, _ny, _nz, 0, format(), GL_FLOAT,
                           whole ? data() : nullptr);
-        Progress& p = _progress[state.getContextID()];
+        UploadProgress& p = _perContext[state.getContextID()];
         p.upload = _upload;
         p.levels = whole ? _nz : 0;
         _activity->note(state.getContextID());
@@ -142,7 +157,7 @@ public:
     virtual void subload(const osg::Texture3D&, osg::State& state) const
     {
         std::lock_guard<std::mutex> lock(_mutex);
-        Progress& p = _progress[state.getContextID()];
+        UploadProgress& p = _perContext[state.getContextID()];
         _activity->note(state.getContextID());
         if (p.upload != _upload)
         {
@@ -161,17 +176,7 @@ public:
         p.levels += levels;
     }
 
-    /** A context's texture object is gone (released): it will load() again. */
-    void forget(unsigned int contextID)
-    {
-        std::lock_guard<std::mutex> lock(_mutex);
-        _progress.erase(contextID);
-    }
-    void forgetAll()
-    {
-        std::lock_guard<std::mutex> lock(_mutex);
-        _progress.clear();
-    }
+    // forget(contextID): a context's texture object is gone (released): it will load() again.
 
     GLint internalFormat() const { return _channels == 4 ? GL_RGBA32F_ARB : GL_R32F; }
     GLenum format() const { return _channels == 4 ? GL_RGBA : GL_RED; }
@@ -181,22 +186,14 @@ private:
     {
         return _channels == 4 ? _light->getScattered().moments.data() : _light->getLogRadiance().data();
     }
-    struct Progress
-    {
-        /** The upload (of _upload) the levels count for. */
-        std::uint64_t upload = 0;
-        int levels = 0;
-    };
     const int _nx, _ny, _nz, _channels;
     const osg::ref_ptr<ContextActivity> _activity;
-    mutable std::mutex _mutex;
     osg::ref_ptr<const LightVolume> _light;
     /** Counts the lights given to this texture, so that a context's progress of an earlier one is
      *  not taken for this one's (the lights' own generations are the LightingEngine's). */
     std::uint64_t _upload = 0;
     int _levelsPerApply = 1;
     bool _drawn = false;
-    mutable std::map<unsigned int, Progress> _progress;
 };
 
 } // namespace detail
