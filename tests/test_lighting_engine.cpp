@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <limits>
 #include <thread>
@@ -142,13 +143,18 @@ TEST(LightingEngine, ItsThreadsRunOnEveryCpuOfTheProcessNotOnlyOnTheirCreators)
         EXPECT_TRUE(engine->requestSun(sunAt(40, 10)));
         ASSERT_TRUE(engine->waitIdle(30000));
         ASSERT_TRUE(engine->getLight().valid());
-        // The worker and its pool's thread live on beside the idle engine.
+        // The worker and its pool's thread live on beside the idle engine; they are known by
+        // their names (a sanitizer's runtime starts a thread of its own).
         for (const auto& task : std::filesystem::directory_iterator("/proc/self/task"))
         {
             const pid_t tid = pid_t(std::stol(task.path().filename().string()));
+            std::ifstream commFile(task.path() / "comm");
+            std::string comm;
+            std::getline(commFile, comm);
             cpu_set_t mask;
             CPU_ZERO(&mask);
-            if (tid == self || sched_getaffinity(tid, sizeof(mask), &mask) != 0)
+            if (tid == self || comm.rfind("osgClouds-", 0) != 0 ||
+                sched_getaffinity(tid, sizeof(mask), &mask) != 0)
                 continue;
             if (CPU_EQUAL(&mask, &all))
                 ++widened;

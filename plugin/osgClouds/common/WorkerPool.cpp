@@ -2,6 +2,7 @@
 
 #ifdef __linux__
 #include <cerrno>
+#include <pthread.h>
 #include <sched.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
@@ -34,9 +35,11 @@ const ProcessCpus processCpus;
 #endif
 } // namespace
 
-void useProcessCpus()
+
+void startKitThread(const char* name)
 {
 #ifdef __linux__
+    pthread_setname_np(pthread_self(), name);
     if (!processCpus.known)
         return;
     cpu_set_t mine;
@@ -78,7 +81,7 @@ void runConcurrently(int threads, const std::function<void()>& worker)
             pool.emplace_back(
                 [&worker]()
                 {
-                    useProcessCpus();
+                    startKitThread("osgClouds-par");
                     worker();
                 });
         }
@@ -171,7 +174,7 @@ void WorkerPool::takePieces(const std::function<void(std::size_t, std::size_t)>&
 
 void WorkerPool::workerLoop()
 {
-    useProcessCpus();
+    startKitThread("osgClouds-pool");
     std::size_t seen = 0;
     for (;;)
     {

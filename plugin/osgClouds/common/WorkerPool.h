@@ -18,13 +18,14 @@
 namespace osgClouds
 {
 
-/** Gives the calling thread every CPU the process had when the library was loaded (Linux; nothing
- *  elsewhere). A thread inherits its creator's CPUs, and osgViewer pins the thread that realizes a
- *  single-threaded viewer to CPU 0 (ViewerBase::setUpThreading, "to help single threaded apps"),
- *  so without this the lighting worker and its pool, started after the viewer, all shared the
- *  render's core. A taskset or cgroup limit on the whole process is kept: it was already in force
- *  at load. Every thread the kit starts calls it first. */
-void useProcessCpus();
+/** What every thread the kit starts does first (Linux; nothing elsewhere): names itself (at most
+ *  15 characters, "osgClouds-..."; top -H and debuggers show it) and takes every CPU the process
+ *  had when the library was loaded. A thread inherits its creator's CPUs, and osgViewer pins the
+ *  thread that realizes a single-threaded viewer to CPU 0 (ViewerBase::setUpThreading, "to help
+ *  single threaded apps"), so without this the lighting worker and its pool, started after the
+ *  viewer, all shared the render's core. A taskset or cgroup limit on the whole process is kept:
+ *  it was already in force at load. */
+void startKitThread(const char* name);
 
 /** Threads for a request: requested when > 0 (at most 1024), else every hardware thread. */
 int resolveThreadCount(int requested);

@@ -443,7 +443,7 @@ void LightingEngine::setShadowMapTexels(int texels)
 
 void LightingEngine::run()
 {
-    useProcessCpus();
+    startKitThread("osgClouds-light");
     int appliedPriority = PRIORITY_NORMAL;
     std::unique_lock<std::mutex> lock(_s->_mutex);
     for (;;)
