@@ -35,7 +35,6 @@ const ProcessCpus processCpus;
 #endif
 } // namespace
 
-
 void startKitThread(const char* name)
 {
 #ifdef __linux__
