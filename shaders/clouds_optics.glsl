@@ -552,3 +552,21 @@ CLOUDS_FN real4 cloudsScatteredLobes(real4 m, real4 flights, real3 beam, real3 d
            phi2 * phaseLobeSpreadValues(kind, param, g_lobe, g2, cos_beam) +
            phi_rest * max(real4(0.0), (real4(1.0) + real(3.0) * g_rest * cos_rest * g_lobe) * CLOUDS_INV_4PI);
 }
+
+// Aerial perspective (ReferenceRenderer item 9): the haze's optical depth over a straight segment
+// t metres long between heights z0 and z1, through air whose extinction is baseDensity (1/m) at
+// height 0 and falls off as exp(-height / H) (the aerosols' scale height; invScaleHeight = 1 / H,
+// 0 for uniform air). The mean of the exponential over the segment is exp(-lo / H) (1 - e^-x) / x
+// with lo the lower end and x = |z1 - z0| / H >= 0, which never overflows; the quotient is its
+// series where x is small (no cancellation: the truncation is below 2e-10 there).
+CLOUDS_FN real cloudsHazeDepth(real baseDensity, real invScaleHeight, real z0, real z1, real t)
+{
+    real lo = min(z0, z1) * invScaleHeight;
+    real x = abs(z1 - z0) * invScaleHeight;
+    real mean = x < real(0.1)
+                    ? real(1.0) - x * (real(0.5) - x * (real(1.0) / real(6.0) -
+                                                         x * (real(1.0) / real(24.0) -
+                                                              x * (real(1.0) / real(120.0) - x / real(720.0)))))
+                    : (real(1.0) - exp(-x)) / x;
+    return baseDensity * exp(-max(lo, real(-80.0))) * t * mean;
+}

@@ -12,6 +12,8 @@
 // an effect that is off is not compiled in):
 //   CLOUDS_JITTER        per-pixel step offset from the jitter hash (3.) instead of 0.5.
 //   CLOUDS_EARLY_EXIT    stop a ray once T < u_earlyExitTransmittance (6.).
+//   CLOUDS_HAZE          aerial perspective (9.): each step's light dimmed by the air in front of
+//                        it, exp(-cloudsHazeDepth(..)), and that air's haze added in u_hazeColor.
 //   CLOUDS_NONUNIFORM_Z  z of both grids through their level centres (4.), for grids whose levels
 //                        are not uniform; set it when either the density or the light grid is
 //                        non-uniform (VolumeGrid::isUniformZ), it then applies to both.
@@ -92,6 +94,11 @@
 //                              to a distance along the ray.
 //   CLOUDS_EARLY_EXIT:
 //   float u_earlyExitTransmittance   in (0, 1].
+//   CLOUDS_HAZE:
+//   float u_hazeDensity        the air's extinction at local z = 0, 1/m: RenderSettings::hazeDensity
+//                              times exp(-(the grid origin's world z) / hazeScaleHeight), > 0.
+//   float u_hazeInvScaleHeight 1 / RenderSettings::hazeScaleHeight, 1/m (0: uniform air).
+//   vec3  u_hazeColor          the haze's colour in the output's units (CloudTechnique::setHazeColor).
 //
 // Textures: GL_LINEAR (no mipmaps) and CLAMP_TO_EDGE on s, t and r; float formats (16F or 32F).
 // Coordinates are (f + 0.5) / n from the clamped fractional cell-centre index f (4.), so the
@@ -103,9 +110,10 @@
 // CLOUDS_TINT (colours other than white): the sunlit and the sky part are summed apart and
 // coloured, vec4(u_sunColor * sun part + u_skyColor * sky part, 1 - T); each channel is the grey
 // result of a sun of that channel's irradiance (the light is linear in it). Night is
-// u_sunColor = 0: the sky part only.
+// u_sunColor = 0: the sky part only. CLOUDS_HAZE adds u_hazeColor * the haze weight (9.) to the
+// colour; alpha stays 1 - T.
 
-#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT, CLOUDS_MS_OCTAVES, CLOUDS_SCATTERED, CLOUDS_LOBE_KINDS)
+#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_HAZE, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT, CLOUDS_MS_OCTAVES, CLOUDS_SCATTERED, CLOUDS_LOBE_KINDS)
 
 #pragma include clouds_optics.glsl
 #pragma include clouds_hash.glsl
@@ -189,6 +197,11 @@ uniform float u_lightBlend;
 #endif
 #ifdef CLOUDS_EARLY_EXIT
 uniform float u_earlyExitTransmittance;
+#endif
+#ifdef CLOUDS_HAZE
+uniform float u_hazeDensity;
+uniform float u_hazeInvScaleHeight;
+uniform vec3 u_hazeColor;
 #endif
 #ifdef CLOUDS_SCATTERED
 uniform sampler3D u_scattered;
@@ -410,6 +423,9 @@ void main()
 #ifdef CLOUDS_TINT
     float radianceSky = 0.0;
 #endif
+#ifdef CLOUDS_HAZE
+    float haze = 0.0; // 9.
+#endif
     // 4. The texture coordinates (f + 0.5) / n with f = clamp(p / spacing - 0.5, 0, n - 1) are
     // clamp(p / (spacing n), 0.5 / n, 1 - 0.5 / n), linear in t along the ray: a + b t, clamped.
     vec3 densityScale = u_densityInvSpacing / u_densityCells;
@@ -494,13 +510,20 @@ void main()
 #endif
 
         // 5. S = albedo (phase I_light + ambient); 1 - Ts as such (GLSL has no expm1).
+        float coverage = T * (1.0 - Ts);
+#ifdef CLOUDS_HAZE
+        // 9. The air in front of the sample dims its light and adds its own haze.
+        float air = exp(-cloudsHazeDepth(u_hazeDensity, u_hazeInvScaleHeight, u_eyeLocal.z, p.z, t));
+        haze += coverage * (1.0 - air);
+        coverage *= air;
+#endif
 #ifdef CLOUDS_TINT
-        float w = T * (1.0 - Ts) * medium.g;
+        float w = coverage * medium.g;
         radiance += w * sunTerm;
         radianceSky += w * u_ambient;
 #else
         float S = medium.g * (sunTerm + u_ambient);
-        radiance += T * (1.0 - Ts) * S;
+        radiance += coverage * S;
 #endif
         T *= Ts;
 #ifdef CLOUDS_EARLY_EXIT
@@ -512,8 +535,12 @@ void main()
 
     // 7.
 #ifdef CLOUDS_TINT
-    clouds_FragColor = vec4(u_sunColor * radiance + u_skyColor * radianceSky, 1.0 - T);
+    vec3 color = u_sunColor * radiance + u_skyColor * radianceSky;
 #else
-    clouds_FragColor = vec4(vec3(radiance), 1.0 - T);
+    vec3 color = vec3(radiance);
 #endif
+#ifdef CLOUDS_HAZE
+    color += u_hazeColor * haze;
+#endif
+    clouds_FragColor = vec4(color, 1.0 - T);
 }

@@ -246,6 +246,56 @@ TEST(CloudNode, EffectsSwitchedOffLeaveTheWorkAndTheShader)
     expectParity(*harness, *node, camera, "CloudNode, paper with every effect off");
 }
 
+// The haze is the scene's: set with setHaze() alone, kept through modes and render settings,
+// compiled in only while a density is set, drawn as the CPU view pass draws it (item 9), copied.
+TEST(CloudNode, HazeIsTheScenesDrawnAsTheReferenceAndNotCompiledInWithout)
+{
+    osg::ref_ptr<CloudVolume> volume = smallCloud();
+    osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
+    const ReferenceCamera camera = outsideCamera();
+    osg::ref_ptr<HeadlessViewer> harness = litHarness(*node, camera);
+    ASSERT_TRUE(harness.valid());
+    const osg::StateSet::DefineList& defines = node->getTechnique()->getStateSet()->getDefineList();
+    EXPECT_EQ(node->getHazeDensity(), 0.0);
+    EXPECT_EQ(defines.count("CLOUDS_HAZE"), 0u);
+
+    const osg::Vec3d grey(0.4, 0.4, 0.4);
+    node->setHaze(2e-4, grey);
+    EXPECT_EQ(node->getEffectiveRenderSettings().hazeDensity, 2e-4);
+    EXPECT_EQ(node->getHazeColor(), grey);
+    EXPECT_EQ(defines.count("CLOUDS_HAZE"), 1u);
+    ASSERT_TRUE(harness->renderFrame());
+    expectParity(*harness, *node, camera, "CloudNode, haze 2e-4 /m in grey 0.4");
+
+    // Neither a mode nor render settings carry an atmosphere; bad values change nothing.
+    CloudMode mode;
+    ASSERT_TRUE(CloudMode::preset("paper", mode));
+    node->setMode(mode);
+    RenderSettings settings = node->getRenderSettings();
+    settings.hazeDensity = 0.0;
+    node->setRenderSettings(settings);
+    EXPECT_EQ(node->getHazeDensity(), 2e-4);
+    {
+        const osg::NotifySeverity level = osg::getNotifyLevel();
+        osg::setNotifyLevel(osg::FATAL);
+        node->setHaze(std::nan(""), grey);
+        node->setHaze(-1e-4, grey);
+        node->setHaze(1e-4, osg::Vec3d(-1.0, 0.0, 0.0));
+        node->setHaze(1e-4, osg::Vec3d(0.0, std::nan(""), 0.0));
+        osg::setNotifyLevel(level);
+    }
+    EXPECT_EQ(node->getHazeDensity(), 2e-4);
+    EXPECT_EQ(node->getHazeColor(), grey);
+
+    osg::ref_ptr<CloudNode> copy = dynamic_cast<CloudNode*>(node->clone(osg::CopyOp::SHALLOW_COPY));
+    ASSERT_TRUE(copy.valid());
+    EXPECT_EQ(copy->getHazeDensity(), 2e-4);
+    EXPECT_EQ(copy->getHazeColor(), grey);
+
+    node->setHaze(0.0, grey);
+    EXPECT_EQ(defines.count("CLOUDS_HAZE"), 0u);
+}
+
 TEST(CloudNode, IntersectionQueriesDoNotHitTheProxyBox)
 {
     // A line of sight straight through the cloud volume finds no geometry: the box is drawing

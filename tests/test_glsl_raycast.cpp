@@ -116,6 +116,7 @@ Scene nonUniformScene()
 struct Image
 {
     std::vector<float> radiance, alpha; // row 0 at the top, as RenderedImage
+    std::vector<float> haze;            // with CLOUDS_HAZE: green less red (u_hazeColor (0, 1, 0))
     bool finite = true;
     GLenum glError = GL_NO_ERROR;
 };
@@ -242,6 +243,9 @@ protected:
             defines.push_back("CLOUDS_JITTER");
         if (s.earlyExitTransmittance > 0.0)
             defines.push_back("CLOUDS_EARLY_EXIT");
+        const bool haze = s.hazeDensity > 0.0;
+        if (haze)
+            defines.push_back("CLOUDS_HAZE");
         if (nonUniform)
             defines.push_back("CLOUDS_NONUNIFORM_Z");
         if (scattered)
@@ -350,6 +354,15 @@ protected:
         }
         if (s.earlyExitTransmittance > 0.0)
             glUniform1f(loc("u_earlyExitTransmittance"), float(s.earlyExitTransmittance));
+        if (haze)
+        {
+            // Green alone: red is the radiance, green less red the haze weight.
+            // The density at the local frame's z = 0, in double (as CloudTechnique).
+            const double invHeight = s.hazeScaleHeight > 0.0 ? 1.0 / s.hazeScaleHeight : 0.0;
+            glUniform1f(loc("u_hazeDensity"), float(s.hazeDensity * std::exp(-o.z() * invHeight)));
+            glUniform1f(loc("u_hazeInvScaleHeight"), float(invHeight));
+            glUniform3f(loc("u_hazeColor"), 0.0f, 1.0f, 0.0f);
+        }
 
         // The camera of ReferenceCamera: a symmetric perspective and a look-at, in the local frame.
         const ReferenceCamera& cam = scene.camera;
@@ -375,6 +388,7 @@ protected:
         image.glError = glGetError();
         image.radiance.resize(std::size_t(kWidth) * kHeight);
         image.alpha.resize(image.radiance.size());
+        image.haze.assign(image.radiance.size(), 0.0f);
         for (int y = 0; y < kHeight; ++y)
             for (int x = 0; x < kWidth; ++x)
             {
@@ -383,8 +397,9 @@ protected:
                 const std::size_t k = std::size_t(y) * kWidth + std::size_t(x);
                 image.radiance[k] = px[0];
                 image.alpha[k] = px[3];
+                image.haze[k] = px[1] - px[0];
                 image.finite = image.finite && std::isfinite(px[0]) && std::isfinite(px[1]) &&
-                               std::isfinite(px[2]) && std::isfinite(px[3]) && px[0] == px[1] &&
+                               std::isfinite(px[2]) && std::isfinite(px[3]) && (haze || px[0] == px[1]) &&
                                px[0] == px[2];
             }
         glUseProgram(0);
@@ -588,6 +603,52 @@ TEST_F(GlslRaycast, MatchesTheReferenceFromInsideTheBox)
     EXPECT_EQ(d.covered, kWidth * kHeight) << "from inside the box every ray starts in it";
 }
 
+// 9. Aerial perspective: the cloud 3-6 km away at 0.3-1.5 km, behind air thinning with height
+// (scale height 1.2 km; a(t) from about 0.6 to 0.3 over it); the radiance and the haze weight
+// each at parity.
+TEST_F(GlslRaycast, MatchesTheReferenceWithHaze)
+{
+    Scene s = uniformScene();
+    s.settings.hazeDensity = 3e-4;
+    s.settings.jitter = true;
+    s.settings.jitterSeed = 11;
+    RenderedImage cpu = renderReference(*s.volume, *s.light, s.camera, s.settings);
+    ASSERT_TRUE(cpu.error.empty()) << cpu.error;
+    expectParity(s, "outside, haze 3e-4 /m at 0 m, scale height 1.2 km, jitter, 64 steps");
+    Image gpu = render(s);
+    ASSERT_EQ(gpu.haze.size(), cpu.haze.size());
+    RenderedImage cpuHaze = cpu;
+    cpuHaze.radiance = cpu.haze;
+    Image gpuHaze = gpu;
+    gpuHaze.radiance = gpu.haze;
+    testscenes::expectWithinParityTolerances(compare(cpuHaze, gpuHaze), kWidth * kHeight,
+                                             "the haze weight of the same");
+    // The haze matters here: most of the coverage is air's, and the light is a fraction of the
+    // unhazed light.
+    RenderSettings clear = s.settings;
+    clear.hazeDensity = 0.0;
+    RenderedImage unhazed = renderReference(*s.volume, *s.light, s.camera, clear);
+    double hazeSum = 0.0, alphaSum = 0.0, radianceSum = 0.0, unhazedSum = 0.0;
+    for (std::size_t i = 0; i < cpu.haze.size(); ++i)
+    {
+        hazeSum += cpu.haze[i];
+        alphaSum += cpu.alpha[i];
+        radianceSum += cpu.radiance[i];
+        unhazedSum += unhazed.radiance[i];
+    }
+    EXPECT_GT(hazeSum, 0.4 * alphaSum);
+    EXPECT_LT(radianceSum, 0.6 * unhazedSum);
+    // Air as thick at every height hazes more.
+    RenderSettings uniform = s.settings;
+    uniform.hazeScaleHeight = 0.0;
+    RenderedImage uniformAir = renderReference(*s.volume, *s.light, s.camera, uniform);
+    double uniformHazeSum = 0.0;
+    for (float h : uniformAir.haze)
+        uniformHazeSum += h;
+    EXPECT_GT(uniformHazeSum, 1.2 * hazeSum);
+    EXPECT_GT(radianceSum, 0.1 * unhazedSum);
+}
+
 TEST_F(GlslRaycast, MatchesTheReferenceWithEarlyExit)
 {
     Scene s = uniformScene();
@@ -606,22 +667,29 @@ TEST_F(GlslRaycast, TolerancesCatchAWrongMethod)
         GpuOptions options;
         bool jitter;
         bool nonUniform;
+        bool haze = false;
     };
-    GpuOptions flippedSun, unflipped, shifted, uniformZ, stepStart;
+    GpuOptions flippedSun, unflipped, shifted, uniformZ, stepStart, hazeAtEntry;
     flippedSun.sunSign = -1.0;
     unflipped.editFrom = "pixel.y = uint(u_viewport.w) - 1u - pixel.y;";
     shifted.lightShiftCells = 0.5;
     uniformZ.forceUniformZ = true;
     stepStart.editFrom = "float offset = 0.5;";
     stepStart.editTo = "float offset = 0.0;";
-    const Control controls[] = {{"phase angle of the wrong sign", flippedSun, false, false},
-                                {"jitter rows counted from the bottom", unflipped, true, false},
-                                {"light grid shifted by half a light cell", shifted, false, false},
-                                {"non-uniform levels mapped as uniform", uniformZ, false, true},
-                                {"samples at the start of each step", stepStart, false, false}};
+    hazeAtEntry.editFrom = "u_eyeLocal.z, p.z, t)";
+    hazeAtEntry.editTo = "u_eyeLocal.z, u_eyeLocal.z + dir.z * t0, t0)";
+    const Control controls[] = {
+        {"phase angle of the wrong sign", flippedSun, false, false},
+        {"jitter rows counted from the bottom", unflipped, true, false},
+        {"light grid shifted by half a light cell", shifted, false, false},
+        {"non-uniform levels mapped as uniform", uniformZ, false, true},
+        {"samples at the start of each step", stepStart, false, false},
+        {"the haze of the ray's entry at every step", hazeAtEntry, false, false, true}};
     for (const Control& c : controls)
     {
         Scene s = c.nonUniform ? nonUniformScene() : uniformScene();
+        if (c.haze)
+            s.settings.hazeDensity = 2e-4;
         if (c.jitter)
         {
             s.settings.steps = 24;

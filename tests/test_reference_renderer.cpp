@@ -97,6 +97,101 @@ TEST(ReferenceRenderer, HomogeneousAxisRaysAreExactForAnyStepCount)
     }
 }
 
+// 9. For constant fields the hazed sum has a closed form for any step count n: step i's
+// coverage T_i (1 - Ts) with T_i = exp(-sigma i dt), dimmed by exp(-k t_i) at its midpoint
+// t_i = t0 + (i + 1/2) dt, is a geometric series; the haze weight is the rest of the coverage.
+TEST(ReferenceRenderer, HazeOnConstantFieldsIsItsClosedFormForAnyStepCount)
+{
+    const float sigma = 0.003f, albedo = 0.9f, L = 0.7f;
+    osg::ref_ptr<CloudVolume> v = homogeneous(8, 6, 4, 100.0, sigma, albedo);
+    osg::ref_ptr<LightVolume> l = uniformLight(v->getGrid(), L, kSun);
+    // The box is [0, 800] m in x; the eye 20 km before it (t0 = 20 km).
+    const osg::Vec3d origin(-20000.0, 310.0, 170.0), dir(1.0, 0.0, 0.0);
+    const double t0 = 20000.0, length = 800.0, s = double(sigma);
+    const double S = double(albedo) * mixturePhase(kW0, kW1, kSun * dir) * double(L);
+    // Uniform air, and air thinning with height along this level ray at 170 m: exp(-170 / 1200) k.
+    struct Air
+    {
+        double density, scaleHeight, k;
+    };
+    const Air airs[] = {{3.912 / 60000.0, 0.0, 3.912 / 60000.0},
+                        {3.912 / 5000.0, 0.0, 3.912 / 5000.0},
+                        {1e-2, 0.0, 1e-2},
+                        {3.912 / 5000.0, 1200.0, 3.912 / 5000.0 * std::exp(-170.0 / 1200.0)}};
+    for (const Air& air : airs)
+        for (int steps : {1, 3, 17, 4096})
+        {
+            const double k = air.k;
+            RenderSettings rs = settings(steps);
+            rs.hazeDensity = air.density;
+            rs.hazeScaleHeight = air.scaleHeight;
+            osg::ref_ptr<ReferenceRenderer> r = new ReferenceRenderer(*v, *l, rs);
+            ASSERT_TRUE(r->valid()) << r->getError();
+            const ViewRayResult got = r->marchRay(origin, dir);
+            const double dt = length / steps;
+            const double sum = std::exp(-k * (t0 + 0.5 * dt)) * -std::expm1(-s * dt) *
+                               -std::expm1(-(s + k) * length) / -std::expm1(-(s + k) * dt);
+            const double alpha = -std::expm1(-s * length);
+            const std::string what = "k " + std::to_string(k) + ", steps " + std::to_string(steps);
+            EXPECT_NEAR(got.alpha, alpha, 1e-9 * alpha) << what; // the air hides nothing of it
+            // The light is stored as a float logarithm: 1e-8 of it, relative.
+            EXPECT_NEAR(got.radiance, S * sum, 1e-7 * S * sum) << what;
+            EXPECT_NEAR(got.haze, alpha - sum, 1e-9 * alpha) << what;
+            // The light is dimmed between the air in front of the box's near and far faces.
+            EXPECT_LE(got.radiance, S * alpha * std::exp(-k * t0) * (1.0 + 1e-12)) << what;
+            EXPECT_GE(got.radiance, S * alpha * std::exp(-k * (t0 + length)) * (1.0 - 1e-12)) << what;
+        }
+    // Without haze: no haze weight, and the radiance of the unhazed sum.
+    osg::ref_ptr<ReferenceRenderer> plain = new ReferenceRenderer(*v, *l, settings(17));
+    const ViewRayResult none = plain->marchRay(origin, dir);
+    EXPECT_EQ(none.haze, 0.0);
+    EXPECT_NEAR(none.radiance, S * -std::expm1(-s * length), 1e-7 * S);
+    // Thick air: a cloud far away is all haze, with the coverage it has.
+    RenderSettings thick = settings(17);
+    thick.hazeDensity = 1.0;
+    thick.hazeScaleHeight = 0.0;
+    osg::ref_ptr<ReferenceRenderer> thickAir = new ReferenceRenderer(*v, *l, thick);
+    const ViewRayResult far = thickAir->marchRay(origin, dir);
+    EXPECT_EQ(far.radiance, 0.0);
+    EXPECT_NEAR(far.haze, none.alpha, 1e-12);
+}
+
+// The haze's optical depth through air thinning with height: the closed form against a midpoint
+// quadrature of k exp(-z / H) along the segment, level, rising, falling, short and very long
+// (x up to 80: no overflow), and its float copy (the shader's arithmetic) close to it.
+TEST(ReferenceRenderer, HazeDepthThroughThinningAirIsTheIntegralOfItsExtinction)
+{
+    const double k = 6.5e-5, H = 1200.0;
+    struct Segment
+    {
+        double z0, z1, t;
+    };
+    const Segment segments[] = {{170.0, 170.0, 30000.0},  {0.0, 1.0, 400.0},       {500.0, 620.0, 5000.0},
+                                {620.0, 500.0, 5000.0},   {9000.0, 0.0, 90000.0},  {0.0, 9000.0, 12000.0},
+                                {-300.0, 2500.0, 4000.0}, {96000.0, 0.0, 200000.0}};
+    for (const Segment& s : segments)
+    {
+        const int n = 200000;
+        double sum = 0.0;
+        for (int i = 0; i < n; ++i)
+        {
+            const double u = (i + 0.5) / n;
+            sum += k * std::exp(-(s.z0 + (s.z1 - s.z0) * u) / H);
+        }
+        const double quadrature = sum * s.t / n;
+        const double got = optics::cloudsHazeDepth(k, 1.0 / H, s.z0, s.z1, s.t);
+        const std::string what =
+            std::to_string(s.z0) + " -> " + std::to_string(s.z1) + " m over " + std::to_string(s.t) + " m";
+        EXPECT_NEAR(got, quadrature, 1e-8 * quadrature) << what;
+        const float gpu =
+            optics_gpu::cloudsHazeDepth(float(k), float(1.0 / H), float(s.z0), float(s.z1), float(s.t));
+        EXPECT_NEAR(double(gpu), got, 2e-6 * got) << what;
+        EXPECT_TRUE(std::isfinite(gpu)) << what;
+    }
+    // Uniform air: k t.
+    EXPECT_DOUBLE_EQ(optics::cloudsHazeDepth(k, 0.0, 0.0, 9000.0, 12000.0), k * 12000.0);
+}
+
 TEST(ReferenceRenderer, RaysThatMissGiveNothing)
 {
     osg::ref_ptr<CloudVolume> v = homogeneous(4, 4, 4, 100.0, 0.01f, 1.0f);
@@ -413,6 +508,18 @@ TEST(ReferenceRenderer, BadInputsGiveClearErrors)
     {
         Bad b{settings(8), "ambient"};
         b.s.ambient = a;
+        bad.push_back(b);
+    }
+    for (double k : {-1e-5, 1.5, inf, nan})
+    {
+        Bad b{settings(8), "hazeDensity"};
+        b.s.hazeDensity = k;
+        bad.push_back(b);
+    }
+    for (double h : {-1.0, 2e6, inf, nan})
+    {
+        Bad b{settings(8), "hazeScaleHeight"};
+        b.s.hazeScaleHeight = h;
         bad.push_back(b);
     }
     {

@@ -187,6 +187,9 @@ ModeNode makeModeNode(const RenderOptions& o, const CloudVolume& volume, const o
     // relight_ms is the relight's own time. The sun run sets --light-priority.
     m.node->getLightingEngine()->setWorkerPriority(LightingEngine::PRIORITY_NORMAL);
     m.node->setMode(r.mode);
+    // The haze fades to the PNG's sky (writeComposite scales the clouds' radiance by 2.5).
+    if (o.visibilityKm > 0.0)
+        m.node->setHaze(3.912 / (o.visibilityKm * 1000.0), osg::Vec3d(0.7, 0.75, 0.8) / 2.5);
     m.node->setVolume(&volume);
     m.node->setSunDirection(sun);
     return m;
@@ -310,6 +313,7 @@ int runRender(osg::ArgumentParser& args)
             throw UsageError("--light-priority: unknown '" + text + "' (normal, background or idle)");
     }
     o.sceneDepth = args.read("--scene-depth");
+    o.visibilityKm = readNumber(args, "--visibility", o.visibilityKm, 0.0, 1e5);
     readValue(args, "--out", o.outDir);
     o.json = args.read("--json");
     o.quiet = args.read("--quiet");
@@ -547,6 +551,7 @@ int runRender(osg::ArgumentParser& args)
             .field("frames", int(o.frames))
             .field("warmup", int(o.warmup))
             .field("reference_steps", o.referenceSteps)
+            .field("visibility_km", o.visibilityKm)
             .field("renderer", harness->getGLRenderer())
             .field("render_threads", o.renderThreads)
             .field("modes", modeJson)

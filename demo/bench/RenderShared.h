@@ -70,6 +70,8 @@ struct RenderOptions
     LightingEngine::WorkerPriority lightPriority = LightingEngine::PRIORITY_IDLE;
     /** The bench's scene has no opaque geometry: no depth copy (CloudEffects::sceneDepth). */
     bool sceneDepth = false;
+    /** Aerial perspective on the clouds (km; 0: none), every mode and its reference alike. */
+    double visibilityKm = 0.0;
     std::string outDir;
     bool json = false;
     bool quiet = false;

@@ -107,11 +107,14 @@ DemoScene::DemoScene(const Options& options) : _options(options)
     _skyColor = new osg::Uniform("u_skyColor", osg::Vec3(1.0f, 1.0f, 1.0f));
     _hazeColor = new osg::Uniform("u_hazeColor", osg::Vec3(0.8f, 0.85f, 0.9f));
     _hazeDensity = new osg::Uniform("u_hazeDensity", 0.0f);
+    const double scaleHeight = _clouds->getRenderSettings().hazeScaleHeight;
+    _hazeInvScaleHeight =
+        new osg::Uniform("u_hazeInvScaleHeight", float(scaleHeight > 0.0 ? 1.0 / scaleHeight : 0.0));
     _invViewProj = new osg::Uniform("u_invViewProj", osg::Matrixf());
     _eye = new osg::Uniform("u_eye", osg::Vec3(0.0f, 0.0f, 0.0f));
     osg::StateSet* rootState = _root->getOrCreateStateSet();
-    for (osg::Uniform* u :
-         {_sunDir.get(), _sunColor.get(), _skyColor.get(), _hazeColor.get(), _hazeDensity.get()})
+    for (osg::Uniform* u : {_sunDir.get(), _sunColor.get(), _skyColor.get(), _hazeColor.get(),
+                            _hazeDensity.get(), _hazeInvScaleHeight.get()})
         rootState->addUniform(u);
     // The lighting uniforms change every frame while a draw may read them.
     rootState->setDataVariance(osg::Object::DYNAMIC);
@@ -163,16 +166,17 @@ void DemoScene::setHaze(bool on)
 {
     _hazeOn = on && _options.visibilityKm > 0.0;
     osg::StateSet* ss = _root->getOrCreateStateSet();
+    // Koschmieder: 2 % contrast at the visibility along the ground (height 0); the clouds get the
+    // same air as the terrain, thinning with height as the node's hazeScaleHeight says.
+    const double density = _hazeOn ? 3.912 / (_options.visibilityKm * 1000.0) : 0.0;
+    _hazeDensity->set(float(density));
+    osg::Vec3f color;
+    _hazeColor->get(color);
+    _clouds->setHaze(density, osg::Vec3d(color));
     if (_hazeOn)
-    {
         ss->setDefine("DEMO_HAZE");
-        _hazeDensity->set(float(3.912 / (_options.visibilityKm * 1000.0)));
-    }
     else
-    {
         ss->removeDefine("DEMO_HAZE");
-        _hazeDensity->set(0.0f);
-    }
 }
 
 void DemoScene::buildTerrain()
@@ -427,6 +431,7 @@ void DemoScene::update(double t, osg::Camera* camera, bool flyCamera, double fra
     _sunColor->set(osg::Vec3(sunColor));
     _skyColor->set(osg::Vec3(skyColor));
     _hazeColor->set(osg::Vec3(skyColor * 0.85));
+    _clouds->setHaze(_clouds->getHazeDensity(), skyColor * 0.85);
 
     if (camera)
     {

@@ -168,6 +168,7 @@ private:
     osg::ref_ptr<osg::Camera> _hudCamera;
     osg::ref_ptr<osgText::Text> _hudText;
     osg::ref_ptr<osg::Uniform> _sunDir, _sunColor, _skyColor, _hazeColor, _hazeDensity, _invViewProj, _eye;
+    osg::ref_ptr<osg::Uniform> _hazeInvScaleHeight;
     std::string _modeName;
     bool _shadowsOn = false, _hazeOn = false, _sunPaused = false;
     double _lastT = -1.0, _pauseOffset = 0.0;

@@ -39,6 +39,8 @@ CloudNode::CloudNode(const CloudNode& rhs, const osg::CopyOp& copyop)
     // starting from the same volume, model and sun.
     _engine = new LightingEngine(getEffectiveLightModel());
     _technique = new CloudTechnique;
+    _technique->setColors(_sunColor, _skyColor);
+    _technique->setHazeColor(rhs.getHazeColor());
     applyViewEffects();
     // osg::Group's copy constructor has counted the children; this node needs update itself.
     setNumChildrenRequiringUpdateTraversal(getNumChildrenRequiringUpdateTraversal() + 1);
@@ -87,9 +89,12 @@ void CloudNode::setSunDirection(const osg::Vec3d& direction)
 
 void CloudNode::setRenderSettings(const RenderSettings& settings)
 {
-    if (!acceptedOrWarned(settings, LC, "render settings"))
+    // The haze is the scene's atmosphere, setHaze()'s alone: settings (or a mode) never change it.
+    RenderSettings s = settings;
+    s.hazeDensity = _renderSettings.hazeDensity;
+    if (!acceptedOrWarned(s, LC, "render settings"))
         return;
-    _renderSettings = settings;
+    _renderSettings = s;
     applyViewEffects();
 }
 
@@ -112,6 +117,24 @@ void CloudNode::setMode(const CloudMode& mode)
     setLightModel(mode.lightModel);
     setRenderSettings(mode.renderSettings);
     setEffects(mode.effects);
+}
+
+void CloudNode::setHaze(double density, const osg::Vec3d& color)
+{
+    RenderSettings settings = _renderSettings;
+    settings.hazeDensity = density;
+    // Both or neither: the colour is checked (and kept) by the technique.
+    if (!acceptedOrWarned(settings, LC, "haze") || !_technique->setHazeColor(color))
+        return;
+    if (settings.hazeDensity == _renderSettings.hazeDensity)
+        return;
+    _renderSettings = settings;
+    applyViewEffects();
+}
+
+const osg::Vec3d& CloudNode::getHazeColor() const
+{
+    return _technique->getHazeColor();
 }
 
 void CloudNode::setColors(const osg::Vec3d& sun, const osg::Vec3d& sky)

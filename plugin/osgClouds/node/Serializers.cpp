@@ -301,7 +301,7 @@ bool writeRenderSettings(osgDB::OutputStream& os, const CloudNode& node)
 
 bool readRenderSettings(osgDB::InputStream& is, CloudNode& node)
 {
-    RenderSettings s;
+    RenderSettings s; // its hazeDensity is not taken: the Haze property's
     is >> s.steps;
     readReal(is, s.stepCells);
     is >> s.skipEmpty >> s.skipBlock >> s.skipZeroSamples >> s.tightBounds >> s.jitter >> s.jitterSeed;
@@ -312,6 +312,33 @@ bool readRenderSettings(osgDB::InputStream& is, CloudNode& node)
     readReal(is, s.msExtinction);
     readReal(is, s.msAnisotropy);
     node.setRenderSettings(s); // refused (and logged) when invalid
+    return true;
+}
+
+// The haze (CloudNode::setHaze): a property of its own, the last, so that a text file written
+// before it still reads, without haze.
+bool checkHaze(const CloudNode&)
+{
+    return true;
+}
+
+bool writeHaze(osgDB::OutputStream& os, const CloudNode& node)
+{
+    writeReal(os, node.getHazeDensity());
+    for (int i = 0; i < 3; ++i)
+        writeReal(os, node.getHazeColor()[i]);
+    os << std::endl;
+    return true;
+}
+
+bool readHaze(osgDB::InputStream& is, CloudNode& node)
+{
+    double density = 0.0;
+    osg::Vec3d color;
+    readReal(is, density);
+    for (int i = 0; i < 3; ++i)
+        readReal(is, color[i]);
+    node.setHaze(density, color); // refused (and logged) when not usable
     return true;
 }
 
@@ -557,6 +584,7 @@ REGISTER_OBJECT_WRAPPER(osgClouds_CloudNode, new osgClouds::CloudNode, osgClouds
     ADD_USER_SERIALIZER(RenderSettings);
     ADD_USER_SERIALIZER(Effects);
     ADD_USER_SERIALIZER(ScatteredLight);
+    ADD_USER_SERIALIZER(Haze);
 }
 } // namespace nodeWrapper
 

@@ -221,6 +221,8 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     const int msOctaves = _settings.msOctaves;
     const double kInv4Pi = 1.0 / (4.0 * M_PI);
     const double exitBelow = _settings.earlyExitTransmittance;
+    const double hazeDensity = _settings.hazeDensity; // 9.
+    const double hazeInvHeight = _settings.hazeScaleHeight > 0.0 ? 1.0 / _settings.hazeScaleHeight : 0.0;
 
     // 2. n steps, each sampled at t0 + (i + offset) dt.
     const int n =
@@ -230,7 +232,7 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     const double dt = (t1 - t0) / double(n);
     const bool skip = !_emptySpace.maxExtinction.empty();
     const osg::Vec3d originLocal = origin - _localOrigin;
-    double T = 1.0, radiance = 0.0;
+    double T = 1.0, radiance = 0.0, haze = 0.0;
     double cellEnd = -1.0; // 8. where the ray leaves the last macro cell looked up
     int i = 0, marched = 0;
     int scatteredNext = 0; // 5c. the hold's end
@@ -292,12 +294,23 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
             sun += optics::phaseMixtureOfValues(mixture.beta, heldValues);
         }
         const double S = albedo * (sun + ambient);
-        radiance += T * (1.0 - Ts) * S;
+        if (hazeDensity > 0.0)
+        {
+            // 9. The air in front of the sample: its share of the step's coverage.
+            const double w = T * (1.0 - Ts);
+            const double air =
+                std::exp(-optics::cloudsHazeDepth(hazeDensity, hazeInvHeight, origin.z(), p.z(), t));
+            radiance += w * air * S;
+            haze += w * (1.0 - air);
+        }
+        else
+            radiance += T * (1.0 - Ts) * S;
         T *= Ts;
         if (T < exitBelow)
             break;
     }
     r.radiance = radiance;
+    r.haze = haze;
     r.transmittance = T;
     r.alpha = 1.0 - T;
     r.steps = marched;
@@ -342,6 +355,7 @@ RenderedImage ReferenceRenderer::render(const ReferenceCamera& camera,
     const std::size_t pixels = std::size_t(camera.width) * std::size_t(camera.height);
     image.radiance.assign(pixels, 0.0f);
     image.alpha.assign(pixels, 0.0f);
+    image.haze.assign(pixels, 0.0f);
 
     // Rows are handed out one at a time; every pixel is a function of (x, y) alone, so the image
     // is the same for any thread count and any order.
@@ -356,6 +370,7 @@ RenderedImage ReferenceRenderer::render(const ReferenceCamera& camera,
                             sceneDistance ? (*sceneDistance)[k] : std::numeric_limits<double>::infinity());
                         image.radiance[k] = float(r.radiance);
                         image.alpha[k] = float(r.alpha);
+                        image.haze[k] = float(r.haze);
                     }
                 });
     image.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

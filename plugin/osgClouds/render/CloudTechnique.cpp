@@ -141,23 +141,45 @@ void CloudTechnique::buildStateSet()
     _stateSet->addUniform(_scatteredEvery.get());
     _sunColor = new osg::Uniform("u_sunColor", osg::Vec3(_sunColorValue));
     _skyColor = new osg::Uniform("u_skyColor", osg::Vec3(_skyColorValue));
-    for (osg::Uniform* u : {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(),
-                            _earlyExit.get(), _boxMin.get(), _boxMax.get(), _sunColor.get(), _skyColor.get()})
+    _hazeDensity = new osg::Uniform("u_hazeDensity", 0.0f);
+    _hazeInvScaleHeight = new osg::Uniform("u_hazeInvScaleHeight", 0.0f);
+    _stateSet->addUniform(_hazeInvScaleHeight.get());
+    _hazeColor = new osg::Uniform("u_hazeColor", osg::Vec3(_hazeColorValue));
+    for (osg::Uniform* u :
+         {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get(), _boxMin.get(),
+          _boxMax.get(), _sunColor.get(), _skyColor.get(), _hazeDensity.get(), _hazeColor.get()})
         _stateSet->addUniform(u);
     setSceneDepth(_sceneDepth);
     setRenderSettings(_settings);
 }
 
+namespace
+{
+bool usableColor(const osg::Vec3d& c)
+{
+    for (int i = 0; i < 3; ++i)
+        if (!std::isfinite(c[i]) || c[i] < 0.0 || c[i] > 1e3)
+            return false;
+    return true;
+}
+} // namespace
+
+bool CloudTechnique::setHazeColor(const osg::Vec3d& color)
+{
+    if (!usableColor(color))
+    {
+        OSG_WARN << LC << "haze colour (" << color.x() << ", " << color.y() << ", " << color.z()
+                 << ") is not finite and in [0, 1000]; keeping the previous one" << std::endl;
+        return false;
+    }
+    _hazeColorValue = color;
+    _hazeColor->set(osg::Vec3(color));
+    return true;
+}
+
 void CloudTechnique::setColors(const osg::Vec3d& sun, const osg::Vec3d& sky)
 {
-    auto usable = [](const osg::Vec3d& c)
-    {
-        for (int i = 0; i < 3; ++i)
-            if (!std::isfinite(c[i]) || c[i] < 0.0 || c[i] > 1e3)
-                return false;
-        return true;
-    };
-    if (!usable(sun) || !usable(sky))
+    if (!usableColor(sun) || !usableColor(sky))
     {
         OSG_WARN << LC << "sun colour (" << sun.x() << ", " << sun.y() << ", " << sun.z()
                  << ") or sky colour (" << sky.x() << ", " << sky.y() << ", " << sky.z()
@@ -207,7 +229,18 @@ void CloudTechnique::applyRenderSettings(const RenderSettings& settings)
     if (skipChanged || !_settings.skipEmpty)
         updateEmptySpace();
     updateBounds();
+    updateHaze();
     updateDefines();
+}
+
+void CloudTechnique::updateHaze()
+{
+    // 9. The shader's heights are local (world minus the grid's lowest corner): the density at its
+    // z = 0 is the world's at that corner's height, computed here in double.
+    const double invHeight = _settings.hazeScaleHeight > 0.0 ? 1.0 / _settings.hazeScaleHeight : 0.0;
+    const double baseZ = _volume.valid() ? gridMinCorner(_volume->getGrid()).z() : 0.0;
+    _hazeDensity->set(float(_settings.hazeDensity * std::exp(-baseZ * invHeight)));
+    _hazeInvScaleHeight->set(float(invHeight));
 }
 
 void CloudTechnique::updateBounds()
@@ -258,6 +291,7 @@ void CloudTechnique::updateDefines()
     };
     define("CLOUDS_JITTER", _settings.jitter);
     define("CLOUDS_EARLY_EXIT", _settings.earlyExitTransmittance > 0.0);
+    define("CLOUDS_HAZE", _settings.hazeDensity > 0.0);
     define("CLOUDS_NONUNIFORM_Z", _nonUniformZ);
     define("CLOUDS_SKIP_EMPTY", _skipMax.valid());
     define("CLOUDS_SKIP_ZERO_SAMPLES", _settings.skipZeroSamples);
@@ -341,6 +375,7 @@ bool CloudTechnique::replaceVolume(const CloudVolume* volume)
     _occupied = occupiedBox(*_volume);
     updateEmptySpace();
     updateBounds();
+    updateHaze();
     updateDefines();
     return true;
 }
@@ -435,6 +470,7 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     }
     updateEmptySpace();
     updateBounds();
+    updateHaze();
     updateDefines();
 }
 

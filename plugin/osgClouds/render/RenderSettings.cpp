@@ -25,6 +25,12 @@ std::string RenderSettings::validate() const
                " is not in [0, 1]";
     if (!(std::isfinite(ambient) && ambient >= 0.0))
         return "RenderSettings: ambient = " + formatNumber(ambient) + " is not finite and >= 0";
+    if (!(std::isfinite(hazeDensity) && hazeDensity >= 0.0 && hazeDensity <= 1.0))
+        return "RenderSettings: hazeDensity = " + formatNumber(hazeDensity) +
+               " 1/m is not in [0, 1] (3.912 / visibility in metres; 0: no haze)";
+    if (!(std::isfinite(hazeScaleHeight) && hazeScaleHeight >= 0.0 && hazeScaleHeight <= 1e6))
+        return "RenderSettings: hazeScaleHeight = " + formatNumber(hazeScaleHeight) +
+               " m is not in [0, 1e6] (0: uniform air)";
     if (!(std::isfinite(stepCells) && stepCells >= 0.0))
         return "RenderSettings: stepCells = " + formatNumber(stepCells) + " is not finite and >= 0";
     if (msOctaves < 0 || msOctaves > 8)
