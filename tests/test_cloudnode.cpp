@@ -282,10 +282,15 @@ TEST(CloudNode, HazeIsTheScenesDrawnAsTheReferenceAndNotCompiledInWithout)
         node->setHaze(-1e-4, grey);
         node->setHaze(1e-4, osg::Vec3d(-1.0, 0.0, 0.0));
         node->setHaze(1e-4, osg::Vec3d(0.0, std::nan(""), 0.0));
+        node->setHaze(1e-4, grey, -5.0);
         osg::setNotifyLevel(level);
     }
     EXPECT_EQ(node->getHazeDensity(), 2e-4);
     EXPECT_EQ(node->getHazeColor(), grey);
+    EXPECT_EQ(node->getHazeScaleHeight(), 1200.0);
+    settings.hazeScaleHeight = 10.0;
+    node->setRenderSettings(settings);
+    EXPECT_EQ(node->getHazeScaleHeight(), 1200.0);
 
     osg::ref_ptr<CloudNode> copy = dynamic_cast<CloudNode*>(node->clone(osg::CopyOp::SHALLOW_COPY));
     ASSERT_TRUE(copy.valid());

@@ -43,7 +43,7 @@ osg::ref_ptr<CloudNode> configuredNode()
     mode.effects.sceneDepth = false;
     mode.effects.inCloud = false;
     node->setMode(mode);
-    node->setHaze(3.912 / 40000.0, osg::Vec3d(0.6, 0.7, 0.85));
+    node->setHaze(3.912 / 40000.0, osg::Vec3d(0.6, 0.7, 0.85), 1700.0);
     return node;
 }
 
@@ -65,6 +65,7 @@ void expectSame(const CloudNode& a, const CloudNode& b, const std::string& what)
     EXPECT_EQ(s.ambient, t.ambient);
     EXPECT_EQ(a.getHazeDensity(), b.getHazeDensity());
     EXPECT_EQ(a.getHazeColor(), b.getHazeColor());
+    EXPECT_EQ(a.getHazeScaleHeight(), b.getHazeScaleHeight());
     EXPECT_TRUE(a.getEffects() == b.getEffects());
     ASSERT_NE(b.getVolume(), nullptr);
     const CloudVolume &v = *a.getVolume(), &w = *b.getVolume();

@@ -92,6 +92,7 @@ void CloudNode::setRenderSettings(const RenderSettings& settings)
     // The haze is the scene's atmosphere, setHaze()'s alone: settings (or a mode) never change it.
     RenderSettings s = settings;
     s.hazeDensity = _renderSettings.hazeDensity;
+    s.hazeScaleHeight = _renderSettings.hazeScaleHeight;
     if (!acceptedOrWarned(s, LC, "render settings"))
         return;
     _renderSettings = s;
@@ -119,14 +120,16 @@ void CloudNode::setMode(const CloudMode& mode)
     setEffects(mode.effects);
 }
 
-void CloudNode::setHaze(double density, const osg::Vec3d& color)
+void CloudNode::setHaze(double density, const osg::Vec3d& color, double scaleHeight)
 {
     RenderSettings settings = _renderSettings;
     settings.hazeDensity = density;
+    settings.hazeScaleHeight = scaleHeight;
     // Both or neither: the colour is checked (and kept) by the technique.
     if (!acceptedOrWarned(settings, LC, "haze") || !_technique->setHazeColor(color))
         return;
-    if (settings.hazeDensity == _renderSettings.hazeDensity)
+    if (settings.hazeDensity == _renderSettings.hazeDensity &&
+        settings.hazeScaleHeight == _renderSettings.hazeScaleHeight)
         return;
     _renderSettings = settings;
     applyViewEffects();

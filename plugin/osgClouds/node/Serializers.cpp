@@ -301,7 +301,7 @@ bool writeRenderSettings(osgDB::OutputStream& os, const CloudNode& node)
 
 bool readRenderSettings(osgDB::InputStream& is, CloudNode& node)
 {
-    RenderSettings s; // its hazeDensity is not taken: the Haze property's
+    RenderSettings s; // its haze is not taken: the Haze property's
     is >> s.steps;
     readReal(is, s.stepCells);
     is >> s.skipEmpty >> s.skipBlock >> s.skipZeroSamples >> s.tightBounds >> s.jitter >> s.jitterSeed;
@@ -327,18 +327,20 @@ bool writeHaze(osgDB::OutputStream& os, const CloudNode& node)
     writeReal(os, node.getHazeDensity());
     for (int i = 0; i < 3; ++i)
         writeReal(os, node.getHazeColor()[i]);
+    writeReal(os, node.getHazeScaleHeight());
     os << std::endl;
     return true;
 }
 
 bool readHaze(osgDB::InputStream& is, CloudNode& node)
 {
-    double density = 0.0;
+    double density = 0.0, scaleHeight = 0.0;
     osg::Vec3d color;
     readReal(is, density);
     for (int i = 0; i < 3; ++i)
         readReal(is, color[i]);
-    node.setHaze(density, color); // refused (and logged) when not usable
+    readReal(is, scaleHeight);
+    node.setHaze(density, color, scaleHeight); // refused (and logged) when not usable
     return true;
 }
 
