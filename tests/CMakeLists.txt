@@ -500,7 +500,13 @@ if(TARGET osgclouds-headless)
     # 09:00 to 15:00 in Nanjing in June: a morning and a noon frame, the lighting different.
     osgclouds_demo_test(FlightWritesFramesAndSummary 0
         ARGS ${demo_small} --png-every 6 --time 09:00 --sun-speed 0.5 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_flight
-        JSON "frames=24|gl_errors=0|relights>0|frame_ms_median~^[0-9]|frame_ms_p95~^[0-9]|frame_ms_max~^[0-9]|relight_ms_median~^[0-9]|effects_run.shadows=ON|effects_run.shadow_receivers=1|effects_run.haze=ON|effects_run.sun_lighting=ON|pngs.4=frame_00023.png|lighting_probe.difference>0.02|lighting_probe.dawn_elevation>7.9|lighting_probe.noon_elevation>80|flight.below_layer_frames~^[1-9]|flight.above_layer_frames~^[1-9]")
+        JSON "frames=24|terrain=procedural|gl_errors=0|relights>0|frame_ms_median~^[0-9]|frame_ms_p95~^[0-9]|frame_ms_max~^[0-9]|relight_ms_median~^[0-9]|effects_run.shadows=ON|effects_run.shadow_receivers=1|effects_run.haze=ON|effects_run.sun_lighting=ON|pngs.4=frame_00023.png|lighting_probe.difference>0.02|lighting_probe.dawn_elevation>7.9|lighting_probe.noon_elevation>80|flight.below_layer_frames~^[1-9]|flight.above_layer_frames~^[1-9]")
+    # A weather file brings its own ground: HGT (4484-5499 m in the Tibetan sample), not the
+    # procedural terrain, under clouds hazed by the same air.
+    osgclouds_demo_test(AWeatherFileBringsItsOwnGround 0
+        ARGS --size 160x90 --frames 8 --flight-seconds 12 --quiet --png-every 0 --time 10:00
+             --volume ${CMAKE_CURRENT_SOURCE_DIR}/data/wrfout_salem_d01_cropped.nc --out ${CMAKE_CURRENT_BINARY_DIR}/demo_wrf
+        JSON "terrain=HGT|terrain_m.0>4480|terrain_m.0<4490|terrain_m.1>5490|terrain_m.1<5510|effects_run.haze=ON|gl_errors=0")
     # Nothing receives shadows: the shadow pass never runs. No haze asked for: none.
     osgclouds_demo_test(NoReceiverNoShadowPass 0
         ARGS ${demo_small} --time 10:00 --no-shadows --visibility 0 --png-every 0 --out ${CMAKE_CURRENT_BINARY_DIR}/demo_noshadow

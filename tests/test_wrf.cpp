@@ -38,6 +38,60 @@ TEST(WrfReader, ReadsTheRealFile)
                 v->getMaxExtinction(), g.origin.z() + g.zLevels.front(), g.origin.z() + g.zLevels.back());
 }
 
+// The ground under the clouds (WrfReport::surfaceHeight): the file's HGT at every column, the
+// model's own surface where HGT is missing or broken, counted and said.
+TEST(WrfReader, TheGroundUnderEveryColumnIsTheFilesHgt)
+{
+    ASSERT_TRUE(haveFile(kWrf)) << kWrf;
+    WrfReport report;
+    std::string error;
+    osg::ref_ptr<CloudVolume> v = readWrf(kWrf, WrfOptions(), report, error);
+    ASSERT_TRUE(v.valid()) << error;
+    const std::size_t columns = std::size_t(v->getGrid().nx) * std::size_t(v->getGrid().ny);
+    const std::vector<float> hgt = readDirect("HGT", 0, columns);
+    // The whole staggered field of step 0 (readDirect reads all of it); level 0 comes first.
+    const std::size_t staggered = std::size_t(report.bottomTop + 1) * columns;
+    const std::vector<float> phb = readDirect("PHB", 0, staggered), ph = readDirect("PH", 0, staggered);
+    ASSERT_EQ(report.surfaceHeight.size(), columns);
+    EXPECT_EQ(report.surfaceFromModel, 0u);
+    EXPECT_EQ(report.surfaceHeight, hgt);
+    float lowest = 1e9f, highest = -1e9f;
+    for (std::size_t c = 0; c < columns; ++c)
+    {
+        // The model's surface is its terrain: the lowest w level's geopotential height.
+        EXPECT_NEAR(report.surfaceHeight[c], (double(ph[c]) + double(phb[c])) / 9.81, 5.0) << c;
+        lowest = std::min(lowest, report.surfaceHeight[c]);
+        highest = std::max(highest, report.surfaceHeight[c]);
+    }
+    std::printf("[ wrf      ] HGT %.0f..%.0f m over %zu columns; grid from %.0f m\n", lowest, highest,
+                columns, v->getGrid().origin.z() + v->getGrid().zLevels.front());
+    EXPECT_GT(highest - lowest, 100.0f) << "the Tibetan sample has relief";
+    // The grid starts at the lowest ground.
+    EXPECT_NEAR(v->getGrid().origin.z() + v->getGrid().zLevels.front(), lowest, 5.0);
+
+    // A sequence gives its first step's ground.
+    WrfReport sequenceReport;
+    osg::ref_ptr<CloudVolumeSequence> sequence = readWrfSequence(kWrf, WrfOptions(), sequenceReport, error);
+    ASSERT_TRUE(sequence.valid()) << error;
+    EXPECT_EQ(sequenceReport.surfaceHeight, hgt);
+
+    // Without HGT: the model's surface, every column counted.
+    const std::string plain = makeSyntheticWrf("wrf_no_hgt.nc");
+    ASSERT_TRUE(readWrf(plain, WrfOptions(), report, error).valid()) << error;
+    EXPECT_EQ(report.surfaceHeight, std::vector<float>(6, 1000.0f));
+    EXPECT_EQ(report.surfaceFromModel, 6u);
+    EXPECT_NE(std::find(report.missing.begin(), report.missing.end(), "HGT"), report.missing.end());
+
+    // A NaN and 20 km stand in from the model, counted and warned of; the rest is HGT's.
+    const std::string broken = makeSyntheticWrf("wrf_broken_hgt.nc", true);
+    ASSERT_TRUE(readWrf(broken, WrfOptions(), report, error).valid()) << error;
+    EXPECT_EQ(report.surfaceHeight,
+              (std::vector<float>{1234.0f, 1000.0f, 1000.0f, 1000.0f, 1000.0f, 1000.0f}));
+    EXPECT_EQ(report.surfaceFromModel, 2u);
+    ASSERT_FALSE(report.warnings.empty());
+    EXPECT_NE(report.warnings.back().find("HGT: 2 of 6"), std::string::npos) << report.warnings.back();
+}
+
 TEST(WrfReader, EveryColumnKeepsItsOpticalDepth)
 {
     ASSERT_TRUE(haveFile(kWrf)) << kWrf;

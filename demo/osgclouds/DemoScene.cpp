@@ -80,7 +80,12 @@ DemoScene::DemoScene(const Options& options) : _options(options)
     if (_options.volumeFile.empty())
         volume = osgClouds::makeProceduralCumulus(osgClouds::ProceduralCumulusParams(), &error).get();
     else
-        volume = osgClouds::readVolumeFile(_options.volumeFile, error);
+    {
+        // A WRF file brings its own ground (HGT), laid under its clouds by buildTerrain().
+        osgClouds::WrfReport wrf;
+        volume = osgClouds::readVolumeFile(_options.volumeFile, error, osgClouds::WrfOptions(), &wrf);
+        _surfaceHeight = wrf.surfaceHeight;
+    }
     if (!volume)
         throw std::runtime_error(error.empty() ? "no cloud volume" : error);
 
@@ -179,6 +184,64 @@ void DemoScene::setHaze(bool on)
         ss->removeDefine("DEMO_HAZE");
 }
 
+namespace
+{
+// A heightfield of nx x ny posts, post (i, j) at origin + (i, j) * step with height z[j nx + i],
+// tinted from green through brown to grey between low and high, lit by normals from central
+// differences (one-sided at the edges).
+osg::ref_ptr<osg::Geode> heightfield(int nx, int ny, const osg::Vec2d& origin, const osg::Vec2d& step,
+                                     const std::vector<double>& z, double low, double high)
+{
+    auto at = [&](int i, int j)
+    {
+        return z[std::size_t(std::clamp(j, 0, ny - 1)) * std::size_t(nx) +
+                 std::size_t(std::clamp(i, 0, nx - 1))];
+    };
+    const double relief = std::max(high - low, 1.0);
+    osg::ref_ptr<osg::Vec3Array> v = new osg::Vec3Array;
+    osg::ref_ptr<osg::Vec3Array> nrm = new osg::Vec3Array;
+    osg::ref_ptr<osg::Vec4Array> col = new osg::Vec4Array;
+    for (int j = 0; j < ny; ++j)
+        for (int i = 0; i < nx; ++i)
+        {
+            const double h = at(i, j);
+            v->push_back(
+                osg::Vec3(float(origin.x() + i * step.x()), float(origin.y() + j * step.y()), float(h)));
+            const double ddx = (at(i + 1, j) - at(i - 1, j)) /
+                               (double(std::min(i + 1, nx - 1) - std::max(i - 1, 0)) * step.x());
+            const double ddy = (at(i, j + 1) - at(i, j - 1)) /
+                               (double(std::min(j + 1, ny - 1) - std::max(j - 1, 0)) * step.y());
+            osg::Vec3d normal(-(nx > 1 ? ddx : 0.0), -(ny > 1 ? ddy : 0.0), 1.0);
+            normal.normalize();
+            nrm->push_back(osg::Vec3(normal));
+            const double t = std::clamp((h - low) / relief, 0.0, 1.0);
+            const osg::Vec4 lo(0.22f, 0.32f, 0.14f, 1.0f), mid(0.38f, 0.33f, 0.22f, 1.0f),
+                hi(0.55f, 0.54f, 0.52f, 1.0f);
+            col->push_back(t < 0.5 ? lo * float(1.0 - 2.0 * t) + mid * float(2.0 * t)
+                                   : mid * float(2.0 - 2.0 * t) + hi * float(2.0 * t - 1.0));
+        }
+    osg::ref_ptr<osg::Geometry> geom = new osg::Geometry;
+    geom->setVertexArray(v.get());
+    geom->setNormalArray(nrm.get(), osg::Array::BIND_PER_VERTEX);
+    geom->setColorArray(col.get(), osg::Array::BIND_PER_VERTEX);
+    for (int j = 0; j + 1 < ny; ++j)
+    {
+        osg::ref_ptr<osg::DrawElementsUInt> strip = new osg::DrawElementsUInt(GL_TRIANGLE_STRIP);
+        for (int i = 0; i < nx; ++i)
+        {
+            strip->push_back(unsigned((j + 1) * nx + i));
+            strip->push_back(unsigned(j * nx + i));
+        }
+        geom->addPrimitiveSet(strip.get());
+    }
+    geom->setUseVertexBufferObjects(true);
+    osg::ref_ptr<osg::Geode> geode = new osg::Geode;
+    geode->addDrawable(geom.get());
+    geode->setName("terrain");
+    return geode;
+}
+} // namespace
+
 void DemoScene::buildTerrain()
 {
     if (!_options.terrainFile.empty())
@@ -189,6 +252,30 @@ void DemoScene::buildTerrain()
         const osg::BoundingSphere b = _terrain->getBound();
         _terrainBase = b.center().z() - b.radius();
         _terrainTop = b.center().z() + b.radius();
+        _terrainSource = _options.terrainFile;
+    }
+    else if (!_surfaceHeight.empty() &&
+             _surfaceHeight.size() == std::size_t(_clouds->getVolume()->getGrid().nx) *
+                                          std::size_t(_clouds->getVolume()->getGrid().ny))
+    {
+        // The weather file's own ground (HGT) at its columns' centres, where its clouds stand,
+        // continued a fifth of the domain beyond its edges at the edge heights (the horizon
+        // shows ground, not the end of the world).
+        const osgClouds::VolumeGrid& g = _clouds->getVolume()->getGrid();
+        _terrainBase = *std::min_element(_surfaceHeight.begin(), _surfaceHeight.end());
+        _terrainTop = *std::max_element(_surfaceHeight.begin(), _surfaceHeight.end());
+        const int pad = std::max(2, std::max(g.nx, g.ny) / 5);
+        const int nx = g.nx + 2 * pad, ny = g.ny + 2 * pad;
+        std::vector<double> z(std::size_t(nx) * std::size_t(ny));
+        for (int j = 0; j < ny; ++j)
+            for (int i = 0; i < nx; ++i)
+                z[std::size_t(j) * std::size_t(nx) + std::size_t(i)] =
+                    _surfaceHeight[std::size_t(std::clamp(j - pad, 0, g.ny - 1)) * std::size_t(g.nx) +
+                                   std::size_t(std::clamp(i - pad, 0, g.nx - 1))];
+        _terrain = heightfield(
+            nx, ny, osg::Vec2d(g.origin.x() + (0.5 - pad) * g.dx, g.origin.y() + (0.5 - pad) * g.dy),
+            osg::Vec2d(g.dx, g.dy), z, _terrainBase, _terrainTop);
+        _terrainSource = "HGT";
     }
     else
     {
@@ -200,51 +287,17 @@ void DemoScene::buildTerrain()
         const double relief = 600.0;
         _terrainBase = grid.zMin() - 100.0;
         _terrainTop = _terrainBase + relief;
-        const osg::Vec3d centre = grid.center();
-        osg::ref_ptr<osg::Vec3Array> v = new osg::Vec3Array;
-        osg::ref_ptr<osg::Vec3Array> nrm = new osg::Vec3Array;
-        osg::ref_ptr<osg::Vec4Array> col = new osg::Vec4Array;
+        const osg::Vec2d corner(grid.center().x() - 0.5 * size, grid.center().y() - 0.5 * size);
         const double step = size / (n - 1);
-        auto height = [&](double x, double y)
-        {
-            const double f = fbm(x / 30e3, y / 30e3);
-            return _terrainBase + relief * smooth(1.6 * f - 0.35);
-        };
+        std::vector<double> z(std::size_t(n) * n);
         for (int j = 0; j < n; ++j)
             for (int i = 0; i < n; ++i)
             {
-                const double x = centre.x() - 0.5 * size + i * step, y = centre.y() - 0.5 * size + j * step;
-                const double z = height(x, y);
-                v->push_back(osg::Vec3(float(x), float(y), float(z)));
-                osg::Vec3d normal(height(x - step, y) - height(x + step, y),
-                                  height(x, y - step) - height(x, y + step), 2.0 * step);
-                normal.normalize();
-                nrm->push_back(osg::Vec3(normal));
-                const double t = (z - _terrainBase) / relief;
-                const osg::Vec4 low(0.22f, 0.32f, 0.14f, 1.0f), mid(0.38f, 0.33f, 0.22f, 1.0f),
-                    high(0.55f, 0.54f, 0.52f, 1.0f);
-                col->push_back(t < 0.5 ? low * float(1.0 - 2.0 * t) + mid * float(2.0 * t)
-                                       : mid * float(2.0 - 2.0 * t) + high * float(2.0 * t - 1.0));
+                const double f = fbm((corner.x() + i * step) / 30e3, (corner.y() + j * step) / 30e3);
+                z[std::size_t(j) * n + std::size_t(i)] = _terrainBase + relief * smooth(1.6 * f - 0.35);
             }
-        osg::ref_ptr<osg::Geometry> geom = new osg::Geometry;
-        geom->setVertexArray(v.get());
-        geom->setNormalArray(nrm.get(), osg::Array::BIND_PER_VERTEX);
-        geom->setColorArray(col.get(), osg::Array::BIND_PER_VERTEX);
-        for (int j = 0; j + 1 < n; ++j)
-        {
-            osg::ref_ptr<osg::DrawElementsUInt> strip = new osg::DrawElementsUInt(GL_TRIANGLE_STRIP);
-            for (int i = 0; i < n; ++i)
-            {
-                strip->push_back(unsigned((j + 1) * n + i));
-                strip->push_back(unsigned(j * n + i));
-            }
-            geom->addPrimitiveSet(strip.get());
-        }
-        geom->setUseVertexBufferObjects(true);
-        osg::ref_ptr<osg::Geode> geode = new osg::Geode;
-        geode->addDrawable(geom.get());
-        geode->setName("terrain");
-        _terrain = geode;
+        _terrain = heightfield(n, n, corner, osg::Vec2d(step, step), z, _terrainBase, _terrainTop);
+        _terrainSource = "procedural";
     }
     if (!_options.terrainOut.empty())
     {

@@ -148,6 +148,10 @@ public:
     double getLayerBase() const { return _layerBase; }
     double getLayerTop() const { return _layerTop; }
     double getTerrainHeight() const { return _terrainTop; }
+    double getTerrainBase() const { return _terrainBase; }
+    /** Where the terrain came from: "procedural", "HGT" (the weather file's ground) or the
+     *  --terrain file. */
+    const std::string& getTerrainSource() const { return _terrainSource; }
     double getCurrentLocalHours() const { return _localHours; }
     const osgClouds::SolarPosition& getCurrentSun() const { return _sun; }
     /** Angle between the sun of the light drawn and the current sun, degrees (180: no light). */
@@ -174,6 +178,9 @@ private:
     double _lastT = -1.0, _pauseOffset = 0.0;
     double _hoursOverride = std::nan("");
     double _layerBase = 0.0, _layerTop = 0.0, _terrainTop = 0.0, _terrainBase = 0.0;
+    std::string _terrainSource;
+    /** The weather file's ground per column (WrfReport::surfaceHeight); empty for other sources. */
+    std::vector<float> _surfaceHeight;
     double _extent = 0.0;
     osg::Vec3d _flightStart, _flightCore, _flightEnd;
     double _localHours = 0.0;

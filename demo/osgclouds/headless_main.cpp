@@ -346,8 +346,10 @@ int runFlight(const Options& o)
       << ",\"mode\":\"" << scene.getMode() << "\""
       << ",\"clouds_error\":" << jsonString(scene.getClouds()->getTechnique()->getError())
       << ",\"renderer\":" << jsonString(viewer->getGLRenderer())
-      << ",\"volume\":" << jsonString(o.volumeFile.empty() ? "procedural" : o.volumeFile) << ",\"layer_m\":["
-      << number(scene.getLayerBase()) << "," << number(scene.getLayerTop()) << "]"
+      << ",\"volume\":" << jsonString(o.volumeFile.empty() ? "procedural" : o.volumeFile)
+      << ",\"terrain\":" << jsonString(scene.getTerrainSource()) << ",\"terrain_m\":["
+      << number(scene.getTerrainBase()) << "," << number(scene.getTerrainHeight()) << "]"
+      << ",\"layer_m\":[" << number(scene.getLayerBase()) << "," << number(scene.getLayerTop()) << "]"
       << ",\"sun\":{\"date\":\"" << o.start.year << "-" << o.start.month << "-" << o.start.day
       << "\",\"lat\":" << number(o.start.latitudeDeg) << ",\"lon\":" << number(o.start.longitudeDeg)
       << ",\"start_local_h\":" << number(o.start.localHours) << ",\"hours_per_second\":" << number(o.sunSpeed)

@@ -415,6 +415,47 @@ void spanOf(const std::vector<ModelStep>& steps, double& zBottom, double& zTop)
         zTop = modelTop;
 }
 
+// The ground of step t (WrfReport::surfaceHeight): HGT, the model's surface where it has none.
+bool readSurface(const std::string& path, WrfFile& w, std::size_t t, const ModelStep& step, WrfReport& report,
+                 std::string& error)
+{
+    Reader r{path, w.file.id, std::string()};
+    std::vector<float> hgt;
+    bool present = false;
+    if (!r.field("HGT", t, {"south_north", "west_east"}, hgt, false, &present))
+    {
+        error = r.error;
+        return false;
+    }
+    const std::size_t columns = w.ny * w.nx;
+    if (present)
+        report.used.push_back("HGT");
+    else
+        report.missing.push_back("HGT");
+    report.surfaceHeight.assign(columns, 0.0f);
+    report.surfaceFromModel = 0;
+    for (std::size_t c = 0; c < columns; ++c)
+    {
+        const float h = present ? hgt[c] : std::numeric_limits<float>::quiet_NaN();
+        if (std::isfinite(h) && h >= -500.0f && h <= 9000.0f)
+            report.surfaceHeight[c] = h;
+        else
+        {
+            report.surfaceHeight[c] = float(step.zw[c]);
+            ++report.surfaceFromModel;
+        }
+    }
+    if (present && report.surfaceFromModel > 0)
+    {
+        const std::string note = "HGT: " + std::to_string(report.surfaceFromModel) + " of " +
+                                 std::to_string(columns) +
+                                 " values not finite or not in [-500, 9000] m; the model's surface stands in";
+        report.warnings.push_back(note);
+        OSG_WARN << LC << path << ": " << note << std::endl;
+    }
+    return true;
+}
+
 // Places w's grid from step t, into the report too.
 bool place(const std::string& path, WrfFile& w, std::size_t t, WrfReport& report, std::string& error)
 {
@@ -466,7 +507,8 @@ osg::ref_ptr<CloudVolume> readWrf(const std::string& path, const WrfOptions& opt
     if (!place(path, w, std::size_t(options.timeStep), report, error))
         return nullptr;
     std::vector<ModelStep> steps(1);
-    if (!readStep(path, w, std::size_t(options.timeStep), options, steps[0], report, error))
+    if (!readStep(path, w, std::size_t(options.timeStep), options, steps[0], report, error) ||
+        !readSurface(path, w, std::size_t(options.timeStep), steps[0], report, error))
         return nullptr;
     double zBottom, zTop;
     spanOf(steps, zBottom, zTop);
@@ -502,7 +544,8 @@ osg::ref_ptr<CloudVolumeSequence> readWrfSequence(const std::string& path, const
     // Every step is kept on the model levels until the common span is known.
     std::vector<ModelStep> steps(w.nt);
     for (std::size_t t = 0; t < w.nt; ++t)
-        if (!readStep(path, w, t, options, steps[t], report, error))
+        if (!readStep(path, w, t, options, steps[t], report, error) ||
+            (t == 0 && !readSurface(path, w, 0, steps[0], report, error)))
             return nullptr;
     double zBottom, zTop;
     spanOf(steps, zBottom, zTop);

@@ -76,8 +76,9 @@ inline std::string makeNetcdf(const std::string& name,
 }
 // A minimal WRF-like file: 2 time steps of a 3 x 2 column grid with 4 layers, uniform 500 m
 // layers from 1000 m, standard-ish state, QCLOUD with one NaN and one slightly negative value,
-// no QICE (and no other species), XLAT without a Time dimension.
-inline std::string makeSyntheticWrf(const std::string& name)
+// no QICE (and no other species), XLAT without a Time dimension. With withHgt, HGT(Time, y, x):
+// the model's 1000 m surface but 1234 m in column 0, a NaN in column 1 and 20 km in column 2.
+inline std::string makeSyntheticWrf(const std::string& name, bool withHgt = false)
 {
     const std::string path = std::string(OSGCLOUDS_TEST_OUTPUT_DIR) + "/" + name;
     int id = -1;
@@ -100,7 +101,19 @@ inline std::string makeSyntheticWrf(const std::string& name)
     nc_def_var(id, "PHB", NC_FLOAT, 4, stag, &vPHB);
     nc_def_var(id, "QCLOUD", NC_FLOAT, 4, mass, &vQC);
     nc_def_var(id, "XLAT", NC_FLOAT, 2, plane, &vLat);
+    int vHgt = -1;
+    const int timePlane[3] = {t, y, x};
+    if (withHgt)
+        nc_def_var(id, "HGT", NC_FLOAT, 3, timePlane, &vHgt);
     nc_enddef(id);
+    if (withHgt)
+    {
+        std::vector<float> hgt(2 * 6, 1000.0f);
+        hgt[0] = 1234.0f;
+        hgt[1] = std::numeric_limits<float>::quiet_NaN();
+        hgt[2] = 20000.0f;
+        nc_put_var_float(id, vHgt, hgt.data());
+    }
     std::vector<float> P(2 * 4 * 6, 0.0f), PB(2 * 4 * 6), T(2 * 4 * 6, 0.0f), PH(2 * 5 * 6, 0.0f),
         PHB(2 * 5 * 6), QC(2 * 4 * 6, 0.0f), lat(6, 45.0f);
     for (int s = 0; s < 2; ++s)
