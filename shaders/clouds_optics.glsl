@@ -570,3 +570,24 @@ CLOUDS_FN real cloudsHazeDepth(real baseDensity, real invScaleHeight, real z0, r
                     : (real(1.0) - exp(-x)) / x;
     return baseDensity * exp(-max(lo, real(-80.0))) * t * mean;
 }
+
+// Sub-grid detail (ReferenceRenderer item 10, <osgClouds/CloudDetail>): the factor on the coarse
+// extinction sigma for detail noise n in [0, 1] (mean 0.5), strength in [0, 1] (already faded by
+// the level of detail) and invCore = 1 / the extinction above which the cloud counts as a thick
+// core: 1 + a (2 n - 1), a = strength (1 - smoothstep(0, 1, sigma invCore)). Never negative; 1 on
+// average over the noise.
+CLOUDS_FN real cloudsDetailFactor(real sigma, real noise, real strength, real invCore)
+{
+    real x = clamp(sigma * invCore, real(0.0), real(1.0));
+    real a = strength * (real(1.0) - x * x * (real(3.0) - real(2.0) * x));
+    return real(1.0) + a * (real(2.0) * noise - real(1.0));
+}
+
+// The detail's level of detail: its strength where a pixel's footprint (metres) covers a share
+// of the noise's finest features (featureSize metres): full below a quarter of a feature, none
+// from one feature up (smoothstep between), so the detail fades before it would alias.
+CLOUDS_FN real cloudsDetailFade(real footprint, real featureSize)
+{
+    real x = clamp((footprint / featureSize - real(0.25)) / real(0.75), real(0.0), real(1.0));
+    return real(1.0) - x * x * (real(3.0) - real(2.0) * x);
+}

@@ -12,6 +12,8 @@
 // an effect that is off is not compiled in):
 //   CLOUDS_JITTER        per-pixel step offset from the jitter hash (3.) instead of 0.5.
 //   CLOUDS_EARLY_EXIT    stop a ray once T < u_earlyExitTransmittance (6.).
+//   CLOUDS_DETAIL        sub-grid detail (10.): the extinction times cloudsDetailFactor of the
+//                        detail noise u_detailNoise at the sample, faded with the pixel's footprint.
 //   CLOUDS_HAZE          aerial perspective (9.): each step's light dimmed by the air in front of
 //                        it, exp(-cloudsHazeDepth(..)), and that air's haze added in u_hazeColor.
 //   CLOUDS_NONUNIFORM_Z  z of both grids through their level centres (4.), for grids whose levels
@@ -94,6 +96,13 @@
 //                              to a distance along the ray.
 //   CLOUDS_EARLY_EXIT:
 //   float u_earlyExitTransmittance   in (0, 1].
+//   CLOUDS_DETAIL:
+//   sampler3D u_detailNoise    DetailNoise, R32F, GL_LINEAR with GL_REPEAT on s, t and r.
+//   float u_detailInvScale     1 / RenderSettings::detailScale, 1/m.
+//   float u_detailStrength     RenderSettings::detailStrength, (0, 1].
+//   float u_detailInvCore      2 / the volume's largest extinction, m.
+//   float u_detailFeature      detailScale / 16, m: the noise's finest features.
+//   float u_pixelAngle         radians a pixel subtends at this view (0: no fade).
 //   CLOUDS_HAZE:
 //   float u_hazeDensity        the air's extinction at local z = 0, 1/m: RenderSettings::hazeDensity
 //                              times exp(-(the grid origin's world z) / hazeScaleHeight), > 0.
@@ -113,7 +122,7 @@
 // u_sunColor = 0: the sky part only. CLOUDS_HAZE adds u_hazeColor * the haze weight (9.) to the
 // colour; alpha stays 1 - T.
 
-#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_HAZE, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT, CLOUDS_MS_OCTAVES, CLOUDS_SCATTERED, CLOUDS_LOBE_KINDS)
+#pragma import_defines(CLOUDS_JITTER, CLOUDS_EARLY_EXIT, CLOUDS_HAZE, CLOUDS_DETAIL, CLOUDS_NONUNIFORM_Z, CLOUDS_SKIP_EMPTY, CLOUDS_SKIP_ZERO_SAMPLES, CLOUDS_SCENE_DEPTH, CLOUDS_SEPARATE_WEIGHTS, CLOUDS_LIGHT_BLEND, CLOUDS_TINT, CLOUDS_MS_OCTAVES, CLOUDS_SCATTERED, CLOUDS_LOBE_KINDS)
 
 #pragma include clouds_optics.glsl
 #pragma include clouds_hash.glsl
@@ -197,6 +206,14 @@ uniform float u_lightBlend;
 #endif
 #ifdef CLOUDS_EARLY_EXIT
 uniform float u_earlyExitTransmittance;
+#endif
+#ifdef CLOUDS_DETAIL
+uniform sampler3D u_detailNoise;
+uniform float u_detailInvScale;
+uniform float u_detailStrength;
+uniform float u_detailInvCore;
+uniform float u_detailFeature;
+uniform float u_pixelAngle;
 #endif
 #ifdef CLOUDS_HAZE
 uniform float u_hazeDensity;
@@ -467,6 +484,15 @@ void main()
 #endif
         vec4 medium = textureLod(u_medium, cd, 0.0);
         float sigma = medium.r;
+#ifdef CLOUDS_DETAIL
+        // 10. The detail noise on the coarse extinction, faded by the pixel's footprint.
+        if (sigma > 0.0)
+        {
+            float fade = u_pixelAngle > 0.0 ? cloudsDetailFade(t * u_pixelAngle, u_detailFeature) : 1.0;
+            float noise = textureLod(u_detailNoise, p * u_detailInvScale, 0.0).r;
+            sigma *= cloudsDetailFactor(sigma, noise, u_detailStrength * fade, u_detailInvCore);
+        }
+#endif
 #ifdef CLOUDS_SKIP_ZERO_SAMPLES
         // A step with no extinction changes nothing (Ts = 1): its shading is skipped.
         if (!(sigma > 0.0))

@@ -33,6 +33,7 @@ osgclouds_add_test(test_optics test_optics.cpp)
 osgclouds_add_test(test_optics_hardcases test_optics_hardcases.cpp)
 osgclouds_add_test(test_cloudvolume test_cloudvolume.cpp test_cloudvolume_repair.cpp)
 osgclouds_add_test(test_procedural test_procedural.cpp)
+osgclouds_add_test(test_detail test_detail.cpp)
 osgclouds_add_test(test_pathtracer test_pathtracer.cpp test_pathtracer_trilinear.cpp)
 
 # The GLSL copy of the optics, compiled and run by Mesa in an OSMesa context. Links libOSMesa and

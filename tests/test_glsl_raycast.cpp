@@ -20,6 +20,7 @@
 
 #include "support/TestScenes.h"
 
+#include <osgClouds/CloudDetail>
 #include <osgClouds/LightVolume>
 #include <osgClouds/Optics>
 #include <osgClouds/ProceduralCumulus>
@@ -246,6 +247,9 @@ protected:
         const bool haze = s.hazeDensity > 0.0;
         if (haze)
             defines.push_back("CLOUDS_HAZE");
+        const bool detail = s.detailStrength > 0.0;
+        if (detail)
+            defines.push_back("CLOUDS_DETAIL");
         if (nonUniform)
             defines.push_back("CLOUDS_NONUNIFORM_Z");
         if (scattered)
@@ -293,6 +297,16 @@ protected:
                 glActiveTexture(GL_TEXTURE12);
                 textures.push_back(levelCentres(sg, g.origin.z()));
             }
+        }
+        if (detail)
+        {
+            // The detail noise, periodic: GL_REPEAT, as CloudTechnique sets it.
+            glActiveTexture(GL_TEXTURE13);
+            VolumeGrid tile;
+            tile.nx = tile.ny = tile.nz = DetailNoise::kSize;
+            textures.push_back(texture3D(GL_R32F, GL_RED, tile, DetailNoise::instance().values()));
+            for (GLenum wrap : {GL_TEXTURE_WRAP_S, GL_TEXTURE_WRAP_T, GL_TEXTURE_WRAP_R})
+                glTexParameteri(GL_TEXTURE_3D, wrap, GL_REPEAT);
         }
         glActiveTexture(GL_TEXTURE0);
 
@@ -354,6 +368,16 @@ protected:
         }
         if (s.earlyExitTransmittance > 0.0)
             glUniform1f(loc("u_earlyExitTransmittance"), float(s.earlyExitTransmittance));
+        if (detail)
+        {
+            glUniform1i(loc("u_detailNoise"), 13);
+            glUniform1f(loc("u_detailInvScale"), float(1.0 / s.detailScale));
+            glUniform1f(loc("u_detailStrength"), float(s.detailStrength));
+            glUniform1f(loc("u_detailInvCore"), float(2.0 / double(volume.getMaxExtinction())));
+            glUniform1f(loc("u_detailFeature"), float(s.detailScale / 16.0));
+            glUniform1f(loc("u_pixelAngle"),
+                        float(2.0 * std::tan(scene.camera.fovyDeg * M_PI / 360.0) / double(kHeight)));
+        }
         if (haze)
         {
             // Green alone: red is the radiance, green less red the haze weight.
@@ -647,6 +671,35 @@ TEST_F(GlslRaycast, MatchesTheReferenceWithHaze)
         uniformHazeSum += h;
     EXPECT_GT(uniformHazeSum, 1.2 * hazeSum);
     EXPECT_GT(radianceSum, 0.1 * unhazedSum);
+}
+
+// 10. Sub-grid detail: the noise's tile 4 km (features from 250 m) over the small cloud, full
+// strength, faded by the pixels' footprint (a 64 x 48 image: about 76 m a pixel at 5 km, so
+// a little); a 400 m tile would be faded out entirely here, as the second part shows.
+TEST_F(GlslRaycast, MatchesTheReferenceWithDetail)
+{
+    Scene s = uniformScene();
+    s.settings.detailStrength = 1.0;
+    s.settings.detailScale = 4000.0;
+    s.settings.jitter = true;
+    s.settings.jitterSeed = 5;
+    expectParity(s, "outside, detail 1.0 over a 4 km tile, jitter, 64 steps");
+    // The detail changes the image: the same without it is far beyond the tolerances.
+    RenderSettings plain = s.settings;
+    plain.detailStrength = 0.0;
+    RenderedImage with = renderReference(*s.volume, *s.light, s.camera, s.settings);
+    RenderedImage without = renderReference(*s.volume, *s.light, s.camera, plain);
+    Image none;
+    none.radiance = without.radiance;
+    none.alpha = without.alpha;
+    const Difference d = compare(with, none);
+    std::printf("[ detail   ] with against without: %s\n", describe(d).c_str());
+    EXPECT_GT(d.meanRadiance, 10.0 * kMeanRadianceTol);
+    // Features of 25 m under pixels of 76 m: faded to nothing, the image is the coarse one.
+    RenderSettings fine = s.settings;
+    fine.detailScale = 400.0;
+    RenderedImage faded = renderReference(*s.volume, *s.light, s.camera, fine);
+    EXPECT_EQ(faded.radiance, without.radiance);
 }
 
 TEST_F(GlslRaycast, MatchesTheReferenceWithEarlyExit)

@@ -27,6 +27,7 @@ add_library(osgClouds SHARED
     volume/CloudVolume.cpp
     volume/CoarsenVolume.cpp
     volume/ProceduralCumulus.cpp
+    volume/CloudDetail.cpp
     volume/GridSampling.cpp
     volume/CloudVolumeSequence.cpp
     lighting/LightInputs.cpp

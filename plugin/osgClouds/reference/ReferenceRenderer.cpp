@@ -1,6 +1,7 @@
 /* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
 // The view pass on the CPU. The definition of every step is in the header; this file only
 // carries it out, in double precision, and checks its inputs.
+#include <osgClouds/CloudDetail>
 #include <osgClouds/LightVolume>
 #include <osgClouds/Optics>
 #include <osgClouds/Random>
@@ -155,6 +156,7 @@ ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolum
     }
     if (settings.skipEmpty)
         _emptySpace = EmptySpaceGrid::build(volume, settings.skipBlock);
+    _detailInvCore = volume.getMaxExtinction() > 0.0f ? 2.0 / double(volume.getMaxExtinction()) : 0.0;
 }
 
 namespace
@@ -173,7 +175,7 @@ int viewStepCount(const RenderSettings& settings, double length, double cellsPer
 ReferenceRenderer::~ReferenceRenderer() {}
 
 ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::Vec3d& dir, double offset,
-                                          double tScene) const
+                                          double tScene, double pixelAngle) const
 {
     ViewRayResult r;
     if (!_error.empty() || !_box.valid())
@@ -221,7 +223,11 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     const int msOctaves = _settings.msOctaves;
     const double kInv4Pi = 1.0 / (4.0 * M_PI);
     const double exitBelow = _settings.earlyExitTransmittance;
-    const double hazeDensity = _settings.hazeDensity; // 9.
+    const double hazeDensity = _settings.hazeDensity;       // 9.
+    const double detailStrength = _settings.detailStrength; // 10.
+    const double detailInvScale = 1.0 / _settings.detailScale;
+    const double detailFeature = _settings.detailScale / 16.0;
+    const DetailNoise& noise = DetailNoise::instance();
     const double hazeInvHeight = _settings.hazeScaleHeight > 0.0 ? 1.0 / _settings.hazeScaleHeight : 0.0;
 
     // 2. n steps, each sampled at t0 + (i + offset) dt.
@@ -257,7 +263,15 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
         const int stepIndex = i;
         ++i;
         ++marched;
-        const double sigma = double(_densitySampler.sample(sigmaField, p));
+        double sigma = double(_densitySampler.sample(sigmaField, p));
+        if (detailStrength > 0.0 && sigma > 0.0)
+        {
+            // 10. The detail noise on the coarse extinction, faded by the pixel's footprint.
+            const double fade =
+                pixelAngle > 0.0 ? optics::cloudsDetailFade(t * pixelAngle, detailFeature) : 1.0;
+            sigma *= optics::cloudsDetailFactor(sigma, noise.sample((p - _localOrigin) * detailInvScale),
+                                                detailStrength * fade, _detailInvCore);
+        }
         if (!(sigma > 0.0))
             continue;
         const double Ts = std::exp(-sigma * dt);
@@ -356,6 +370,8 @@ RenderedImage ReferenceRenderer::render(const ReferenceCamera& camera,
     image.radiance.assign(pixels, 0.0f);
     image.alpha.assign(pixels, 0.0f);
     image.haze.assign(pixels, 0.0f);
+    // 10. The angle a pixel subtends (rows): 2 tan(fovy / 2) / height.
+    const double pixelAngle = 2.0 * std::tan(camera.fovyDeg * M_PI / 360.0) / double(camera.height);
 
     // Rows are handed out one at a time; every pixel is a function of (x, y) alone, so the image
     // is the same for any thread count and any order.
@@ -367,7 +383,8 @@ RenderedImage ReferenceRenderer::render(const ReferenceCamera& camera,
                         const std::size_t k = std::size_t(y) * std::size_t(camera.width) + std::size_t(x);
                         const ViewRayResult r = marchRay(
                             camera.eye, camera.rayDirection(x, y), pixelOffset(x, y),
-                            sceneDistance ? (*sceneDistance)[k] : std::numeric_limits<double>::infinity());
+                            sceneDistance ? (*sceneDistance)[k] : std::numeric_limits<double>::infinity(),
+                            pixelAngle);
                         image.radiance[k] = float(r.radiance);
                         image.alpha[k] = float(r.alpha);
                         image.haze[k] = float(r.haze);

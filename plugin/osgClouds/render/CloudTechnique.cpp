@@ -1,4 +1,5 @@
 /* -*-c++-*- osgClouds - volumetric clouds for OpenSceneGraph */
+#include <osgClouds/CloudDetail>
 #include <osgClouds/CloudTechnique>
 #include <osgClouds/Optics>
 #include <osgClouds/Shaders>
@@ -144,6 +145,14 @@ void CloudTechnique::buildStateSet()
     _hazeDensity = new osg::Uniform("u_hazeDensity", 0.0f);
     _hazeInvScaleHeight = new osg::Uniform("u_hazeInvScaleHeight", 0.0f);
     _stateSet->addUniform(_hazeInvScaleHeight.get());
+    _stateSet->addUniform(new osg::Uniform("u_detailNoise", int(UNIT_DETAIL)));
+    _detailInvScale = new osg::Uniform("u_detailInvScale", 0.0f);
+    _detailStrength = new osg::Uniform("u_detailStrength", 0.0f);
+    _detailInvCore = new osg::Uniform("u_detailInvCore", 0.0f);
+    _detailFeature = new osg::Uniform("u_detailFeature", 1.0f);
+    for (osg::Uniform* u :
+         {_detailInvScale.get(), _detailStrength.get(), _detailInvCore.get(), _detailFeature.get()})
+        _stateSet->addUniform(u);
     _hazeColor = new osg::Uniform("u_hazeColor", osg::Vec3(_hazeColorValue));
     for (osg::Uniform* u :
          {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get(), _boxMin.get(),
@@ -230,7 +239,34 @@ void CloudTechnique::applyRenderSettings(const RenderSettings& settings)
         updateEmptySpace();
     updateBounds();
     updateHaze();
+    updateDetail();
     updateDefines();
+}
+
+void CloudTechnique::updateDetail()
+{
+    // 10. The noise is the same for every technique; each has its own texture of it.
+    const bool on = _settings.detailStrength > 0.0 && _volume.valid();
+    if (on && !_detailNoise.valid())
+    {
+        const int n = DetailNoise::kSize;
+        osg::ref_ptr<osg::Image> image = makeFloatImage(n, n, n, GL_RED);
+        const std::vector<float>& values = DetailNoise::instance().values();
+        std::memcpy(image->data(), values.data(), values.size() * sizeof(float));
+        _detailNoise = makeTexture3D(image.get(), GL_R32F);
+        for (osg::Texture::WrapParameter w :
+             {osg::Texture::WRAP_S, osg::Texture::WRAP_T, osg::Texture::WRAP_R})
+            _detailNoise->setWrap(w, osg::Texture::REPEAT);
+    }
+    if (on)
+        _stateSet->setTextureAttribute(UNIT_DETAIL, _detailNoise.get());
+    else
+        _stateSet->removeTextureAttribute(UNIT_DETAIL, osg::StateAttribute::TEXTURE);
+    const float maxSigma = _volume.valid() ? _volume->getMaxExtinction() : 0.0f;
+    _detailInvScale->set(float(1.0 / _settings.detailScale));
+    _detailStrength->set(float(_settings.detailStrength));
+    _detailInvCore->set(maxSigma > 0.0f ? float(2.0 / double(maxSigma)) : 0.0f);
+    _detailFeature->set(float(_settings.detailScale / 16.0));
 }
 
 void CloudTechnique::updateHaze()
@@ -292,6 +328,7 @@ void CloudTechnique::updateDefines()
     define("CLOUDS_JITTER", _settings.jitter);
     define("CLOUDS_EARLY_EXIT", _settings.earlyExitTransmittance > 0.0);
     define("CLOUDS_HAZE", _settings.hazeDensity > 0.0);
+    define("CLOUDS_DETAIL", _settings.detailStrength > 0.0 && _volume.valid());
     define("CLOUDS_NONUNIFORM_Z", _nonUniformZ);
     define("CLOUDS_SKIP_EMPTY", _skipMax.valid());
     define("CLOUDS_SKIP_ZERO_SAMPLES", _settings.skipZeroSamples);
@@ -376,6 +413,7 @@ bool CloudTechnique::replaceVolume(const CloudVolume* volume)
     updateEmptySpace();
     updateBounds();
     updateHaze();
+    updateDetail();
     updateDefines();
     return true;
 }
@@ -471,6 +509,7 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
     updateEmptySpace();
     updateBounds();
     updateHaze();
+    updateDetail();
     updateDefines();
 }
 
@@ -494,8 +533,10 @@ CloudTechnique::ViewSlot& CloudTechnique::viewSlot(osgUtil::CullVisitor* cv)
         slot.stateSet->setDataVariance(osg::Object::DYNAMIC);
         slot.eyeLocal = new osg::Uniform("u_eyeLocal", osg::Vec3());
         slot.viewport = new osg::Uniform("u_viewport", osg::Vec4());
+        slot.pixelAngle = new osg::Uniform("u_pixelAngle", 0.0f);
         slot.stateSet->addUniform(slot.eyeLocal.get());
         slot.stateSet->addUniform(slot.viewport.get());
+        slot.stateSet->addUniform(slot.pixelAngle.get());
         slot.depth = makeDepthTexture();
         slot.stateSet->setTextureAttribute(UNIT_SCENE_DEPTH, slot.depth.get());
         slot.depthCopy = new DepthCopy(slot.depth.get());
@@ -606,6 +647,14 @@ void CloudTechnique::cull(osgUtil::CullVisitor* cv)
     {
         view.viewport->set(osg::Vec4(float(viewport->x()), float(viewport->y()), float(viewport->width()),
                                      float(viewport->height())));
+        // 10. A perspective projection's rows: 2 tan(fovy / 2) / height = 2 / (P11 height); an
+        // orthographic one (P33 = 1) has no angle, and the detail is not faded.
+        const osg::RefMatrix* projection = cv->getProjectionMatrix();
+        const double p11 = projection ? (*projection)(1, 1) : 0.0;
+        const bool perspective = projection && (*projection)(3, 3) == 0.0;
+        view.pixelAngle->set(perspective && p11 > 0.0 && viewport->height() > 0.0
+                                 ? float(2.0 / (p11 * viewport->height()))
+                                 : 0.0f);
     }
     if (_sceneDepth)
         view.depthCopy->accept(*cv);

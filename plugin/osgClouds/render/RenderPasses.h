@@ -62,7 +62,9 @@ enum TextureUnit
     UNIT_LIGHT_PREVIOUS = 9,
     // CLOUDS_SCATTERED: the scattered light, its level centres.
     UNIT_SCATTERED = 10,
-    UNIT_SCATTERED_Z = 12
+    UNIT_SCATTERED_Z = 12,
+    /** CLOUDS_DETAIL: the detail noise. */
+    UNIT_DETAIL = 13
 };
 
 // The render bin of the depth copy: after the opaque bins, before the clouds' transparent bin 10.

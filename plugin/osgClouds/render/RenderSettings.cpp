@@ -31,6 +31,10 @@ std::string RenderSettings::validate() const
     if (!(std::isfinite(hazeScaleHeight) && hazeScaleHeight >= 0.0 && hazeScaleHeight <= 1e6))
         return "RenderSettings: hazeScaleHeight = " + formatNumber(hazeScaleHeight) +
                " m is not in [0, 1e6] (0: uniform air)";
+    if (!(detailStrength >= 0.0 && detailStrength <= 1.0))
+        return "RenderSettings: detailStrength = " + formatNumber(detailStrength) + " is not in [0, 1]";
+    if (!(detailScale >= 1.0 && detailScale <= 1e6))
+        return "RenderSettings: detailScale = " + formatNumber(detailScale) + " m is not in [1, 1e6]";
     if (!(std::isfinite(stepCells) && stepCells >= 0.0))
         return "RenderSettings: stepCells = " + formatNumber(stepCells) + " is not finite and >= 0";
     if (msOctaves < 0 || msOctaves > 8)
