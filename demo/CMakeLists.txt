@@ -23,7 +23,8 @@ add_executable(osgclouds_bench
 if(TARGET osgclouds_headless)
     # render draws through OSG on OSMesa: the harness and libOSMesa first (the link trap, see
     # headless/CMakeLists.txt), ahead of libosgClouds and the libGL its libosg brings in.
-    target_sources(osgclouds_bench PRIVATE bench/RenderCommand.cpp bench/RenderFrames.cpp bench/RenderSunRun.cpp)
+    target_sources(osgclouds_bench PRIVATE bench/RenderCommand.cpp bench/RenderFrames.cpp bench/RenderSunRun.cpp
+        bench/RenderDetail.cpp bench/RenderOptions.cpp)
     target_compile_definitions(osgclouds_bench PRIVATE OSGCLOUDS_BENCH_RENDER)
     target_link_libraries(osgclouds_bench PRIVATE osgclouds_headless ${OSGCLOUDS_OSMESA_LIBRARY})
 endif()

@@ -142,6 +142,13 @@ if(OSGCLOUDS_BUILD_DEMO)
                  --pt-size 16x10 --quiet --json
             JSON "modes.0.mode=naive|modes.1.mode=default|modes.2.mode=octaves|modes.3.mode=rtrc|modes.4.mode=cvvr|modes.5.mode=paper|modes.0.samples_per_pixel=128|modes.5.finite~ON|modes.5.pt_image_error~^[0-9]|paper_table1.2.fps~^25.8|default_over_octaves_frame_ms~^[0-9]|default_over_octaves_relight_ms~^[0-9]|gl_errors=0|sun_changes.caught_up~ON|sun_changes.changes=5|sun_changes.flicker.complete~ON|sun_changes.flicker.frame_to_frame_rms_max~^[0-9]|sun_changes.flicker.reseed_rms~^[0-9]")
         # A real file: the WRF sample drawn in the default mode, written as PNG.
+        # Sub-grid detail: the columns keep their optical depth, the edge view is found and its
+        # high-frequency share is measured, every mode has the detail.
+        osgclouds_bench_test(RenderDetailFigures 0
+            ARGS render --size 96x72 --frames 1 --warmup 0 --nx 60 --ny 60 --nz 12 --modes default,paper
+                 --sun-changes 0 --pt-paths 0 --detail on --detail-scale 4000 --quiet --json
+            JSON "detail=ON|detail_strength=1|column_tau_change<0.05|column_tau_change>0|edge_view.distance_to_edge_m=2000|modes.0.high_frequency_share>0|modes.1.high_frequency_share>0|gl_errors=0")
+        osgclouds_bench_test(RenderRejectsABadDetail 2 ARGS render --detail maybe ERR "--detail: 'maybe' is neither on nor off")
         osgclouds_bench_test(RenderWrfVolume 0
             ARGS render --volume ${OSGCLOUDS_TEST_DATA_DIR}/wrfout_salem_d01_cropped.nc --size 160x120
                  --modes default --frames 1 --warmup 0 --sun-changes 0 --pt-paths 0 --quiet --json

@@ -95,6 +95,9 @@ struct ModeResult
      *  light and settings over every 4th pixel on both axes: the work, independent of the machine. */
     double samplesPerPixel = 0.0;
     std::string png;
+    /** At the view 2 km from a cloud's edge (edgeView): highFrequencyShare, and its PNG. */
+    double highFrequencyShare = std::numeric_limits<double>::quiet_NaN();
+    std::string edgePng;
 };
 
 // The CPU view pass's samples per pixel for camera (every 4th pixel on both axes).
@@ -134,9 +137,14 @@ void applyOverrides(const RenderOptions& o, CloudMode& mode)
         mode.lightModel.downsample = o.lightDownsample;
     if (o.photons > 0 && mode.lightModel.photons > 0)
         mode.lightModel.photons = int(o.photons);
+    RenderSettings& s = mode.renderSettings;
+    if (o.detail)
+    {
+        s.detailStrength = o.detailStrength;
+        s.detailScale = o.detailScale;
+    }
     if (mode.name == "naive")
         return;
-    RenderSettings& s = mode.renderSettings;
     if (std::isfinite(o.stepCells))
         s.stepCells = o.stepCells;
     if (o.skipBlock == 0)
@@ -262,69 +270,7 @@ Json frameJson(const headless::FrameStats& st)
 
 int runRender(osg::ArgumentParser& args)
 {
-    RenderOptions o;
-    std::string text;
-    if (readValue(args, "--size", text))
-        parseSize("--size", text, o.width, o.height);
-    o.frames = unsigned(readInteger(args, "--frames", o.frames, 1, 100000));
-    o.warmup = unsigned(readInteger(args, "--warmup", o.warmup, 0, 100000));
-    if (readValue(args, "--modes", text))
-        o.modes = splitList(text);
-    o.referenceSteps = int(readInteger(args, "--reference-steps", o.referenceSteps, 1, 65536));
-    o.nx = int(readInteger(args, "--nx", o.nx, 1, 2048));
-    o.ny = int(readInteger(args, "--ny", o.ny, 1, 2048));
-    o.nz = int(readInteger(args, "--nz", o.nz, 1, 2048));
-    o.elevationDeg = readNumber(args, "--elevation", o.elevationDeg, -90.0, 90.0);
-    o.azimuthDeg = readNumber(args, "--azimuth", o.azimuthDeg, -360.0, 360.0);
-    o.sunChanges = unsigned(readInteger(args, "--sun-changes", o.sunChanges, 0, 1000000));
-    o.sunStepDeg = readNumber(args, "--sun-step", o.sunStepDeg, 0.0, 90.0);
-    o.flickerSteps = unsigned(readInteger(args, "--flicker-steps", o.flickerSteps, 0, 1000));
-    o.ptPaths = readInteger(args, "--pt-paths", o.ptPaths, 0, 1LL << 40);
-    if (readValue(args, "--pt-size", text))
-        parseSize("--pt-size", text, o.ptWidth, o.ptHeight);
-    o.lightThreads = int(readInteger(args, "--light-threads", o.lightThreads, 0, 1024));
-    o.lightDownsample = int(readInteger(args, "--light-downsample", o.lightDownsample, 0, 64));
-    o.stepCells = readNumber(args, "--step-cells", o.stepCells, 0.0, 1e6);
-    o.msOctaves = int(readInteger(args, "--ms-octaves", o.msOctaves, 0, 8));
-    o.msEnergy = readNumber(args, "--ms-energy", o.msEnergy, 1e-6, 1.0);
-    o.msExtinction = readNumber(args, "--ms-extinction", o.msExtinction, 1e-6, 1.0);
-    o.msAnisotropy = readNumber(args, "--ms-anisotropy", o.msAnisotropy, 1e-6, 1.0);
-    o.skipBlock = int(readInteger(args, "--skip-block", o.skipBlock, 0, 64));
-    o.earlyExit = readNumber(args, "--early-exit", o.earlyExit, 0.0, 1.0);
-    o.maxSteps = int(readInteger(args, "--max-steps", o.maxSteps, 1, 65536));
-    o.photons = readInteger(args, "--photons", o.photons, 1, 1ll << 26);
-    o.noJitter = args.read("--no-jitter");
-    readValue(args, "--volume", o.volumeFile);
-    o.noTightBounds = args.read("--no-tight-bounds");
-    if (readValue(args, "--light-budget", text))
-        o.lightBudgetMs = text == "auto"
-                              ? -1.0
-                              : rangeChecked("--light-budget", parseNumber("--light-budget", text), 0.0, 1e6);
-    o.renderThreads = int(readInteger(args, "--render-threads", o.renderThreads, 0, 64));
-    if (readValue(args, "--light-priority", text))
-    {
-        if (text == "normal")
-            o.lightPriority = LightingEngine::PRIORITY_NORMAL;
-        else if (text == "background")
-            o.lightPriority = LightingEngine::PRIORITY_BACKGROUND;
-        else if (text == "idle")
-            o.lightPriority = LightingEngine::PRIORITY_IDLE;
-        else
-            throw UsageError("--light-priority: unknown '" + text + "' (normal, background or idle)");
-    }
-    o.sceneDepth = args.read("--scene-depth");
-    o.visibilityKm = readNumber(args, "--visibility", o.visibilityKm, 0.0, 1e5);
-    readValue(args, "--out", o.outDir);
-    o.json = args.read("--json");
-    o.quiet = args.read("--quiet");
-    rejectLeftovers(args);
-    for (const std::string& m : o.modes)
-    {
-        CloudMode probe;
-        if (!CloudMode::preset(m, probe))
-            throw UsageError("--modes: unknown mode '" + m + "' (known: " + joined(CloudMode::presetNames()) +
-                             ")");
-    }
+    const RenderOptions o = parseRenderOptions(args);
     if (!o.outDir.empty())
         std::filesystem::create_directories(o.outDir);
 
@@ -414,8 +360,39 @@ int runRender(osg::ArgumentParser& args)
     {
         nodes[i].result.stats = headless::summarizeFrameTimes(times[i]);
         measureImage(o, *harness, *modes, i, nodes[i]);
-        results.push_back(nodes[i].result);
     }
+    // The detail's figures: every mode at the view 2 km from a cloud's edge, then the main view
+    // again; the coarse columns' optical depth with the detail.
+    const View edge = edgeView(*volume);
+    if (!edge.framed.empty())
+    {
+        camera->setViewMatrix(osg::Matrixd::lookAt(edge.eye, edge.center, osg::Vec3d(0.0, 0.0, 1.0)));
+        camera->setProjectionMatrix(osg::Matrixd::perspective(edge.fovyDeg, aspect, edge.zNear, edge.zFar));
+        for (unsigned int i = 0; i < nodes.size(); ++i)
+        {
+            modes->setSingleChildOn(i);
+            if (!harness->renderFrame())
+                throw std::runtime_error("the edge view's frame failed");
+            const FloatFrame image = readFrame(*harness);
+            ModeResult& r = nodes[i].result;
+            r.highFrequencyShare = highFrequencyShare(image);
+            if (!o.outDir.empty())
+            {
+                r.edgePng = (std::filesystem::path(o.outDir) / ("edge_" + r.mode.name + ".png")).string();
+                if (!writeComposite(image, r.edgePng))
+                    r.edgePng.clear();
+            }
+        }
+        camera->setViewMatrix(osg::Matrixd::lookAt(framing.eye, framing.center, osg::Vec3d(0.0, 0.0, 1.0)));
+        camera->setProjectionMatrix(
+            osg::Matrixd::perspective(framing.fovyDeg, aspect, framing.zNear, framing.zFar));
+    }
+    RenderSettings detailSettings;
+    detailSettings.detailStrength = o.detailStrength;
+    detailSettings.detailScale = o.detailScale;
+    const double tauChange = o.detail ? columnTauChange(*volume, detailSettings) : 0.0;
+    for (ModeNode& m : nodes)
+        results.push_back(m.result);
 
     // The physics: the Table 1 modes on the small cloud against the path tracer.
     if (o.ptPaths > 0)
@@ -503,6 +480,7 @@ int runRender(osg::ArgumentParser& args)
                 .field("relight_ms", r.relightMs)
                 .field("samples_per_pixel", r.samplesPerPixel)
                 .field("image_error", r.imageError)
+                .field("high_frequency_share", r.highFrequencyShare)
                 .field("coverage", r.coverage)
                 .field("cloud_fraction", r.cloudFraction)
                 .field("finite", r.finite);
@@ -552,6 +530,17 @@ int runRender(osg::ArgumentParser& args)
             .field("warmup", int(o.warmup))
             .field("reference_steps", o.referenceSteps)
             .field("visibility_km", o.visibilityKm)
+            .field("detail", o.detail)
+            .field("detail_scale_m", o.detailScale)
+            .field("detail_strength", o.detail ? o.detailStrength : 0.0)
+            .field("column_tau_change", tauChange)
+            .field("edge_view", edge.framed.empty()
+                                    ? Json()
+                                    : Json()
+                                          .field("eye_km", std::vector<double>{edge.eye.x() / 1000.0,
+                                                                               edge.eye.y() / 1000.0,
+                                                                               edge.eye.z() / 1000.0})
+                                          .field("distance_to_edge_m", 2000.0))
             .field("renderer", harness->getGLRenderer())
             .field("render_threads", o.renderThreads)
             .field("modes", modeJson)

@@ -72,6 +72,9 @@ struct RenderOptions
     bool sceneDepth = false;
     /** Aerial perspective on the clouds (km; 0: none), every mode and its reference alike. */
     double visibilityKm = 0.0;
+    /** Sub-grid detail in every mode (--detail on|off, --detail-scale M, --detail-strength S). */
+    bool detail = false;
+    double detailScale = 2000.0, detailStrength = 1.0;
     std::string outDir;
     bool json = false;
     bool quiet = false;
@@ -98,11 +101,20 @@ struct View
     osg::BoundingBoxd box;
 };
 
+/** The render command's options (RenderOptions.cpp); UsageError names a bad one. */
+RenderOptions parseRenderOptions(osg::ArgumentParser& args);
 FloatFrame readFrame(headless::HeadlessViewer& harness);
 double relativeRmse(const FloatFrame& a, const FloatFrame& ref, double* coverage = nullptr);
 double cloudFraction(const FloatFrame& f);
 View makeView(const CloudVolume& volume, const ProceduralCumulusParams* field, double aspect);
 bool writeComposite(const FloatFrame& f, const std::string& path);
+// The sub-grid detail's figures (RenderDetail.cpp): a level view 2 km south of the cloudy cell
+// nearest the grid's centre with 4 km of clear air south of it (framed "edge"; empty framed when
+// there is none); the share of a frame's power above 1/8 of Nyquist over its cloud pixels; the
+// median relative change of the coarse columns' optical depth with detail's detail settings.
+View edgeView(const CloudVolume& volume);
+double highFrequencyShare(const FloatFrame& f);
+double columnTauChange(const CloudVolume& volume, const RenderSettings& detail);
 void progress(const RenderOptions& o, const std::string& text);
 
 // Renders until done() holds, at most timeoutSeconds; false on timeout or a failed frame.

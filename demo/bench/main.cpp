@@ -54,7 +54,8 @@ void describe(osg::ApplicationUsage& usage)
         "framed on its clouds), "
         "--step-cells, --skip-block (0: off), --early-exit, --max-steps, --ms-octaves, --ms-energy, "
         "--ms-extinction, --ms-anisotropy, "
-        "--no-jitter, --no-tight-bounds, --scene-depth, --visibility KM, --out DIR, --quiet)");
+        "--no-jitter, --no-tight-bounds, --scene-depth, --visibility KM, --detail on|off, --detail-scale M, "
+        "--detail-strength S, --out DIR, --quiet)");
     usage.addCommandLineOption("info FILE",
                                "what a cloud source holds: a WRF file (.nc; --time N, --levels N) or "
                                "anything the .clouds plugin reads; grid, extent, extinction, column optical "
