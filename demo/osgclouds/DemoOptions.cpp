@@ -92,6 +92,9 @@ void Options::describe(osg::ApplicationUsage& u)
         "hours of day per simulated second (default: headless, 16 h over the flight; a window, 1/60)");
     u.addCommandLineOption("--flight-seconds <s>", "simulated seconds of the scripted flight (default 12)");
     u.addCommandLineOption("--visibility <km>", "distance haze; 0 turns it off (default 60)");
+    u.addCommandLineOption(
+        "--detail <0..1>",
+        "sub-grid detail noise on the clouds, its strength (default 0: off, not compiled in)");
     u.addCommandLineOption("--no-shadows", "no cloud shadows on the terrain (no shadow receiver)");
     u.addCommandLineOption("--no-hud", "no text overlay");
     u.addCommandLineOption("--headless", "render with OSMesa (also when there is no display)");
@@ -167,6 +170,7 @@ void Options::read(osg::ArgumentParser& args, bool headlessBuild)
     headless = headlessBuild || args.find("--headless") >= 0;
     sunSpeed = cli::readNumber(args, "--sun-speed", headless ? 16.0 / flightSeconds : 1.0 / 60.0, 0.0, 1e4);
     visibilityKm = cli::readNumber(args, "--visibility", visibilityKm, 0.0, 1e4);
+    detailStrength = cli::readNumber(args, "--detail", detailStrength, 0.0, 1.0);
     shadows = !args.read("--no-shadows");
     hud = !args.read("--no-hud");
     headless = args.read("--headless") || headlessBuild;

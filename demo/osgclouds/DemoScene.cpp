@@ -131,6 +131,7 @@ DemoScene::DemoScene(const Options& options) : _options(options)
         buildHud();
     setShadows(_options.shadows);
     setHaze(_options.visibilityKm > 0.0);
+    setDetail(_options.detailStrength > 0.0);
     planFlight();
 }
 
@@ -147,6 +148,16 @@ void DemoScene::setMode(const std::string& name)
     e.sceneDepth = true;
     _clouds->setEffects(e);
     _modeName = name;
+    setDetail(_detailOn);
+}
+
+void DemoScene::setDetail(bool on)
+{
+    // At the options' strength, full strength when none was asked for (the cost table's row).
+    _detailOn = on;
+    osgClouds::RenderSettings s = _clouds->getRenderSettings();
+    s.detailStrength = on ? (_options.detailStrength > 0.0 ? _options.detailStrength : 1.0) : 0.0;
+    _clouds->setRenderSettings(s);
 }
 
 void DemoScene::setShadows(bool on)

@@ -55,7 +55,8 @@ struct Options
     double flightSeconds = 12.0;
     // Effects the scene may call for.
     bool shadows = true;
-    double visibilityKm = 60.0; // aerial perspective; 0: off
+    double visibilityKm = 60.0;  // aerial perspective; 0: off
+    double detailStrength = 0.0; // sub-grid detail; 0: off
     // Headless run.
     bool headless = false;
     int frames = 360;
@@ -122,6 +123,10 @@ public:
     bool getShadows() const { return _shadowsOn; }
     void setHaze(bool on);
     bool getHaze() const { return _hazeOn; }
+    /** The sub-grid detail at the options' strength (1 when it is 0) or none; kept through
+     *  setMode(). */
+    void setDetail(bool on);
+    bool getDetail() const { return _detailOn; }
     void setMode(const std::string& name);
     const std::string& getMode() const { return _modeName; }
     void setSunPaused(bool paused) { _sunPaused = paused; }
@@ -174,7 +179,7 @@ private:
     osg::ref_ptr<osg::Uniform> _sunDir, _sunColor, _skyColor, _hazeColor, _hazeDensity, _invViewProj, _eye;
     osg::ref_ptr<osg::Uniform> _hazeInvScaleHeight;
     std::string _modeName;
-    bool _shadowsOn = false, _hazeOn = false, _sunPaused = false;
+    bool _shadowsOn = false, _hazeOn = false, _sunPaused = false, _detailOn = false;
     double _lastT = -1.0, _pauseOffset = 0.0;
     double _hoursOverride = std::nan("");
     double _layerBase = 0.0, _layerTop = 0.0, _terrainTop = 0.0, _terrainBase = 0.0;

@@ -360,6 +360,7 @@ int runFlight(const Options& o)
       << ",\"effects_run\":{\"shadows\":" << (ls.shadowPasses > 0 ? "true" : "false")
       << ",\"shadow_passes\":" << ls.shadowPasses << ",\"shadow_receivers\":" << receivers
       << ",\"haze\":" << (scene.getHaze() ? "true" : "false")
+      << ",\"detail\":" << (scene.getDetail() ? "true" : "false")
       << ",\"in_cloud\":" << (c.inCloudFrames > 0 ? "true" : "false")
       << ",\"in_cloud_frames\":" << c.inCloudFrames << ",\"night_frames\":" << c.nightFrames
       << ",\"clouds_drawn_frames\":" << c.cloudsDrawnFrames << ",\"dark_lights\":" << ls.dark
@@ -426,11 +427,13 @@ int runCostTable(const Options& base)
     };
     std::vector<Effect> effects = {{"shadows", [&](bool on) { scene.setShadows(on); }},
                                    {"haze", [&](bool on) { scene.setHaze(on); }},
+                                   {"detail", [&](bool on) { scene.setDetail(on); }},
                                    {"scene_depth", effect(&osgClouds::CloudEffects::sceneDepth)},
                                    {"ambient_sky", effect(&osgClouds::CloudEffects::ambientSky)},
                                    {"jitter", effect(&osgClouds::CloudEffects::jitter)},
                                    {"in_cloud_pass", effect(&osgClouds::CloudEffects::inCloud)}};
     const int rounds = 5, perRound = 8;
+    const bool detailWas = scene.getDetail();
     std::ostringstream j;
     j << "{\"command\":\"osgclouds --cost-table\",\"size\":\"" << o.width << "x" << o.height
       << "\",\"renderer\":\"" << viewer->getGLRenderer() << "\",\"rounds\":" << rounds
@@ -439,7 +442,8 @@ int runCostTable(const Options& base)
     for (std::size_t e = 0; e < effects.size(); ++e)
     {
         std::vector<double> on, off;
-        const bool initial = effects[e].name == std::string("in_cloud_pass") ? false : true;
+        const std::string name = effects[e].name;
+        const bool initial = name == "in_cloud_pass" ? false : name == "detail" ? detailWas : true;
         for (int r = 0; r < rounds; ++r)
             for (int state = 0; state < 2; ++state)
             {
