@@ -283,6 +283,37 @@ TEST_F(Plugin, TheNodeIsInTheDefaultModeOrTheOneModeNames)
         << bad.message();
 }
 
+// detail= and detailScale= give the node its sub-grid detail, for every source; out of range they
+// are refused by name.
+TEST_F(Plugin, TheNodeTakesItsDetailFromTheOptions)
+{
+    osg::ref_ptr<osgDB::Options> o =
+        new osgDB::Options("nx=16 ny=12 nz=6 mode=paper detail=0.5 detailScale=3000");
+    osg::ref_ptr<osgClouds::CloudNode> node =
+        dynamic_cast<osgClouds::CloudNode*>(osgDB::readRefNodeFile("procedural.clouds", o.get()).get());
+    ASSERT_TRUE(node.valid());
+    EXPECT_EQ(node->getRenderSettings().detailStrength, 0.5);
+    EXPECT_EQ(node->getRenderSettings().detailScale, 3000.0);
+    const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc.clouds";
+    osg::ref_ptr<osgDB::Options> w = new osgDB::Options("detail=1");
+    osg::ref_ptr<osgClouds::CloudNode> weather =
+        dynamic_cast<osgClouds::CloudNode*>(osgDB::readRefNodeFile(wrf, w.get()).get());
+    ASSERT_TRUE(weather.valid());
+    EXPECT_EQ(weather->getRenderSettings().detailStrength, 1.0);
+    // Without the option: none.
+    osg::ref_ptr<osgDB::Options> plain = new osgDB::Options("nx=16 ny=12 nz=6");
+    osg::ref_ptr<osgClouds::CloudNode> none =
+        dynamic_cast<osgClouds::CloudNode*>(osgDB::readRefNodeFile("procedural.clouds", plain.get()).get());
+    ASSERT_TRUE(none.valid());
+    EXPECT_EQ(none->getRenderSettings().detailStrength, 0.0);
+    for (const char* bad : {"detail=1.5", "detail=-0.1", "detailScale=0", "detail=nan"})
+    {
+        osgDB::ReaderWriter::ReadResult r = read("procedural.clouds", bad);
+        EXPECT_EQ(r.status(), osgDB::ReaderWriter::ReadResult::ERROR_IN_READING_FILE) << bad;
+        EXPECT_NE(r.message().find(std::string(bad)), std::string::npos) << r.message();
+    }
+}
+
 TEST_F(Plugin, UnknownAndRepeatedOptionsAreRefusedNamingTheKnownOnes)
 {
     osgDB::ReaderWriter::ReadResult foo = read("procedural.clouds", "nx=8 ny=8 nz=4 foo=bar");
@@ -290,7 +321,7 @@ TEST_F(Plugin, UnknownAndRepeatedOptionsAreRefusedNamingTheKnownOnes)
     EXPECT_NE(foo.message().find("foo=bar: procedural.clouds has no option 'foo' (its options: nx, ny, nz,"),
               std::string::npos)
         << foo.message();
-    EXPECT_NE(foo.message().find("seed, mode)"), std::string::npos) << foo.message();
+    EXPECT_NE(foo.message().find("seed, mode, detail, detailScale)"), std::string::npos) << foo.message();
     const std::string wrf = std::string(OSGCLOUDS_TEST_DATA_DIR) + "/wrfout_salem_d01_cropped.nc.clouds";
     osgDB::ReaderWriter::ReadResult unknown = read(wrf, "time=1 colour=red");
     EXPECT_NE(

@@ -44,6 +44,10 @@ osg::ref_ptr<CloudNode> configuredNode()
     mode.effects.inCloud = false;
     node->setMode(mode);
     node->setHaze(3.912 / 40000.0, osg::Vec3d(0.6, 0.7, 0.85), 1700.0);
+    RenderSettings detailed = node->getRenderSettings();
+    detailed.detailStrength = 0.75;
+    detailed.detailScale = 1500.0;
+    node->setRenderSettings(detailed);
     return node;
 }
 
@@ -66,6 +70,8 @@ void expectSame(const CloudNode& a, const CloudNode& b, const std::string& what)
     EXPECT_EQ(a.getHazeDensity(), b.getHazeDensity());
     EXPECT_EQ(a.getHazeColor(), b.getHazeColor());
     EXPECT_EQ(a.getHazeScaleHeight(), b.getHazeScaleHeight());
+    EXPECT_EQ(s.detailStrength, t.detailStrength);
+    EXPECT_EQ(s.detailScale, t.detailScale);
     EXPECT_TRUE(a.getEffects() == b.getEffects());
     ASSERT_NE(b.getVolume(), nullptr);
     const CloudVolume &v = *a.getVolume(), &w = *b.getVolume();

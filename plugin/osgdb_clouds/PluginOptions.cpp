@@ -100,6 +100,8 @@ struct OptionTable
                 return true;
             },
             "a mode: " + modeNames());
+        real("detail", request.detailStrength, 0.0, 1.0);
+        real("detailScale", request.detailScale, 1.0, 1e6);
         words.emplace_back("volume", &request.volume);
     }
 

@@ -27,6 +27,8 @@ struct WrfRequest
 struct NodeRequest
 {
     std::string mode = "default";
+    /** The sub-grid detail (RenderSettings::detailStrength, detailScale): detail=, detailScale=. */
+    double detailStrength = 0.0, detailScale = 2000.0;
     bool volume = false;
     /** Keys that are not this source's but another's: the plugin's other sources (one option
      *  string serves every file osgviewer or osgconv reads) and OSG's own readers and writers

@@ -68,6 +68,9 @@ public:
                           "osgClouds pseudo-loader: <source>.clouds (procedural, .nc WRF, .vdb OpenVDB)");
         supportsOption("mode=<name>", "the CloudNode's mode, a CloudMode preset: naive, default, octaves, "
                                       "rtrc, cvvr, paper (default: default)");
+        supportsOption("detail=<0..1> detailScale=<m>",
+                       "the CloudNode's sub-grid detail: its strength (default 0: none) and its noise's tile "
+                       "(default 2000 m)");
         supportsOption("volume", "readObject gives the bare CloudVolume instead of a CloudNode holding it");
         supportsOption("seed=<n>", "procedural: seed of the field (default 1)");
         supportsOption("nx=<n> ny=<n> nz=<n>", "procedural: grid cells (default 400 400 50)");
@@ -141,6 +144,8 @@ private:
         }
         osgClouds::CloudMode mode;
         osgClouds::CloudMode::preset(request.mode, mode); // parsed: a known name
+        mode.renderSettings.detailStrength = request.detailStrength;
+        mode.renderSettings.detailScale = request.detailScale;
         node->setMode(mode);
         node->setName(osgDB::getSimpleFileName(osgDB::getNameLessExtension(fileName)));
         OSG_INFO << LC << fileName << ": a CloudNode in mode " << request.mode << std::endl;

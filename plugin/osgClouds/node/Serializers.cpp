@@ -315,7 +315,31 @@ bool readRenderSettings(osgDB::InputStream& is, CloudNode& node)
     return true;
 }
 
-// The haze (CloudNode::setHaze): a property of its own, the last, so that a text file written
+// The sub-grid detail (RenderSettings::detailStrength, detailScale): a property of its own after
+// the haze, so that a text file written before it still reads, without detail.
+bool checkDetail(const CloudNode&)
+{
+    return true;
+}
+
+bool writeDetail(osgDB::OutputStream& os, const CloudNode& node)
+{
+    writeReal(os, node.getRenderSettings().detailStrength);
+    writeReal(os, node.getRenderSettings().detailScale);
+    os << std::endl;
+    return true;
+}
+
+bool readDetail(osgDB::InputStream& is, CloudNode& node)
+{
+    RenderSettings s = node.getRenderSettings();
+    readReal(is, s.detailStrength);
+    readReal(is, s.detailScale);
+    node.setRenderSettings(s); // refused (and logged) when invalid
+    return true;
+}
+
+// The haze (CloudNode::setHaze): a property of its own after the others, so that a text file written
 // before it still reads, without haze.
 bool checkHaze(const CloudNode&)
 {
@@ -587,6 +611,7 @@ REGISTER_OBJECT_WRAPPER(osgClouds_CloudNode, new osgClouds::CloudNode, osgClouds
     ADD_USER_SERIALIZER(Effects);
     ADD_USER_SERIALIZER(ScatteredLight);
     ADD_USER_SERIALIZER(Haze);
+    ADD_USER_SERIALIZER(Detail);
 }
 } // namespace nodeWrapper
 
