@@ -43,12 +43,15 @@ osg::ref_ptr<osg::Geometry> makeRidge(double y0, double top)
 }
 
 void expectGolden(const std::string& name, const ReferenceCamera& camera, osg::Node* extra,
-                  const GoldenTolerance& tolerance, const std::string& preset = "paper")
+                  const GoldenTolerance& tolerance, const std::string& preset = "paper", double detail = 0.0)
 {
     SCOPED_TRACE(name);
     osg::ref_ptr<CloudVolume> volume = smallCloud();
     CloudMode mode;
     ASSERT_TRUE(CloudMode::preset(preset, mode));
+    // Sub-grid detail: a 3 km tile, features from 190 m, over the small cloud's 160 m cells.
+    mode.renderSettings.detailStrength = detail;
+    mode.renderSettings.detailScale = 3000.0;
     osg::ref_ptr<CloudNode> node = makeNode(volume.get(), kSun);
     node->setMode(mode);
     osg::ref_ptr<osg::Group> root = new osg::Group;
@@ -167,6 +170,29 @@ TEST(CloudNodeGolden, UnderTheBaseLookingUp)
     c.center = osg::Vec3d(0.0, 400.0, 1600.0);
     c.fovyDeg = 60.0;
     expectGolden("below", c, nullptr, kGoldenTolerance);
+}
+
+// The sub-grid detail at full strength in the default preset: outside, inside, under the base.
+TEST(CloudNodeGolden, DetailOutside)
+{
+    expectGolden("detail_outside", goldenCamera(), nullptr, kGoldenTolerance, "default", 1.0);
+}
+
+TEST(CloudNodeGolden, DetailInsideTheCloud)
+{
+    ReferenceCamera c = goldenCamera();
+    c.eye = osg::Vec3d(0.0, -1000.0, 900.0);
+    c.center = osg::Vec3d(200.0, 3000.0, 1000.0);
+    expectGolden("detail_inside", c, nullptr, kGoldenTolerance, "default", 1.0);
+}
+
+TEST(CloudNodeGolden, DetailUnderTheBaseLookingUp)
+{
+    ReferenceCamera c = goldenCamera();
+    c.eye = osg::Vec3d(-300.0, -600.0, 120.0);
+    c.center = osg::Vec3d(0.0, 400.0, 1600.0);
+    c.fovyDeg = 60.0;
+    expectGolden("detail_below", c, nullptr, kGoldenTolerance, "default", 1.0);
 }
 
 TEST(CloudNodeGolden, TerrainOccludingHalfTheCloud)
