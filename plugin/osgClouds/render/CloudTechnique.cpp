@@ -680,8 +680,10 @@ void CloudTechnique::resizeGLObjectBuffers(unsigned int maxSize)
         _lightBuffers->resizeGLObjectBuffers(maxSize);
     if (_scatteredBuffers.valid())
         _scatteredBuffers->resizeGLObjectBuffers(maxSize);
+    // The detail noise too: it stays held (and its GL object alive) while the detail is off.
     for (osg::Texture* t :
-         {static_cast<osg::Texture*>(_skipMax.get()), static_cast<osg::Texture*>(_skipZ.get())})
+         {static_cast<osg::Texture*>(_skipMax.get()), static_cast<osg::Texture*>(_skipZ.get()),
+          static_cast<osg::Texture*>(_detailNoise.get())})
         if (t)
             t->resizeGLObjectBuffers(maxSize);
     std::lock_guard<std::mutex> lock(_viewMutex);
@@ -705,6 +707,8 @@ void CloudTechnique::releaseGLObjects(osg::State* state) const
         _lightBuffers->releaseGLObjects(state);
     if (_scatteredBuffers.valid())
         _scatteredBuffers->releaseGLObjects(state);
+    if (_detailNoise.valid())
+        _detailNoise->releaseGLObjects(state);
     _stateSet->releaseGLObjects(state);
     std::lock_guard<std::mutex> lock(_viewMutex);
     for (const auto& view : _views)
