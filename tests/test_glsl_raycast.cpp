@@ -373,8 +373,8 @@ protected:
             glUniform1i(loc("u_detailNoise"), 13);
             glUniform1f(loc("u_detailInvScale"), float(1.0 / s.detailScale));
             glUniform1f(loc("u_detailStrength"), float(s.detailStrength));
-            glUniform1f(loc("u_detailInvCore"), float(2.0 / double(volume.getMaxExtinction())));
-            glUniform1f(loc("u_detailFeature"), float(s.detailScale / 16.0));
+            glUniform1f(loc("u_detailInvCore"), float(detailInverseCore(volume.getMaxExtinction())));
+            glUniform1f(loc("u_detailFeature"), float(s.detailFeatureSize()));
             glUniform1f(loc("u_pixelAngle"),
                         float(2.0 * std::tan(scene.camera.fovyDeg * M_PI / 360.0) / double(kHeight)));
         }
@@ -382,9 +382,8 @@ protected:
         {
             // Green alone: red is the radiance, green less red the haze weight.
             // The density at the local frame's z = 0, in double (as CloudTechnique).
-            const double invHeight = s.hazeScaleHeight > 0.0 ? 1.0 / s.hazeScaleHeight : 0.0;
-            glUniform1f(loc("u_hazeDensity"), float(s.hazeDensity * std::exp(-o.z() * invHeight)));
-            glUniform1f(loc("u_hazeInvScaleHeight"), float(invHeight));
+            glUniform1f(loc("u_hazeDensity"), float(s.hazeDensityAt(o.z())));
+            glUniform1f(loc("u_hazeInvScaleHeight"), float(s.hazeInvScaleHeight()));
             glUniform3f(loc("u_hazeColor"), 0.0f, 1.0f, 0.0f);
         }
 

@@ -112,9 +112,8 @@ DemoScene::DemoScene(const Options& options) : _options(options)
     _skyColor = new osg::Uniform("u_skyColor", osg::Vec3(1.0f, 1.0f, 1.0f));
     _hazeColor = new osg::Uniform("u_hazeColor", osg::Vec3(0.8f, 0.85f, 0.9f));
     _hazeDensity = new osg::Uniform("u_hazeDensity", 0.0f);
-    const double scaleHeight = _clouds->getRenderSettings().hazeScaleHeight;
     _hazeInvScaleHeight =
-        new osg::Uniform("u_hazeInvScaleHeight", float(scaleHeight > 0.0 ? 1.0 / scaleHeight : 0.0));
+        new osg::Uniform("u_hazeInvScaleHeight", float(_clouds->getRenderSettings().hazeInvScaleHeight()));
     _invViewProj = new osg::Uniform("u_invViewProj", osg::Matrixf());
     _eye = new osg::Uniform("u_eye", osg::Vec3(0.0f, 0.0f, 0.0f));
     osg::StateSet* rootState = _root->getOrCreateStateSet();

@@ -156,7 +156,7 @@ ReferenceRenderer::ReferenceRenderer(const CloudVolume& volume, const LightVolum
     }
     if (settings.skipEmpty)
         _emptySpace = EmptySpaceGrid::build(volume, settings.skipBlock);
-    _detailInvCore = volume.getMaxExtinction() > 0.0f ? 2.0 / double(volume.getMaxExtinction()) : 0.0;
+    _detailInvCore = detailInverseCore(volume.getMaxExtinction());
 }
 
 namespace
@@ -226,9 +226,9 @@ ViewRayResult ReferenceRenderer::marchRay(const osg::Vec3d& origin, const osg::V
     const double hazeDensity = _settings.hazeDensity;       // 9.
     const double detailStrength = _settings.detailStrength; // 10.
     const double detailInvScale = 1.0 / _settings.detailScale;
-    const double detailFeature = _settings.detailScale / 16.0;
+    const double detailFeature = _settings.detailFeatureSize();
     const DetailNoise& noise = DetailNoise::instance();
-    const double hazeInvHeight = _settings.hazeScaleHeight > 0.0 ? 1.0 / _settings.hazeScaleHeight : 0.0;
+    const double hazeInvHeight = _settings.hazeInvScaleHeight();
 
     // 2. n steps, each sampled at t0 + (i + offset) dt.
     const int n =

@@ -144,19 +144,17 @@ void CloudTechnique::buildStateSet()
     _skyColor = new osg::Uniform("u_skyColor", osg::Vec3(_skyColorValue));
     _hazeDensity = new osg::Uniform("u_hazeDensity", 0.0f);
     _hazeInvScaleHeight = new osg::Uniform("u_hazeInvScaleHeight", 0.0f);
-    _stateSet->addUniform(_hazeInvScaleHeight.get());
+    _hazeColor = new osg::Uniform("u_hazeColor", osg::Vec3(_hazeColorValue));
     _stateSet->addUniform(new osg::Uniform("u_detailNoise", int(UNIT_DETAIL)));
     _detailInvScale = new osg::Uniform("u_detailInvScale", 0.0f);
     _detailStrength = new osg::Uniform("u_detailStrength", 0.0f);
     _detailInvCore = new osg::Uniform("u_detailInvCore", 0.0f);
     _detailFeature = new osg::Uniform("u_detailFeature", 1.0f);
     for (osg::Uniform* u :
-         {_detailInvScale.get(), _detailStrength.get(), _detailInvCore.get(), _detailFeature.get()})
-        _stateSet->addUniform(u);
-    _hazeColor = new osg::Uniform("u_hazeColor", osg::Vec3(_hazeColorValue));
-    for (osg::Uniform* u :
          {_steps.get(), _stepCells.get(), _ambient.get(), _jitterSeed.get(), _earlyExit.get(), _boxMin.get(),
-          _boxMax.get(), _sunColor.get(), _skyColor.get(), _hazeDensity.get(), _hazeColor.get()})
+          _boxMax.get(), _sunColor.get(), _skyColor.get(), _hazeDensity.get(), _hazeInvScaleHeight.get(),
+          _hazeColor.get(), _detailInvScale.get(), _detailStrength.get(), _detailInvCore.get(),
+          _detailFeature.get()})
         _stateSet->addUniform(u);
     setSceneDepth(_sceneDepth);
     setRenderSettings(_settings);
@@ -237,6 +235,11 @@ void CloudTechnique::applyRenderSettings(const RenderSettings& settings)
         osg::Vec3(float(_settings.msEnergy), float(_settings.msExtinction), float(_settings.msAnisotropy)));
     if (skipChanged || !_settings.skipEmpty)
         updateEmptySpace();
+    updateDerivedState();
+}
+
+void CloudTechnique::updateDerivedState()
+{
     updateBounds();
     updateHaze();
     updateDetail();
@@ -262,21 +265,19 @@ void CloudTechnique::updateDetail()
         _stateSet->setTextureAttribute(UNIT_DETAIL, _detailNoise.get());
     else
         _stateSet->removeTextureAttribute(UNIT_DETAIL, osg::StateAttribute::TEXTURE);
-    const float maxSigma = _volume.valid() ? _volume->getMaxExtinction() : 0.0f;
     _detailInvScale->set(float(1.0 / _settings.detailScale));
     _detailStrength->set(float(_settings.detailStrength));
-    _detailInvCore->set(maxSigma > 0.0f ? float(2.0 / double(maxSigma)) : 0.0f);
-    _detailFeature->set(float(_settings.detailScale / 16.0));
+    _detailInvCore->set(float(detailInverseCore(_volume.valid() ? _volume->getMaxExtinction() : 0.0)));
+    _detailFeature->set(float(_settings.detailFeatureSize()));
 }
 
 void CloudTechnique::updateHaze()
 {
     // 9. The shader's heights are local (world minus the grid's lowest corner): the density at its
     // z = 0 is the world's at that corner's height, computed here in double.
-    const double invHeight = _settings.hazeScaleHeight > 0.0 ? 1.0 / _settings.hazeScaleHeight : 0.0;
-    const double baseZ = _volume.valid() ? gridMinCorner(_volume->getGrid()).z() : 0.0;
-    _hazeDensity->set(float(_settings.hazeDensity * std::exp(-baseZ * invHeight)));
-    _hazeInvScaleHeight->set(float(invHeight));
+    _hazeDensity->set(
+        float(_settings.hazeDensityAt(_volume.valid() ? gridMinCorner(_volume->getGrid()).z() : 0.0)));
+    _hazeInvScaleHeight->set(float(_settings.hazeInvScaleHeight()));
 }
 
 void CloudTechnique::updateBounds()
@@ -411,10 +412,7 @@ bool CloudTechnique::replaceVolume(const CloudVolume* volume)
     buildMedium();
     _occupied = occupiedBox(*_volume);
     updateEmptySpace();
-    updateBounds();
-    updateHaze();
-    updateDetail();
-    updateDefines();
+    updateDerivedState();
     return true;
 }
 
@@ -507,10 +505,7 @@ void CloudTechnique::setVolume(const CloudVolume* volume)
         _stateSet->setTextureAttribute(UNIT_DENSITY_Z, _densityZCentres.get());
     }
     updateEmptySpace();
-    updateBounds();
-    updateHaze();
-    updateDetail();
-    updateDefines();
+    updateDerivedState();
 }
 
 CloudTechnique::ViewSlot& CloudTechnique::viewSlot(osgUtil::CullVisitor* cv)
